@@ -1,0 +1,399 @@
+"""Bit-exact NumPy reference model of the laser-line pipeline.
+
+This is the executable form of ``docs/fixed-point.md``: every stage here is the integer arithmetic the gateware
+performs, and the gateware tests compare against these functions array for array.  Each stage is a public
+function so a gateware block can be checked against its own counterpart, and :func:`process` chains them.
+
+Two implementations live here on purpose:
+
+* the stage functions and :func:`process` are vectorised and use OpenCV where it stays exact (float32
+  separable filtering of integers is exact while every partial sum stays below 2**24, which the spec's
+  coefficient and pixel widths guarantee), so the model is fast enough to be the host fallback backend;
+* :func:`process_reference` is a plain integer transcription of the spec, slow and obvious, used by the tests
+  to prove the fast path equals the spec.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from . import spec
+from .errors import ConfigError, FrameError
+
+__all__ = [
+    "Config",
+    "Positions",
+    "kernel_from_sigma",
+    "check_frame",
+    "intensity",
+    "blur_vertical",
+    "blur_horizontal",
+    "blur",
+    "weight",
+    "centroid_sums",
+    "strongest_segment_sums",
+    "positions_from_sums",
+    "process",
+    "process_reference",
+    "positions_to_pixels",
+]
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Configuration
+
+
+def kernel_from_sigma(sigma: float, taps: int = spec.DEFAULT_TAPS, shift: int = spec.DEFAULT_COEF_SHIFT) -> tuple:
+    """Integer symmetric Gaussian of ``taps`` coefficients that sum to exactly ``1 << shift``.
+
+    The side taps are the sampled Gaussian scaled and rounded half up; the centre tap takes what is left, so the
+    sum is exact (normalisation becomes a shift) and the kernel is symmetric by construction.  The C driver core
+    computes the same formula in double precision, so both sides program identical coefficients.
+    """
+    _check_taps(taps)
+    if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
+        raise ConfigError(f"sigma must be a finite number > 0, got {sigma!r}")
+    if not (isinstance(shift, int) and 1 <= shift <= min(spec.SHIFT_MAX, spec.COEF_BITS)):
+        raise ConfigError(f"shift must be an integer in 1..{min(spec.SHIFT_MAX, spec.COEF_BITS)}, got {shift!r}")
+    half = taps // 2
+    g = [math.exp(-(d * d) / (2.0 * sigma * sigma)) for d in range(half + 1)]
+    total = g[0] + 2.0 * sum(g[1:])
+    scale = float(1 << shift)
+    side = [int(math.floor(g[d] / total * scale + 0.5)) for d in range(1, half + 1)]
+    centre = (1 << shift) - 2 * sum(side)
+    if not 0 <= centre <= spec.COEF_MAX:  # pragma: no cover - impossible for taps <= 15 and shift <= 12
+        raise ConfigError(f"sigma={sigma} taps={taps} shift={shift} gives a centre tap of {centre}")
+    return tuple(side[::-1]) + (centre,) + tuple(side)
+
+
+def _check_taps(taps: object) -> None:
+    if not isinstance(taps, (int, np.integer)) or isinstance(taps, bool):
+        raise ConfigError(f"taps must be an integer, got {taps!r}")
+    if taps % 2 == 0 or not spec.MIN_TAPS <= taps <= spec.MAX_TAPS:
+        raise ConfigError(f"taps must be odd and in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {taps}")
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything the pipeline is programmed with at run time (what the CSR bank holds).
+
+    ``kernel`` is the full list of taps; its length is the kernel size and sets the border band.  A device
+    elaborated for more taps than the kernel has runs it zero-padded, which the host does with :meth:`padded`.
+    """
+
+    threshold: int = spec.DEFAULT_THRESHOLD
+    min_weight: int = spec.DEFAULT_MIN_WEIGHT
+    channel_weights: tuple = spec.DEFAULT_CHANNEL_WEIGHTS
+    kernel: tuple = field(default_factory=lambda: kernel_from_sigma(spec.DEFAULT_SIGMA, spec.DEFAULT_TAPS))
+    shift: int = spec.DEFAULT_COEF_SHIFT
+    weight_mode: spec.WeightMode = spec.WeightMode.SUBPIXEL
+    segment_mode: spec.SegmentMode = spec.SegmentMode.STRONGEST
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kernel", tuple(int(c) for c in self.kernel))
+        object.__setattr__(self, "channel_weights", tuple(int(c) for c in self.channel_weights))
+        try:
+            object.__setattr__(self, "weight_mode", spec.WeightMode(self.weight_mode))
+        except ValueError:
+            raise ConfigError(f"weight_mode must be one of {[m.name for m in spec.WeightMode]}") from None
+        try:
+            object.__setattr__(self, "segment_mode", spec.SegmentMode(self.segment_mode))
+        except ValueError:
+            raise ConfigError(f"segment_mode must be one of {[m.name for m in spec.SegmentMode]}") from None
+        self.validate()
+
+    @classmethod
+    def from_sigma(cls, sigma: float = spec.DEFAULT_SIGMA, taps: int = spec.DEFAULT_TAPS, **kw: object) -> Config:
+        """The usual way to build a config: a Gaussian of ``sigma`` pixels over ``taps`` taps."""
+        shift = int(kw.pop("shift", spec.DEFAULT_COEF_SHIFT))
+        return cls(kernel=kernel_from_sigma(sigma, taps, shift), shift=shift, **kw)
+
+    @property
+    def taps(self) -> int:
+        return len(self.kernel)
+
+    def padded(self, taps: int) -> Config:
+        """The same filter on a device with ``taps`` taps: zero outer taps (the border band grows with it)."""
+        _check_taps(taps)
+        if taps < self.taps:
+            raise ConfigError(f"kernel of {self.taps} taps does not fit a device with {taps} taps")
+        pad = (taps - self.taps) // 2
+        kernel = (0,) * pad + self.kernel + (0,) * pad
+        return Config(**{**self.__dict__, "kernel": kernel})
+
+    def validate(self) -> None:
+        _check_taps(len(self.kernel))
+        k = self.kernel
+        if any(c < 0 or c > spec.COEF_MAX for c in k):
+            raise ConfigError(f"kernel coefficients must be integers in 0..{spec.COEF_MAX}, got {k}")
+        if tuple(k) != tuple(k[::-1]):
+            raise ConfigError(f"kernel must be symmetric, got {k}")
+        if not 0 <= self.shift <= spec.SHIFT_MAX:
+            raise ConfigError(f"shift must be in 0..{spec.SHIFT_MAX}, got {self.shift}")
+        if not 0 <= self.threshold <= spec.THRESHOLD_MAX:
+            raise ConfigError(f"threshold must be in 0..{spec.THRESHOLD_MAX}, got {self.threshold}")
+        if not 0 <= self.min_weight < (1 << spec.MIN_WEIGHT_BITS):
+            raise ConfigError(f"min_weight must be in 0..{(1 << spec.MIN_WEIGHT_BITS) - 1}, got {self.min_weight}")
+        cw = self.channel_weights
+        if len(cw) != 3 or any(w < 0 or w > spec.CHANNEL_WEIGHT_MAX for w in cw):
+            raise ConfigError(f"channel_weights must be three integers in 0..{spec.CHANNEL_WEIGHT_MAX}, got {cw}")
+
+
+@dataclass(frozen=True)
+class Positions:
+    """What the pipeline returns for one frame: Q10.6 positions, ``spec.POS_NO_RETURN`` where nothing is lit.
+
+    ``columns[c]`` is the laser row in image column ``c`` (horizontal line); ``rows[r]`` is the laser column in
+    image row ``r`` (vertical line).
+    """
+
+    columns: np.ndarray  # uint16, shape (width,)
+    rows: np.ndarray  # uint16, shape (height,)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Positions):
+            return NotImplemented
+        return np.array_equal(self.columns, other.columns) and np.array_equal(self.rows, other.rows)
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def column_rows(self) -> np.ndarray:
+        """Column positions in pixels (float64), NaN where there is no return."""
+        return positions_to_pixels(self.columns)
+
+    def row_columns(self) -> np.ndarray:
+        """Row positions in pixels (float64), NaN where there is no return."""
+        return positions_to_pixels(self.rows)
+
+
+def positions_to_pixels(pos: np.ndarray) -> np.ndarray:
+    """Q10.6 -> float pixels, NaN for the no-return sentinel."""
+    pos = np.asarray(pos)
+    out = pos.astype(np.float64) / spec.POS_SCALE
+    out[pos == spec.POS_NO_RETURN] = np.nan
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Stages
+
+
+def check_frame(frame: object) -> np.ndarray:
+    """Validate an RGB888 frame: ``uint8`` array of shape (height, width, 3) within the spec's size limits."""
+    if not isinstance(frame, np.ndarray):
+        raise FrameError(f"frame must be a numpy array, got {type(frame).__name__}")
+    if frame.dtype != np.uint8:
+        raise FrameError(f"frame must have dtype uint8 (RGB888), got {frame.dtype}")
+    if frame.ndim != 3 or frame.shape[2] != spec.CHANNELS:
+        raise FrameError(f"frame must have shape (height, width, 3), got {frame.shape}")
+    h, w = frame.shape[:2]
+    if not (spec.MIN_HEIGHT <= h <= spec.MAX_HEIGHT and spec.MIN_WIDTH <= w <= spec.MAX_WIDTH):
+        raise FrameError(
+            f"frame is {w}x{h}; the pipeline takes {spec.MIN_WIDTH}x{spec.MIN_HEIGHT} up to "
+            f"{spec.MAX_WIDTH}x{spec.MAX_HEIGHT} (width x height)"
+        )
+    return frame
+
+
+def intensity(frame: np.ndarray, channel_weights: Sequence[int] = spec.DEFAULT_CHANNEL_WEIGHTS) -> np.ndarray:
+    """``I = min(255, (wr*R + wg*G + wb*B) >> 8)`` as uint8, shape (height, width)."""
+    frame = check_frame(frame)
+    wr, wg, wb = (int(w) for w in channel_weights)
+    one = 1 << spec.INTENSITY_SHIFT
+    for i, w in enumerate((wr, wg, wb)):
+        if w == one and (wr + wg + wb) == one:  # a single channel passes through unchanged
+            return np.ascontiguousarray(frame[:, :, i])
+    acc = frame[:, :, 0].astype(np.int32) * wr
+    acc += frame[:, :, 1].astype(np.int32) * wg
+    acc += frame[:, :, 2].astype(np.int32) * wb
+    acc >>= spec.INTENSITY_SHIFT
+    np.minimum(acc, spec.INTENSITY_MAX, out=acc)
+    return acc.astype(np.uint8)
+
+
+def _normalise(acc: np.ndarray, shift: int) -> np.ndarray:
+    """``min(255, (acc + round) >> shift)`` on exact-integer float32 data (division by 2**shift is exact)."""
+    rnd = (1 << shift) >> 1
+    out = np.floor((acc + np.float32(rnd)) * np.float32(1.0 / (1 << shift)))
+    np.minimum(out, np.float32(spec.INTENSITY_MAX), out=out)
+    return out
+
+
+def _pass(img: np.ndarray, kernel: Sequence[int], shift: int, axis: int) -> np.ndarray:
+    """One 1-D pass; returns float32 holding exact integers 0..255, zero where the window is incomplete."""
+    k = np.asarray(kernel, dtype=np.float32)
+    h = len(kernel) // 2
+    one = np.ones(1, dtype=np.float32)
+    src = img.astype(np.float32, copy=False)
+    kx, ky = (one, k) if axis == 0 else (k, one)
+    acc = cv2.sepFilter2D(src, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
+    out = _normalise(acc, shift)
+    n = out.shape[axis]
+    if 2 * h >= n:
+        out[...] = 0
+    elif h:
+        if axis == 0:
+            out[:h] = 0
+            out[n - h :] = 0
+        else:
+            out[:, :h] = 0
+            out[:, n - h :] = 0
+    return out
+
+
+def blur_vertical(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
+    """Vertical pass over an intensity image: rows outside ``[h, height-1-h]`` are 0. Returns uint8."""
+    return _pass(img, kernel, shift, axis=0).astype(np.uint8)
+
+
+def blur_horizontal(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
+    """Horizontal pass over the vertical pass's output: columns outside ``[h, width-1-h]`` are 0. uint8."""
+    return _pass(img, kernel, shift, axis=1).astype(np.uint8)
+
+
+def blur(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
+    """Separable blur, vertical then horizontal, with the valid-only border rule. Returns uint8."""
+    return _pass(_pass(img, kernel, shift, axis=0), kernel, shift, axis=1).astype(np.uint8)
+
+
+def weight(
+    blurred: np.ndarray, threshold: int, mode: spec.WeightMode = spec.WeightMode.SUBPIXEL
+) -> np.ndarray:
+    """Per-pixel weight as uint8: ``max(0, B - t)`` (sub-pixel) or ``B >= t`` (binary)."""
+    if spec.WeightMode(mode) is spec.WeightMode.BINARY:
+        return (blurred >= threshold).astype(np.uint8)
+    # cv2.subtract saturates at 0, which is exactly max(0, B - t), and is several times faster than NumPy.
+    return cv2.subtract(blurred, int(threshold))
+
+
+def centroid_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(S0, S1)`` per column (``axis=0``, index = row) or per row (``axis=1``, index = column), int64."""
+    wf = w.astype(np.float64)
+    idx = np.arange(w.shape[axis], dtype=np.float64)
+    if axis == 0:
+        s0, s1 = wf.sum(axis=0), idx @ wf
+    else:
+        s0, s1 = wf.sum(axis=1), wf @ idx
+    return s0.astype(np.int64), s1.astype(np.int64)
+
+
+def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Like :func:`centroid_sums` but only over the run of ``w > 0`` with the largest ``S0`` per line.
+
+    The gateware keeps a running run and the best run per column and replaces the best only on a strictly
+    larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same, vectorised.
+    """
+    lines = np.ascontiguousarray(w.T if axis == 0 else w).astype(np.int64)  # one line per output
+    n_lines, n = lines.shape
+    s0 = np.zeros(n_lines, dtype=np.int64)
+    s1 = np.zeros(n_lines, dtype=np.int64)
+    lit = lines > 0
+    if not lit.any():
+        return s0, s1
+    padded = np.zeros((n_lines, n + 2), dtype=bool)
+    padded[:, 1:-1] = lit
+    edges = np.diff(padded.view(np.int8), axis=1)  # +1 at a run start, -1 one past a run end
+    start_line, start_pos = np.nonzero(edges == 1)
+    _, stop_pos = np.nonzero(edges == -1)  # row-major order pairs each start with its stop
+    c0 = np.zeros((n_lines, n + 1), dtype=np.int64)
+    c1 = np.zeros((n_lines, n + 1), dtype=np.int64)
+    np.cumsum(lines, axis=1, out=c0[:, 1:])
+    np.cumsum(lines * np.arange(n, dtype=np.int64), axis=1, out=c1[:, 1:])
+    run_s0 = c0[start_line, stop_pos] - c0[start_line, start_pos]
+    run_s1 = c1[start_line, stop_pos] - c1[start_line, start_pos]
+    # First run with the line's maximum S0: sort by (line, -S0, start) and take each line's first.
+    order = np.lexsort((start_pos, -run_s0, start_line))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = start_line[order][1:] != start_line[order][:-1]
+    best = order[first]
+    s0[start_line[best]] = run_s0[best]
+    s1[start_line[best]] = run_s1[best]
+    return s0, s1
+
+
+def positions_from_sums(s0: np.ndarray, s1: np.ndarray, min_weight: int) -> np.ndarray:
+    """``(S1 * 64 + S0 // 2) // S0`` as uint16, the sentinel where ``S0 < max(1, min_weight)``."""
+    s0 = np.asarray(s0, dtype=np.int64)
+    s1 = np.asarray(s1, dtype=np.int64)
+    ok = s0 >= max(1, int(min_weight))
+    den = np.where(ok, s0, 1)
+    pos = ((s1 << spec.POS_FRAC_BITS) + (den >> 1)) // den
+    return np.where(ok, pos, spec.POS_NO_RETURN).astype(np.uint16)
+
+
+def process(frame: np.ndarray, config: Config | None = None) -> Positions:
+    """The whole pipeline on one RGB888 frame: column and row positions in Q10.6."""
+    config = config or Config()
+    img = intensity(frame, config.channel_weights)
+    b = blur(img, config.kernel, config.shift)
+    w = weight(b, config.threshold, config.weight_mode)
+    sums = strongest_segment_sums if config.segment_mode is spec.SegmentMode.STRONGEST else centroid_sums
+    cols = positions_from_sums(*sums(w, axis=0), config.min_weight)
+    rows = positions_from_sums(*sums(w, axis=1), config.min_weight)
+    return Positions(columns=cols, rows=rows)
+
+
+def stages(frame: np.ndarray, config: Config | None = None) -> dict[str, np.ndarray]:
+    """Every intermediate array of :func:`process`, for pictures, debugging and per-stage gateware tests."""
+    config = config or Config()
+    img = intensity(frame, config.channel_weights)
+    v = blur_vertical(img, config.kernel, config.shift)
+    b = blur_horizontal(v, config.kernel, config.shift)
+    w = weight(b, config.threshold, config.weight_mode)
+    return {"intensity": img, "vertical": v, "blurred": b, "weight": w}
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Plain transcription of the spec, for the tests
+
+
+def process_reference(frame: np.ndarray, config: Config | None = None) -> Positions:
+    """Obvious integer implementation of ``docs/fixed-point.md`` (slow; tests only)."""
+    config = config or Config()
+    f = check_frame(frame).astype(np.int64)
+    height, width = f.shape[:2]
+    wr, wg, wb = config.channel_weights
+    img = np.minimum((wr * f[:, :, 0] + wg * f[:, :, 1] + wb * f[:, :, 2]) >> spec.INTENSITY_SHIFT, 255)
+    k = config.kernel
+    h = len(k) // 2
+    rnd = (1 << config.shift) >> 1
+    v = np.zeros_like(img)
+    for r in range(h, height - h):
+        acc = sum(k[i] * img[r - h + i, :] for i in range(len(k)))
+        v[r] = np.minimum((acc + rnd) >> config.shift, 255)
+    b = np.zeros_like(img)
+    for c in range(h, width - h):
+        acc = sum(k[i] * v[:, c - h + i] for i in range(len(k)))
+        b[:, c] = np.minimum((acc + rnd) >> config.shift, 255)
+    b[: min(h, height)] = 0
+    b[max(height - h, 0) :] = 0
+    if config.weight_mode is spec.WeightMode.BINARY:
+        w = (b >= config.threshold).astype(np.int64)
+    else:
+        w = np.maximum(b - config.threshold, 0)
+
+    def line_position(line: np.ndarray) -> int:
+        best = (0, 0)
+        cur = (0, 0)
+        total = (0, 0)
+        for i, x in enumerate(line.tolist()):
+            if x > 0:
+                cur = (cur[0] + x, cur[1] + x * i)
+                total = (total[0] + x, total[1] + x * i)
+            else:
+                cur = (0, 0)
+            if cur[0] > best[0]:  # a run only grows, so tracking it as it grows keeps the first maximum
+                best = cur
+        s0, s1 = best if config.segment_mode is spec.SegmentMode.STRONGEST else total
+        if s0 < max(1, config.min_weight):
+            return spec.POS_NO_RETURN
+        return ((s1 << spec.POS_FRAC_BITS) + (s0 >> 1)) // s0
+
+    cols = np.array([line_position(w[:, c]) for c in range(width)], dtype=np.uint16)
+    rows = np.array([line_position(w[r, :]) for r in range(height)], dtype=np.uint16)
+    return Positions(columns=cols, rows=rows)

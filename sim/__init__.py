@@ -1,0 +1,1 @@
+"""Full-system simulation of the PLazeR SoC (installed as :mod:`plazer.sim`)."""
