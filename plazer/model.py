@@ -224,41 +224,64 @@ def _normalise(acc: np.ndarray, shift: int) -> np.ndarray:
     return out
 
 
-def _pass(img: np.ndarray, kernel: Sequence[int], shift: int, axis: int) -> np.ndarray:
-    """One 1-D pass; returns float32 holding exact integers 0..255, zero where the window is incomplete."""
-    k = np.asarray(kernel, dtype=np.float32)
-    h = len(kernel) // 2
-    one = np.ones(1, dtype=np.float32)
-    src = img.astype(np.float32, copy=False)
-    kx, ky = (one, k) if axis == 0 else (k, one)
-    acc = cv2.sepFilter2D(src, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
-    out = _normalise(acc, shift)
+def _fast_pass_is_exact(kernel: Sequence[int], shift: int) -> bool:
+    """Whether OpenCV's 8-bit filter can compute the pass exactly (see :func:`_pass`).
+
+    With the kernel pre-scaled by ``2**-shift`` every partial sum is a multiple of ``2**-(shift+2)`` no larger
+    than ``255 * sum(k) / 2**shift + 1``; float32 holds all of them exactly while that takes under 24 bits.
+    Kernels from :func:`kernel_from_sigma` always qualify; odd hand-made ones fall back to the slow path.
+    """
+    return shift >= 1 and (spec.INTENSITY_MAX * sum(kernel) + (1 << shift)) * 4 < (1 << 24)
+
+
+def _zero_band(out: np.ndarray, h: int, axis: int) -> np.ndarray:
+    """Apply the valid-only border rule: the ``h`` wide band at both ends of ``axis`` is 0."""
     n = out.shape[axis]
     if 2 * h >= n:
         out[...] = 0
+    elif h and axis == 0:
+        out[:h] = 0
+        out[n - h :] = 0
     elif h:
-        if axis == 0:
-            out[:h] = 0
-            out[n - h :] = 0
-        else:
-            out[:, :h] = 0
-            out[:, n - h :] = 0
+        out[:, :h] = 0
+        out[:, n - h :] = 0
     return out
+
+
+def _pass(img: np.ndarray, kernel: Sequence[int], shift: int, axis: int) -> np.ndarray:
+    """One 1-D pass over a uint8 image; uint8 result, zero where the window is incomplete.
+
+    Fast path: OpenCV filters uint8 -> uint8 through float32 and rounds half to even on output.  Adding
+    ``0.25 / 2**shift`` turns that rounding into exactly ``floor((acc + 2**(shift-1)) / 2**shift)`` because the
+    true value's fraction is a multiple of ``2**-shift`` and so never lands on a tie; saturation gives the clamp.
+    """
+    h = len(kernel) // 2
+    if _fast_pass_is_exact(kernel, shift):
+        k = (np.asarray(kernel, dtype=np.float32) / np.float32(1 << shift)).reshape(-1, 1)
+        one = np.ones((1, 1), dtype=np.float32)
+        kx, ky = (one, k) if axis == 0 else (k, one)
+        out = cv2.sepFilter2D(img, cv2.CV_8U, kx, ky, delta=0.25 / (1 << shift), borderType=cv2.BORDER_CONSTANT)
+        return _zero_band(out, h, axis)
+    k = np.asarray(kernel, dtype=np.float32)
+    one = np.ones(1, dtype=np.float32)
+    kx, ky = (one, k) if axis == 0 else (k, one)
+    acc = cv2.sepFilter2D(img.astype(np.float32), cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
+    return _zero_band(_normalise(acc, shift), h, axis).astype(np.uint8)
 
 
 def blur_vertical(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
     """Vertical pass over an intensity image: rows outside ``[h, height-1-h]`` are 0. Returns uint8."""
-    return _pass(img, kernel, shift, axis=0).astype(np.uint8)
+    return _pass(img, kernel, shift, axis=0)
 
 
 def blur_horizontal(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
     """Horizontal pass over the vertical pass's output: columns outside ``[h, width-1-h]`` are 0. uint8."""
-    return _pass(img, kernel, shift, axis=1).astype(np.uint8)
+    return _pass(img, kernel, shift, axis=1)
 
 
 def blur(img: np.ndarray, kernel: Sequence[int], shift: int) -> np.ndarray:
     """Separable blur, vertical then horizontal, with the valid-only border rule. Returns uint8."""
-    return _pass(_pass(img, kernel, shift, axis=0), kernel, shift, axis=1).astype(np.uint8)
+    return _pass(_pass(img, kernel, shift, axis=0), kernel, shift, axis=1)
 
 
 def weight(
@@ -272,32 +295,51 @@ def weight(
 
 
 def centroid_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(S0, S1)`` per column (``axis=0``, index = row) or per row (``axis=1``, index = column), int64."""
-    wf = w.astype(np.float64)
-    idx = np.arange(w.shape[axis], dtype=np.float64)
+    """``(S0, S1)`` per column (``axis=0``, index = row) or per row (``axis=1``, index = column), int64.
+
+    ``S1`` is a float32 matrix product when every partial sum is an integer below 2**24 (bounded by
+    ``max(S0) * (n - 1)``), which is exact and BLAS-fast; otherwise float64, exact for any frame.
+    """
+    n = w.shape[axis]
+    s0 = cv2.reduce(w, axis, cv2.REDUCE_SUM, dtype=cv2.CV_32S).reshape(-1).astype(np.int64)
+    dtype = np.float32 if int(s0.max(initial=0)) * max(n - 1, 0) < (1 << 24) else np.float64
+    wf = w.astype(dtype)
+    idx = np.arange(n, dtype=dtype)
+    s1 = idx @ wf if axis == 0 else wf @ idx
+    return s0, s1.astype(np.int64)
+
+
+def _run_starts_per_line(w: np.ndarray, axis: int) -> np.ndarray:
+    """Number of runs of ``w > 0`` in each column (``axis=0``) or row (``axis=1``)."""
+    lit = (w > 0).view(np.uint8)
     if axis == 0:
-        s0, s1 = wf.sum(axis=0), idx @ wf
+        starts = np.empty_like(lit)
+        starts[0] = lit[0]
+        np.greater(lit[1:], lit[:-1], out=starts[1:])
     else:
-        s0, s1 = wf.sum(axis=1), wf @ idx
-    return s0.astype(np.int64), s1.astype(np.int64)
+        starts = np.empty_like(lit)
+        starts[:, 0] = lit[:, 0]
+        np.greater(lit[:, 1:], lit[:, :-1], out=starts[:, 1:])
+    return cv2.reduce(starts, axis, cv2.REDUCE_SUM, dtype=cv2.CV_32S).reshape(-1)
 
 
 def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Like :func:`centroid_sums` but only over the run of ``w > 0`` with the largest ``S0`` per line.
 
     The gateware keeps a running run and the best run per column and replaces the best only on a strictly
-    larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same, vectorised.
+    larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same, vectorised.  A line
+    with at most one run is its own strongest segment, so only lines with several runs (few, on real frames)
+    take the slower run analysis.
     """
-    lines = np.ascontiguousarray(w.T if axis == 0 else w).astype(np.int64)  # one line per output
-    n_lines, n = lines.shape
-    s0 = np.zeros(n_lines, dtype=np.int64)
-    s1 = np.zeros(n_lines, dtype=np.int64)
-    lit = lines > 0
-    if not lit.any():
+    s0, s1 = centroid_sums(w, axis)
+    multi = np.flatnonzero(_run_starts_per_line(w, axis) > 1)
+    if len(multi) == 0:
         return s0, s1
-    padded = np.zeros((n_lines, n + 2), dtype=bool)
-    padded[:, 1:-1] = lit
-    edges = np.diff(padded.view(np.int8), axis=1)  # +1 at a run start, -1 one past a run end
+    lines = (w[:, multi].T if axis == 0 else w[multi]).astype(np.int64)  # one row per multi-run line
+    n_lines, n = lines.shape
+    padded = np.zeros((n_lines, n + 2), dtype=np.int8)
+    padded[:, 1:-1] = lines > 0
+    edges = np.diff(padded, axis=1)  # +1 at a run start, -1 one past a run end
     start_line, start_pos = np.nonzero(edges == 1)
     _, stop_pos = np.nonzero(edges == -1)  # row-major order pairs each start with its stop
     c0 = np.zeros((n_lines, n + 1), dtype=np.int64)
@@ -311,8 +353,8 @@ def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.nda
     first = np.ones(len(order), dtype=bool)
     first[1:] = start_line[order][1:] != start_line[order][:-1]
     best = order[first]
-    s0[start_line[best]] = run_s0[best]
-    s1[start_line[best]] = run_s1[best]
+    s0[multi[start_line[best]]] = run_s0[best]
+    s1[multi[start_line[best]]] = run_s1[best]
     return s0, s1
 
 
