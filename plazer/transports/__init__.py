@@ -1,0 +1,1 @@
+"""Transports the host driver talks to a PLazeR SoC over (serial UART bridge, ...)."""
