@@ -58,14 +58,22 @@ def kernel_from_sigma(sigma: float, taps: int = spec.DEFAULT_TAPS, shift: int = 
     _check_taps(taps)
     if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
         raise ConfigError(f"sigma must be a finite number > 0, got {sigma!r}")
-    if not (isinstance(shift, int) and 1 <= shift <= min(spec.SHIFT_MAX, spec.COEF_BITS)):
-        raise ConfigError(f"shift must be an integer in 1..{min(spec.SHIFT_MAX, spec.COEF_BITS)}, got {shift!r}")
+    if not (isinstance(shift, int) and spec.KERNEL_SHIFT_MIN <= shift <= spec.KERNEL_SHIFT_MAX):
+        raise ConfigError(
+            f"shift must be an integer in {spec.KERNEL_SHIFT_MIN}..{spec.KERNEL_SHIFT_MAX}, got {shift!r}"
+        )
     half = taps // 2
     g = [math.exp(-(d * d) / (2.0 * sigma * sigma)) for d in range(half + 1)]
     total = g[0] + 2.0 * sum(g[1:])
     scale = float(1 << shift)
     side = [int(math.floor(g[d] / total * scale + 0.5)) for d in range(1, half + 1)]
     centre = (1 << shift) - 2 * sum(side)
+    # Rounding a nearly flat kernel can leave the centre below its neighbours; move single units from the
+    # outermost of the largest side taps into the centre until the kernel falls away from its centre again.
+    while side and centre < side[0]:
+        d = max(i for i, c in enumerate(side) if c == side[0])
+        side[d] -= 1
+        centre += 2
     if not 0 <= centre <= spec.COEF_MAX:  # pragma: no cover - impossible for taps <= 15 and shift <= 12
         raise ConfigError(f"sigma={sigma} taps={taps} shift={shift} gives a centre tap of {centre}")
     return tuple(side[::-1]) + (centre,) + tuple(side)
@@ -290,8 +298,10 @@ def weight(
     """Per-pixel weight as uint8: ``max(0, B - t)`` (sub-pixel) or ``B >= t`` (binary)."""
     if spec.WeightMode(mode) is spec.WeightMode.BINARY:
         return (blurred >= threshold).astype(np.uint8)
-    # cv2.subtract saturates at 0, which is exactly max(0, B - t), and is several times faster than NumPy.
-    return cv2.subtract(blurred, int(threshold))
+    # max(B, t) - t never wraps in uint8 and equals max(0, B - t).  (cv2.subtract would be as fast, but OpenCV
+    # takes a 1x1..4x1 array for a scalar, which breaks one-pixel frames.)
+    t = np.uint8(threshold)
+    return np.maximum(blurred, t) - t
 
 
 def centroid_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:

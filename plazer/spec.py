@@ -61,6 +61,10 @@ COEF_MAX = (1 << COEF_BITS) - 1
 SHIFT_BITS = 4  # normalisation shift register width
 SHIFT_MAX = (1 << SHIFT_BITS) - 1
 DEFAULT_COEF_SHIFT = 10  # kernel_from_sigma makes coefficients that sum to 1 << 10
+# kernel_from_sigma's shift range: below 6 the taps are too coarse to be a Gaussian, and 1 << 12 would not fit
+# a 12-bit centre tap when sigma is small enough for the kernel to be an identity.
+KERNEL_SHIFT_MIN = 6
+KERNEL_SHIFT_MAX = COEF_BITS - 1
 
 
 class Border(enum.Enum):

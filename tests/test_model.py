@@ -1,0 +1,298 @@
+"""The reference model: hand-computed frames for every stage, properties, and the fast path against the spec."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from plazer import model, spec
+from plazer.errors import ConfigError, FrameError
+
+
+def rgb(gray: np.ndarray) -> np.ndarray:
+    g = np.asarray(gray, dtype=np.uint8)
+    return np.stack([g, g, g], axis=-1)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# kernel_from_sigma
+
+
+def test_kernel_hand_values() -> None:
+    # sigma 1.5, 7 taps: g = exp(-d^2/4.5) = 1, .8007, .4111, .1353; total 3.6941; x1024, side taps rounded
+    assert model.kernel_from_sigma(1.5, 7) == (38, 114, 222, 276, 222, 114, 38)
+
+
+@given(sigma=st.floats(0.05, 100), taps=st.sampled_from(range(3, 16, 2)), shift=st.integers(6, 11))
+def test_kernel_symmetric_monotone_and_sums_to_power_of_two(sigma: float, taps: int, shift: int) -> None:
+    k = model.kernel_from_sigma(sigma, taps, shift)
+    assert len(k) == taps
+    assert k == k[::-1]
+    assert sum(k) == 1 << shift
+    assert all(0 <= c <= spec.COEF_MAX for c in k)
+    half = taps // 2
+    assert list(k[half:]) == sorted(k[half:], reverse=True)  # a Gaussian never rises away from its centre
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"sigma": 1.0, "taps": 4}, "odd"),
+        ({"sigma": 1.0, "taps": 17}, "odd and in 3..15"),
+        ({"sigma": 1.0, "taps": 1}, "3..15"),
+        ({"sigma": 0.0, "taps": 7}, "sigma"),
+        ({"sigma": -1.0, "taps": 7}, "sigma"),
+        ({"sigma": float("nan"), "taps": 7}, "sigma"),
+        ({"sigma": 1.0, "taps": 7.0}, "integer"),
+    ],
+)
+def test_kernel_rejects_impossible_parameters(kwargs: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        model.kernel_from_sigma(**kwargs)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# stages, hand-computed
+
+
+def test_intensity_weights_and_clamp() -> None:
+    f = np.array([[[100, 50, 10], [255, 255, 255]]], dtype=np.uint8)
+    assert model.intensity(f, (256, 0, 0)).tolist() == [[100, 255]]
+    assert model.intensity(f, (0, 256, 0)).tolist() == [[50, 255]]
+    # (77*100 + 150*50 + 29*10) >> 8 = 15490 >> 8 = 60; white: 256*255 >> 8 = 255
+    assert model.intensity(f, (77, 150, 29)).tolist() == [[60, 255]]
+    # weights past a sum of 256 saturate instead of wrapping: 100+50+10 = 160; white: 765 -> 255
+    assert model.intensity(f, (256, 256, 256)).tolist() == [[160, 255]]
+
+
+def test_blur_hand_computed_3_taps() -> None:
+    k, shift = (1, 2, 1), 2
+    img = np.zeros((3, 5), dtype=np.uint8)
+    img[1, 2] = 100
+    v = model.blur_vertical(img, k, shift)
+    # only row 1 has a complete vertical window; (2*100 + 2) >> 2 = 50 at column 2, 0 elsewhere
+    assert v.tolist() == [[0] * 5, [0, 0, 50, 0, 0], [0] * 5]
+    b = model.blur_horizontal(v, k, shift)
+    # columns 1..3 are valid: (1*50 + 2) >> 2 = 13, (2*50 + 2) >> 2 = 25
+    assert b.tolist() == [[0] * 5, [0, 13, 25, 13, 0], [0] * 5]
+    assert np.array_equal(model.blur(img, k, shift), b)
+
+
+def test_blur_rounding_is_half_up() -> None:
+    k, shift = (1, 2, 1), 2
+    img = np.array([[0], [1], [1]], dtype=np.uint8)  # (0 + 2 + 1 + 2) >> 2 = 1 (3/4 rounds up)
+    assert model.blur_vertical(img, k, shift)[1, 0] == 1
+    img = np.array([[0], [1], [0]], dtype=np.uint8)  # (2 + 2) >> 2 = 1 (exactly 1/2 rounds up)
+    assert model.blur_vertical(img, k, shift)[1, 0] == 1
+    img = np.array([[1], [0], [0]], dtype=np.uint8)  # (1 + 2) >> 2 = 0 (1/4 rounds down)
+    assert model.blur_vertical(img, k, shift)[1, 0] == 0
+
+
+def test_blur_saturates() -> None:
+    img = np.full((3, 3), 255, dtype=np.uint8)
+    assert model.blur_vertical(img, (4095, 4095, 4095), 0)[1, 1] == 255
+
+
+def test_blur_frame_smaller_than_kernel_is_dark() -> None:
+    img = np.full((6, 20), 200, dtype=np.uint8)
+    assert not model.blur(img, model.kernel_from_sigma(2.0, 7), 10).any()
+
+
+def test_weight_modes() -> None:
+    b = np.array([[0, 9, 10, 11, 255]], dtype=np.uint8)
+    assert model.weight(b, 10, spec.WeightMode.SUBPIXEL).tolist() == [[0, 0, 0, 1, 245]]
+    assert model.weight(b, 10, spec.WeightMode.BINARY).tolist() == [[0, 0, 1, 1, 1]]
+
+
+def test_positions_hand_computed() -> None:
+    # weights 1, 3 at rows 4, 5: S0 = 4, S1 = 19; (19*64 + 2) // 4 = 304 = 4.75 px
+    assert model.positions_from_sums([4], [19], 0).tolist() == [304]
+    # rounding half up: S0 = 3, S1 = 1 -> (64 + 1) // 3 = 21 (21.33); S0 = 2, S1 = 1 -> 32
+    assert model.positions_from_sums([3, 2], [1, 1], 0).tolist() == [21, 32]
+    # below min_weight, and zero weight with min_weight 0: sentinel
+    assert model.positions_from_sums([4, 0], [19, 0], 5).tolist() == [spec.POS_NO_RETURN] * 2
+    assert model.positions_from_sums([0], [0], 0).tolist() == [spec.POS_NO_RETURN]
+
+
+def test_largest_position_fits() -> None:
+    s0 = np.array([1]) * spec.WEIGHT_MAX
+    pos = model.positions_from_sums(s0, s0 * (spec.MAX_WIDTH - 1), 0)
+    assert pos[0] == (spec.MAX_WIDTH - 1) * spec.POS_SCALE < spec.POS_NO_RETURN
+
+
+def test_strongest_segment_hand_computed() -> None:
+    w = np.zeros((12, 1), dtype=np.uint8)
+    w[1:3, 0] = [5, 5]  # run A: S0 10
+    w[6:9, 0] = [2, 9, 2]  # run B: S0 13, centred on row 7
+    w[10, 0] = 13  # run C: S0 13 too, but later: the first maximum wins
+    s0, s1 = model.strongest_segment_sums(w, axis=0)
+    assert (s0[0], s1[0]) == (13, 2 * 6 + 9 * 7 + 2 * 8)
+    s0_all, s1_all = model.centroid_sums(w, axis=0)
+    assert s0_all[0] == 36
+
+
+def test_process_two_lines_strongest_vs_all() -> None:
+    h, w = 40, 16
+    frame = np.zeros((h, w), dtype=np.uint8)
+    frame[10, :] = 250  # the laser
+    frame[30, :] = 120  # a weaker reflection
+    cfg = dict(kernel=(1, 2, 1), shift=2, threshold=20, min_weight=1)
+    strong = model.process(rgb(frame), model.Config(segment_mode=spec.SegmentMode.STRONGEST, **cfg))
+    every = model.process(rgb(frame), model.Config(segment_mode=spec.SegmentMode.ALL, **cfg))
+    inner = slice(1, w - 1)
+    assert np.all(strong.columns[inner] == 10 * spec.POS_SCALE)
+    # all segments: laser rows 9..11 weigh 43+105+43 = 191, reflection rows 29..31 weigh 10+40+10 = 60, so
+    # S1 = 191*10 + 60*30 = 3710 and the position is dragged to (3710*64 + 125) // 251 = 946 (14.78 px)
+    assert np.all(every.columns[inner] == 946)
+    assert strong.columns[0] == strong.columns[-1] == spec.POS_NO_RETURN  # border band
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# properties
+
+
+@st.composite
+def frames(draw: st.DrawFn, max_side: int = 24) -> np.ndarray:
+    h = draw(st.integers(1, max_side))
+    w = draw(st.integers(1, max_side))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    kind = draw(st.sampled_from(["noise", "binary", "line"]))
+    if kind == "noise":
+        return rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    if kind == "binary":
+        return (rng.random((h, w, 3)) > 0.7).astype(np.uint8) * 255
+    rows = np.arange(h)[:, None]
+    centre = rng.uniform(0, h - 1, size=(1, w))
+    img = 255 * np.exp(-((rows - centre) ** 2) / (2 * rng.uniform(0.5, 3) ** 2)) + rng.normal(0, 3, (h, w))
+    return rgb(np.clip(img, 0, 255).astype(np.uint8))
+
+
+@st.composite
+def configs(draw: st.DrawFn) -> model.Config:
+    taps = draw(st.sampled_from(range(3, 16, 2)))
+    common = dict(
+        threshold=draw(st.integers(0, 255)),
+        min_weight=draw(st.integers(0, 300)),
+        channel_weights=tuple(draw(st.lists(st.integers(0, 256), min_size=3, max_size=3))),
+        weight_mode=draw(st.sampled_from(list(spec.WeightMode))),
+        segment_mode=draw(st.sampled_from(list(spec.SegmentMode))),
+    )
+    if draw(st.booleans()):
+        half = draw(st.lists(st.integers(0, spec.COEF_MAX), min_size=taps // 2 + 1, max_size=taps // 2 + 1))
+        return model.Config(kernel=half[:0:-1] + half, shift=draw(st.integers(0, spec.SHIFT_MAX)), **common)
+    return model.Config.from_sigma(draw(st.floats(0.2, 6)), taps, shift=draw(st.integers(6, 11)), **common)
+
+
+@settings(max_examples=300, deadline=None)
+@given(frame=frames(), config=configs())
+def test_fast_model_equals_plain_spec(frame: np.ndarray, config: model.Config) -> None:
+    assert model.process(frame, config) == model.process_reference(frame, config)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frame=frames(max_side=16), config=configs(), dy=st.integers(0, 5), dx=st.integers(0, 5))
+def test_centroid_shift_invariance(frame: np.ndarray, config: model.Config, dy: int, dx: int) -> None:
+    """Moving the scene by whole pixels on a dark canvas moves every position by exactly as much."""
+    h, w = frame.shape[:2]
+    m = config.taps  # margin wider than the border band, so no lit pixel meets the frame edge
+    cfg = model.Config(**{**config.__dict__, "threshold": max(config.threshold, 1)})  # dark pixels stay unlit
+
+    def placed(oy: int, ox: int) -> np.ndarray:
+        canvas = np.zeros((h + 2 * m + 5, w + 2 * m + 5, 3), dtype=np.uint8)
+        canvas[m + oy : m + oy + h, m + ox : m + ox + w] = frame
+        return canvas
+
+    a, b = model.process(placed(0, 0), cfg), model.process(placed(dy, dx), cfg)
+    for pa, pb, d, n in ((a.columns, b.columns, dy, dx), (a.rows, b.rows, dx, dy)):
+        moved = pb[n:]
+        src = pa[: len(pa) - n]
+        valid = src != spec.POS_NO_RETURN
+        assert np.array_equal(moved[valid], src[valid] + d * spec.POS_SCALE)
+        assert np.all(moved[~valid] == spec.POS_NO_RETURN)
+
+
+@given(h=st.integers(1, 40), w=st.integers(1, 40), level=st.integers(0, 255), config=configs())
+def test_sentinel_when_dark(h: int, w: int, level: int, config: model.Config) -> None:
+    cfg = model.Config(**{**config.__dict__, "threshold": 255, "weight_mode": spec.WeightMode.SUBPIXEL})
+    out = model.process(np.full((h, w, 3), level, dtype=np.uint8), cfg)
+    assert np.all(out.columns == spec.POS_NO_RETURN) and np.all(out.rows == spec.POS_NO_RETURN)
+    assert out.columns.shape == (w,) and out.rows.shape == (h,)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    main_row=st.integers(8, 20), second_row=st.integers(28, 40), main=st.integers(200, 255),
+    ratio=st.floats(0.2, 0.8), width=st.integers(8, 30),
+)
+def test_strongest_segment_rejects_weaker_second_line(
+    main_row: int, second_row: int, main: int, ratio: float, width: int
+) -> None:
+    img = np.zeros((48, width), dtype=np.uint8)
+    img[main_row, :] = main
+    img[second_row, :] = int(main * ratio)
+    cfg = model.Config.from_sigma(1.0, 5, threshold=10, min_weight=1)
+    alone = np.zeros_like(img)
+    alone[main_row, :] = main
+    with_reflection = model.process(rgb(img), cfg)
+    without = model.process(rgb(alone), cfg)
+    assert np.array_equal(with_reflection.columns, without.columns)
+    assert np.any(with_reflection.columns != spec.POS_NO_RETURN)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# bad input
+
+
+@pytest.mark.parametrize(
+    "frame, message",
+    [
+        (np.zeros((4, 4), dtype=np.uint8), "shape"),
+        (np.zeros((4, 4, 4), dtype=np.uint8), "shape"),
+        (np.zeros((4, 4, 3), dtype=np.float32), "dtype"),
+        (np.zeros((0, 4, 3), dtype=np.uint8), "0"),
+        (np.zeros((481, 4, 3), dtype=np.uint8), "640x480"),
+        (np.zeros((4, 641, 3), dtype=np.uint8), "640x480"),
+        ([[1, 2, 3]], "numpy array"),
+    ],
+)
+def test_bad_frames(frame: object, message: str) -> None:
+    with pytest.raises(FrameError, match=message):
+        model.process(frame)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"threshold": 256}, "threshold"),
+        ({"threshold": -1}, "threshold"),
+        ({"min_weight": -1}, "min_weight"),
+        ({"min_weight": 1 << 18}, "min_weight"),
+        ({"channel_weights": (257, 0, 0)}, "channel_weights"),
+        ({"channel_weights": (1, 2)}, "channel_weights"),
+        ({"kernel": (1, 2, 3)}, "symmetric"),
+        ({"kernel": (1, 2, 2, 1)}, "odd"),
+        ({"kernel": (1, 4096, 1)}, "coefficients"),
+        ({"shift": 16}, "shift"),
+        ({"weight_mode": 7}, "weight_mode"),
+        ({"segment_mode": 3}, "segment_mode"),
+    ],
+)
+def test_bad_config(kwargs: dict, message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        model.Config(**kwargs)
+
+
+def test_padded_config_runs_same_filter_with_wider_border() -> None:
+    cfg = model.Config.from_sigma(1.0, 3, threshold=5, min_weight=1)
+    wide = cfg.padded(7)
+    assert wide.kernel == (0, 0) + cfg.kernel + (0, 0)
+    img = np.zeros((30, 30), dtype=np.uint8)
+    img[15, :] = 200
+    a, b = model.process(rgb(img), cfg), model.process(rgb(img), wide)
+    assert np.array_equal(a.columns[3:-3], b.columns[3:-3])
+    assert np.all(b.columns[:3] == spec.POS_NO_RETURN) and a.columns[1] != spec.POS_NO_RETURN
+    with pytest.raises(ConfigError, match="does not fit"):
+        wide.padded(5)
