@@ -215,7 +215,7 @@ def intensity(frame: np.ndarray, channel_weights: Sequence[int] = spec.DEFAULT_C
     one = 1 << spec.INTENSITY_SHIFT
     for i, w in enumerate((wr, wg, wb)):
         if w == one and (wr + wg + wb) == one:  # a single channel passes through unchanged
-            return np.ascontiguousarray(frame[:, :, i])
+            return cv2.extractChannel(frame, i) if frame.size > 12 else np.ascontiguousarray(frame[:, :, i])
     acc = frame[:, :, 0].astype(np.int32) * wr
     acc += frame[:, :, 1].astype(np.int32) * wg
     acc += frame[:, :, 2].astype(np.int32) * wb
@@ -266,9 +266,12 @@ def _pass(img: np.ndarray, kernel: Sequence[int], shift: int, axis: int) -> np.n
     h = len(kernel) // 2
     if _fast_pass_is_exact(kernel, shift):
         k = (np.asarray(kernel, dtype=np.float32) / np.float32(1 << shift)).reshape(-1, 1)
-        one = np.ones((1, 1), dtype=np.float32)
-        kx, ky = (one, k) if axis == 0 else (k, one)
-        out = cv2.sepFilter2D(img, cv2.CV_8U, kx, ky, delta=0.25 / (1 << shift), borderType=cv2.BORDER_CONSTANT)
+        delta = 0.25 / (1 << shift)
+        if axis == 0:
+            one = np.ones((1, 1), dtype=np.float32)
+            out = cv2.sepFilter2D(img, cv2.CV_8U, one, k, delta=delta, borderType=cv2.BORDER_CONSTANT)
+        else:  # a one-row filter2D is the faster horizontal filter here, and rounds the same way
+            out = cv2.filter2D(img, cv2.CV_8U, k.reshape(1, -1), delta=delta, borderType=cv2.BORDER_CONSTANT)
         return _zero_band(out, h, axis)
     k = np.asarray(kernel, dtype=np.float32)
     one = np.ones(1, dtype=np.float32)
@@ -298,25 +301,35 @@ def weight(
     """Per-pixel weight as uint8: ``max(0, B - t)`` (sub-pixel) or ``B >= t`` (binary)."""
     if spec.WeightMode(mode) is spec.WeightMode.BINARY:
         return (blurred >= threshold).astype(np.uint8)
-    # max(B, t) - t never wraps in uint8 and equals max(0, B - t).  (cv2.subtract would be as fast, but OpenCV
-    # takes a 1x1..4x1 array for a scalar, which breaks one-pixel frames.)
+    # cv2.subtract saturates at 0, which is exactly max(0, B - t); OpenCV would take a 1x1..4x1 array for a
+    # scalar, so tiny frames use max(B, t) - t, which never wraps in uint8.
+    if blurred.size > 4:
+        return cv2.subtract(blurred, int(threshold))
     t = np.uint8(threshold)
     return np.maximum(blurred, t) - t
 
 
 def centroid_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(S0, S1)`` per column (``axis=0``, index = row) or per row (``axis=1``, index = column), int64.
+    """``(S0, S1)`` per column (``axis=0``, index = row) or per row (``axis=1``, index = column), int64."""
+    return _sums(w, w.astype(np.float32), axis)
 
-    ``S1`` is a float32 matrix product when every partial sum is an integer below 2**24 (bounded by
-    ``max(S0) * (n - 1)``), which is exact and BLAS-fast; otherwise float64, exact for any frame.
+
+def _sums(w: np.ndarray, wf: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Both sums as one float32 matrix product with ``[1, index]``.
+
+    float32 is exact while every partial sum is an integer below 2**24: always for S0 (< 2**18), and for S1
+    while ``max(S0) * (n - 1)`` is; a frame past that (bright almost everywhere) is redone in float64.
     """
     n = w.shape[axis]
-    s0 = cv2.reduce(w, axis, cv2.REDUCE_SUM, dtype=cv2.CV_32S).reshape(-1).astype(np.int64)
-    dtype = np.float32 if int(s0.max(initial=0)) * max(n - 1, 0) < (1 << 24) else np.float64
-    wf = w.astype(dtype)
-    idx = np.arange(n, dtype=dtype)
-    s1 = idx @ wf if axis == 0 else wf @ idx
-    return s0, s1.astype(np.int64)
+    basis = np.ones((2, n), dtype=np.float32)
+    basis[1] = np.arange(n, dtype=np.float32)
+    both = basis @ wf if axis == 0 else (wf @ basis.T).T
+    s0 = both[0].astype(np.int64)
+    if int(s0.max(initial=0)) * max(n - 1, 0) >= (1 << 24):
+        idx = np.arange(n, dtype=np.float64)
+        wd = w.astype(np.float64)
+        return s0, (idx @ wd if axis == 0 else wd @ idx).astype(np.int64)
+    return s0, both[1].astype(np.int64)
 
 
 def _run_starts_per_line(w: np.ndarray, axis: int) -> np.ndarray:
@@ -333,7 +346,9 @@ def _run_starts_per_line(w: np.ndarray, axis: int) -> np.ndarray:
     return cv2.reduce(starts, axis, cv2.REDUCE_SUM, dtype=cv2.CV_32S).reshape(-1)
 
 
-def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+def strongest_segment_sums(
+    w: np.ndarray, axis: int, wf: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Like :func:`centroid_sums` but only over the run of ``w > 0`` with the largest ``S0`` per line.
 
     The gateware keeps a running run and the best run per column and replaces the best only on a strictly
@@ -341,7 +356,7 @@ def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.nda
     with at most one run is its own strongest segment, so only lines with several runs (few, on real frames)
     take the slower run analysis.
     """
-    s0, s1 = centroid_sums(w, axis)
+    s0, s1 = _sums(w, w.astype(np.float32) if wf is None else wf, axis)
     multi = np.flatnonzero(_run_starts_per_line(w, axis) > 1)
     if len(multi) == 0:
         return s0, s1
@@ -382,11 +397,24 @@ def process(frame: np.ndarray, config: Config | None = None) -> Positions:
     """The whole pipeline on one RGB888 frame: column and row positions in Q10.6."""
     config = config or Config()
     img = intensity(frame, config.channel_weights)
-    b = blur(img, config.kernel, config.shift)
-    w = weight(b, config.threshold, config.weight_mode)
-    sums = strongest_segment_sums if config.segment_mode is spec.SegmentMode.STRONGEST else centroid_sums
-    cols = positions_from_sums(*sums(w, axis=0), config.min_weight)
-    rows = positions_from_sums(*sums(w, axis=1), config.min_weight)
+    k, s = config.kernel, config.shift
+    h = len(k) // 2
+    if config.weight_mode is spec.WeightMode.SUBPIXEL and _fast_pass_is_exact(k, s) and sum(k) <= (1 << s):
+        # The horizontal pass can never exceed 255 here, so subtracting the threshold inside the filter's
+        # delta gives max(0, B - t) straight from OpenCV's saturating output: one pass less over the frame.
+        v = _pass(img, k, s, axis=0)
+        kh = (np.asarray(k, dtype=np.float32) / np.float32(1 << s)).reshape(1, -1)
+        w = cv2.filter2D(v, cv2.CV_8U, kh, delta=0.25 / (1 << s) - config.threshold, borderType=cv2.BORDER_CONSTANT)
+        w = _zero_band(w, h, axis=1)
+    else:
+        w = weight(blur(img, k, s), config.threshold, config.weight_mode)
+    wf = w.astype(np.float32)  # shared by both axes' sums
+    if config.segment_mode is spec.SegmentMode.STRONGEST:
+        col_sums, row_sums = strongest_segment_sums(w, 0, wf), strongest_segment_sums(w, 1, wf)
+    else:
+        col_sums, row_sums = _sums(w, wf, 0), _sums(w, wf, 1)
+    cols = positions_from_sums(*col_sums, config.min_weight)
+    rows = positions_from_sums(*row_sums, config.min_weight)
     return Positions(columns=cols, rows=rows)
 
 
