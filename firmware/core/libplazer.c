@@ -1,0 +1,593 @@
+// SPDX-License-Identifier: MIT
+/*
+ * libplazer: the portable driver core (see include/libplazer.h for the contract).
+ *
+ * Register semantics come from the generated plazer_regs.h (plazer/regmap.py is the source): START arms a
+ * frame and expects exactly plazer_pixel_words(W, H) words at the PIXEL port, the FIFO must never be
+ * written while full (FIFO_LEVEL == FIFO_DEPTH), DONE and the ERRORS bits are sticky write-1-to-clear, and
+ * the IRQ line follows IRQ_EN && (DONE || ERRORS).
+ *
+ * Interrupts: the interrupt handler (plazer_irq_ack) silences the line by clearing CTRL.IRQ_EN rather
+ * than by clearing DONE/ERRORS, so the core still finds every event in the registers; the next START
+ * re-enables it.  The core enables IRQ_EN only together with START, after clearing stale DONE/ERRORS.
+ */
+#ifndef __KERNEL__
+#include <math.h>
+#include <string.h>
+#else
+#include <linux/string.h>
+#endif
+
+#define PLAZER_REGS_NO_MMIO /* all access goes through the io callbacks */
+#include "plazer_regs.h"
+#include "libplazer.h"
+
+/* the uapi / config arrays are sized for the spec's maximum; the map must not exceed it */
+#if PLAZER_MAX_TAPS > PLAZER_MAX_TAPS_ANY
+#error "plazer_regs.h allows more taps than libplazer's arrays hold"
+#endif
+
+#define PLAZER_ALL_ERRORS                                                                            \
+	(PLAZER_ERRORS_UNMAPPED_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK | PLAZER_ERRORS_START_BUSY_MASK | \
+	 PLAZER_ERRORS_BAD_CONFIG_MASK | PLAZER_ERRORS_PIXEL_IDLE_MASK |                               \
+	 PLAZER_ERRORS_FIFO_OVERFLOW_MASK | PLAZER_ERRORS_FRAMING_MASK)
+
+/* Polls of a full FIFO or of STATUS between waits, before a wait hook that reports 0 us counts as 1 us. */
+#define PLAZER_POLL_SLICE_US 100u
+/* Spec limits that plazer_regs.h does not carry as constants (plazer/spec.py). */
+#define PLAZER_CHANNEL_WEIGHT_MAX 256u
+#define PLAZER_COEF_MAX ((1u << PLAZER_COEF0_VALUE_SIZE) - 1u)
+#define PLAZER_MIN_TAPS 3u
+#define PLAZER_KERNEL_SHIFT_MIN 6u  /* spec.KERNEL_SHIFT_MIN */
+#define PLAZER_KERNEL_SHIFT_MAX 11u /* spec.KERNEL_SHIFT_MAX = COEF_BITS - 1 */
+
+static uint32_t rd(const struct plazer_dev *dev, uint32_t addr)
+{
+	return dev->io.read32(dev->io.ctx, addr);
+}
+
+static void wr(const struct plazer_dev *dev, uint32_t addr, uint32_t value)
+{
+	dev->io.write32(dev->io.ctx, addr, value);
+}
+
+const char *plazer_strerror(int err)
+{
+	switch (err) {
+	case PLAZER_OK:
+		return "success";
+	case PLAZER_E_INVAL:
+		return "invalid argument";
+	case PLAZER_E_NODEV:
+		return "no PLazeR device (ID register mismatch)";
+	case PLAZER_E_VERSION:
+		return "unsupported register map version";
+	case PLAZER_E_TIMEOUT:
+		return "timed out waiting for the device";
+	case PLAZER_E_BUSY:
+		return "device busy";
+	case PLAZER_E_HW:
+		return "device reported an error";
+	case PLAZER_E_STATE:
+		return "call out of order";
+	case PLAZER_E_RANGE:
+		return "value outside the device's capabilities";
+	case PLAZER_E_INTR:
+		return "interrupted";
+	case PLAZER_E_IO:
+		return "wait hook failed";
+	default:
+		return "unknown error";
+	}
+}
+
+/*
+ * One wait through the hook.  *elapsed accumulates the time waited; a hook that returns without sleeping
+ * still advances it by 1 us so every loop in the core terminates.
+ */
+static int plazer_wait_once(struct plazer_dev *dev, uint32_t max_us, uint32_t *elapsed, uint32_t *events)
+{
+	uint32_t waited = 0, ev = 0;
+	int err = 0;
+
+	if (dev->io.wait)
+		err = dev->io.wait(dev->io.ctx, max_us, &waited, &ev);
+	if (err)
+		return err == PLAZER_E_INTR ? PLAZER_E_INTR : PLAZER_E_IO;
+	if (waited == 0)
+		waited = 1;
+	*elapsed = (*elapsed > 0xffffffffu - waited) ? 0xffffffffu : *elapsed + waited;
+	if (events)
+		*events |= ev;
+	return PLAZER_OK;
+}
+
+int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io)
+{
+	uint32_t id, ver, caps, depth;
+
+	if (!dev || !io || !io->read32 || !io->write32)
+		return PLAZER_E_INVAL;
+	memset(dev, 0, sizeof(*dev));
+	dev->io = *io;
+
+	id = rd(dev, PLAZER_ID_ADDR);
+	if (id != PLAZER_ID_MAGIC)
+		return PLAZER_E_NODEV;
+	ver = rd(dev, PLAZER_VERSION_ADDR);
+	if (plazer_version_major_extract(ver) != PLAZER_SPEC_VERSION_MAJOR)
+		return PLAZER_E_VERSION;
+	caps = rd(dev, PLAZER_CAPS_ADDR);
+	depth = rd(dev, PLAZER_FIFO_DEPTH_ADDR) & PLAZER_FIFO_DEPTH_VALUE_MASK;
+
+	dev->info.id = id;
+	dev->info.version = ver;
+	dev->info.version_major = plazer_version_major_extract(ver);
+	dev->info.version_minor = plazer_version_minor_extract(ver);
+	dev->info.max_width = plazer_caps_max_width_extract(caps);
+	dev->info.max_height = plazer_caps_max_height_extract(caps);
+	dev->info.taps = plazer_caps_taps_extract(caps);
+	dev->info.fifo_depth = depth;
+	/* a capability the results windows or the kernel registers cannot hold means a broken bitstream */
+	if (dev->info.max_width < 1 || dev->info.max_width > PLAZER_MAX_WIDTH ||
+	    dev->info.max_height < 1 || dev->info.max_height > PLAZER_MAX_HEIGHT ||
+	    dev->info.taps < PLAZER_MIN_TAPS || dev->info.taps > PLAZER_MAX_TAPS ||
+	    dev->info.taps % 2 == 0 || depth == 0)
+		return PLAZER_E_RANGE;
+
+	/* leave it idle: drop a frame a previous user left armed, forget stale events, interrupts off */
+	dev->control = rd(dev, PLAZER_CTRL_ADDR) &
+		       (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
+	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
+		wr(dev, PLAZER_CTRL_ADDR, dev->control | PLAZER_CTRL_ABORT_MASK);
+	else
+		wr(dev, PLAZER_CTRL_ADDR, dev->control);
+	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ALL_ERRORS);
+	dev->probed = 1;
+	return PLAZER_OK;
+}
+
+int plazer_config_default(struct plazer_config *cfg, uint32_t width, uint32_t height)
+{
+	/* kernel_from_sigma(1.5, 7, 10): fixed here so the kernel module needs no floating point */
+	static const uint32_t k[7] = { 38, 114, 222, 276, 222, 114, 38 };
+	unsigned int i;
+
+	if (!cfg)
+		return PLAZER_E_INVAL;
+	memset(cfg, 0, sizeof(*cfg));
+	cfg->width = width;
+	cfg->height = height;
+	cfg->threshold = PLAZER_THRESHOLD_VALUE_RESET;
+	cfg->min_weight = PLAZER_MIN_WEIGHT_VALUE_RESET;
+	cfg->channel_weights[0] = PLAZER_CHANNEL_WEIGHTS_R_RESET;
+	cfg->channel_weights[1] = PLAZER_CHANNEL_WEIGHTS_G_RESET;
+	cfg->channel_weights[2] = PLAZER_CHANNEL_WEIGHTS_B_RESET;
+	cfg->taps = 7;
+	for (i = 0; i < 7; i++)
+		cfg->coef[i] = k[i];
+	cfg->shift = PLAZER_COEF_SHIFT_VALUE_RESET;
+	cfg->weight_mode = PLAZER_CTRL_WEIGHT_MODE_RESET;
+	cfg->segment_mode = PLAZER_CTRL_SEGMENT_MODE_RESET;
+	return PLAZER_OK;
+}
+
+int plazer_config_check(const struct plazer_info *info, const struct plazer_config *cfg)
+{
+	uint32_t i;
+
+	if (!info || !cfg)
+		return PLAZER_E_INVAL;
+	if (cfg->width < 1 || cfg->height < 1 || cfg->threshold > PLAZER_THRESHOLD_VALUE_MASK ||
+	    cfg->min_weight > PLAZER_MIN_WEIGHT_VALUE_MASK || cfg->shift > PLAZER_COEF_SHIFT_VALUE_MASK ||
+	    cfg->weight_mode > 1 || cfg->segment_mode > 1)
+		return PLAZER_E_INVAL;
+	for (i = 0; i < 3; i++)
+		if (cfg->channel_weights[i] > PLAZER_CHANNEL_WEIGHT_MAX)
+			return PLAZER_E_INVAL;
+	if (cfg->taps < PLAZER_MIN_TAPS || cfg->taps > PLAZER_MAX_TAPS || cfg->taps % 2 == 0)
+		return PLAZER_E_INVAL;
+	for (i = 0; i < cfg->taps; i++)
+		if (cfg->coef[i] > PLAZER_COEF_MAX || cfg->coef[i] != cfg->coef[cfg->taps - 1 - i])
+			return PLAZER_E_INVAL;
+	/* valid for the spec, but does this device instance take it? */
+	if (cfg->width > info->max_width || cfg->height > info->max_height || cfg->taps > info->taps)
+		return PLAZER_E_RANGE;
+	return PLAZER_OK;
+}
+
+int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
+{
+	uint32_t half, d, cw, ctrl;
+	int err;
+
+	if (!dev || !cfg)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	err = plazer_config_check(&dev->info, cfg);
+	if (err)
+		return err;
+	if (dev->in_frame || (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK))
+		return PLAZER_E_BUSY;
+
+	wr(dev, PLAZER_FRAME_WIDTH_ADDR, cfg->width);
+	wr(dev, PLAZER_FRAME_HEIGHT_ADDR, cfg->height);
+	wr(dev, PLAZER_THRESHOLD_ADDR, cfg->threshold);
+	wr(dev, PLAZER_MIN_WEIGHT_ADDR, cfg->min_weight);
+	cw = plazer_channel_weights_r_replace(0, cfg->channel_weights[0]);
+	cw = plazer_channel_weights_g_replace(cw, cfg->channel_weights[1]);
+	cw = plazer_channel_weights_b_replace(cw, cfg->channel_weights[2]);
+	wr(dev, PLAZER_CHANNEL_WEIGHTS_ADDR, cw);
+	wr(dev, PLAZER_COEF_SHIFT_ADDR, cfg->shift);
+	/* COEFd = tap at distance d from the centre; a shorter kernel is zero padded to the device's taps */
+	half = cfg->taps / 2;
+	for (d = 0; d < PLAZER_N_COEF; d++)
+		wr(dev, PLAZER_COEF0_ADDR + 4u * d, d <= half ? cfg->coef[half + d] : 0u);
+	ctrl = plazer_ctrl_weight_mode_replace(0, cfg->weight_mode);
+	ctrl = plazer_ctrl_segment_mode_replace(ctrl, cfg->segment_mode);
+	wr(dev, PLAZER_CTRL_ADDR, ctrl);
+	dev->control = ctrl;
+	/* a frame armed by someone else between our BUSY check and the writes would drop them */
+	if (rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ERRORS_BUSY_WRITE_MASK) {
+		wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ERRORS_BUSY_WRITE_MASK);
+		return PLAZER_E_BUSY;
+	}
+	dev->cfg = *cfg;
+	dev->configured = 1;
+	return PLAZER_OK;
+}
+
+int plazer_set_irq(struct plazer_dev *dev, int enable)
+{
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	dev->irq_enabled = enable ? 1 : 0;
+	if (!dev->in_frame)
+		wr(dev, PLAZER_CTRL_ADDR, dev->control);
+	return PLAZER_OK;
+}
+
+int plazer_frame_begin(struct plazer_dev *dev)
+{
+	uint32_t ctrl, errs;
+
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->probed || !dev->configured || dev->in_frame)
+		return PLAZER_E_STATE;
+	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
+		return PLAZER_E_BUSY;
+	/* events of earlier frames were reported then; clear them so they cannot end or fail this one */
+	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ALL_ERRORS);
+	ctrl = dev->control | PLAZER_CTRL_START_MASK;
+	if (dev->irq_enabled)
+		ctrl |= PLAZER_CTRL_IRQ_EN_MASK;
+	wr(dev, PLAZER_CTRL_ADDR, ctrl);
+	errs = rd(dev, PLAZER_ERRORS_ADDR);
+	if (errs & (PLAZER_ERRORS_BAD_CONFIG_MASK | PLAZER_ERRORS_START_BUSY_MASK)) {
+		wr(dev, PLAZER_CTRL_ADDR, dev->control);
+		return PLAZER_E_HW;
+	}
+	dev->pushed = 0;
+	dev->partial = 0;
+	dev->in_frame = 1;
+	return PLAZER_OK;
+}
+
+/* Write n whole words, never more than the FIFO has room for. */
+static int plazer_push_words(struct plazer_dev *dev, const uint32_t *words, uint32_t n)
+{
+	uint32_t room = 0, elapsed = 0, level, i = 0;
+	/* a frame's words drain at one pixel per clock; 100 ms without room means the pipeline is stuck */
+	const uint32_t stuck_us = 100000u;
+	int err;
+
+	while (i < n) {
+		if (room == 0) {
+			level = rd(dev, PLAZER_FIFO_LEVEL_ADDR) & PLAZER_FIFO_LEVEL_VALUE_MASK;
+			room = level < dev->info.fifo_depth ? dev->info.fifo_depth - level : 0;
+			if (room == 0) {
+				if (rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ALL_ERRORS)
+					return PLAZER_E_HW;
+				if (elapsed >= stuck_us)
+					return PLAZER_E_TIMEOUT;
+				err = plazer_wait_once(dev, 0, &elapsed, NULL);
+				if (err)
+					return err;
+				continue;
+			}
+		}
+		wr(dev, PLAZER_PIXEL_ADDR, words[i++]);
+		room--;
+	}
+	return PLAZER_OK;
+}
+
+int plazer_push_pixels(struct plazer_dev *dev, const uint8_t *rgb, uint32_t npixels)
+{
+	uint32_t total, bytes, i, fill, word, nwords, batch[16];
+	int err;
+
+	if (!dev || (!rgb && npixels))
+		return PLAZER_E_INVAL;
+	if (!dev->in_frame)
+		return PLAZER_E_STATE;
+	total = dev->cfg.width * dev->cfg.height * PLAZER_PIXEL_BYTES;
+	if (npixels > (total - dev->pushed) / PLAZER_PIXEL_BYTES)
+		return PLAZER_E_INVAL; /* more pixels than the frame has */
+	bytes = npixels * PLAZER_PIXEL_BYTES;
+	i = 0;
+	/* top up a word left incomplete by the previous call */
+	fill = dev->pushed % 4u;
+	word = dev->partial;
+	while (fill && fill < 4u && i < bytes) {
+		word |= (uint32_t)rgb[i++] << (8u * fill);
+		fill++;
+	}
+	if (fill == 4u) {
+		err = plazer_push_words(dev, &word, 1);
+		if (err)
+			return err;
+		word = 0;
+		fill = 0;
+	}
+	/* whole words, batched so the FIFO-room check is amortised */
+	nwords = 0;
+	while (bytes - i >= 4u) {
+		batch[nwords++] = (uint32_t)rgb[i] | (uint32_t)rgb[i + 1] << 8 | (uint32_t)rgb[i + 2] << 16 |
+				  (uint32_t)rgb[i + 3] << 24;
+		i += 4u;
+		if (nwords == 16u) {
+			err = plazer_push_words(dev, batch, nwords);
+			if (err)
+				return err;
+			nwords = 0;
+		}
+	}
+	if (nwords) {
+		err = plazer_push_words(dev, batch, nwords);
+		if (err)
+			return err;
+	}
+	while (i < bytes) {
+		word |= (uint32_t)rgb[i++] << (8u * fill);
+		fill++;
+	}
+	dev->partial = word;
+	dev->pushed += bytes;
+	return PLAZER_OK;
+}
+
+int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us)
+{
+	uint32_t total, st, errs, events = 0, elapsed = 0, left;
+	int err;
+
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->in_frame)
+		return PLAZER_E_STATE;
+	total = dev->cfg.width * dev->cfg.height * PLAZER_PIXEL_BYTES;
+	if (dev->pushed != total)
+		return PLAZER_E_STATE; /* the frame is incomplete: push the rest or plazer_abort() */
+	if (dev->pushed % 4u) {
+		err = plazer_push_words(dev, &dev->partial, 1); /* the last word, zero padded */
+		if (err)
+			return err;
+		dev->partial = 0;
+		dev->pushed += 4u - dev->pushed % 4u;
+	}
+	for (;;) {
+		st = rd(dev, PLAZER_STATUS_ADDR) | events;
+		if (st & PLAZER_STATUS_DONE_MASK)
+			break;
+		if (st & PLAZER_STATUS_ERROR_MASK) {
+			err = PLAZER_E_HW;
+			goto out;
+		}
+		if (elapsed >= timeout_us) {
+			err = PLAZER_E_TIMEOUT;
+			goto out;
+		}
+		left = timeout_us - elapsed;
+		/* with the interrupt, sleep until it comes; without, poll in slices */
+		err = plazer_wait_once(dev, dev->irq_enabled ? left : (left < PLAZER_POLL_SLICE_US ? left :
+				       PLAZER_POLL_SLICE_US), &elapsed, &events);
+		if (err)
+			goto out;
+	}
+	errs = rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ALL_ERRORS;
+	err = errs ? PLAZER_E_HW : PLAZER_OK;
+	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	wr(dev, PLAZER_CTRL_ADDR, dev->control);
+	dev->in_frame = 0;
+	return err;
+out:
+	/* the frame stays armed so the caller can plazer_abort() it (or keep waiting: call again) */
+	return err;
+}
+
+int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len, uint32_t timeout_us)
+{
+	int err, err2;
+
+	if (!dev || !rgb)
+		return PLAZER_E_INVAL;
+	if (!dev->configured)
+		return PLAZER_E_STATE;
+	if (len != (size_t)dev->cfg.width * dev->cfg.height * PLAZER_PIXEL_BYTES)
+		return PLAZER_E_INVAL;
+	err = plazer_frame_begin(dev);
+	if (err)
+		return err;
+	err = plazer_push_pixels(dev, rgb, dev->cfg.width * dev->cfg.height);
+	if (!err)
+		err = plazer_frame_end(dev, timeout_us);
+	if (err && dev->in_frame) {
+		err2 = plazer_abort(dev);
+		(void)err2; /* the first error is the one to report */
+	}
+	return err;
+}
+
+static void plazer_unpack(const struct plazer_dev *dev, uint32_t base, uint16_t *out, uint32_t n)
+{
+	uint32_t i, w;
+
+	for (i = 0; i < n; i += 2) {
+		w = rd(dev, base + 2u * i); /* word i/2 at byte offset 4 * (i/2) */
+		out[i] = (uint16_t)(w & 0xffffu);
+		if (i + 1 < n)
+			out[i + 1] = (uint16_t)(w >> 16);
+	}
+}
+
+int plazer_read_results(struct plazer_dev *dev, uint16_t *cols, uint32_t n_cols, uint16_t *rows,
+			uint32_t n_rows)
+{
+	if (!dev || (n_cols && !cols) || (n_rows && !rows))
+		return PLAZER_E_INVAL;
+	if (!dev->probed || !dev->configured)
+		return PLAZER_E_STATE;
+	if (dev->in_frame)
+		return PLAZER_E_BUSY;
+	/* the windows hold one frame of the configured size; more entries than that is a caller bug */
+	if (n_cols > dev->cfg.width || n_rows > dev->cfg.height)
+		return PLAZER_E_INVAL;
+	plazer_unpack(dev, PLAZER_COLS_ADDR, cols, n_cols);
+	plazer_unpack(dev, PLAZER_ROWS_ADDR, rows, n_rows);
+	return PLAZER_OK;
+}
+
+int plazer_read_status(struct plazer_dev *dev, struct plazer_status *st)
+{
+	if (!dev || !st)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	st->status = rd(dev, PLAZER_STATUS_ADDR);
+	st->errors = rd(dev, PLAZER_ERRORS_ADDR);
+	st->frame_count = rd(dev, PLAZER_FRAME_COUNT_ADDR);
+	st->cycles = rd(dev, PLAZER_CYCLES_ADDR);
+	st->stall_cycles = rd(dev, PLAZER_STALL_CYCLES_ADDR);
+	st->fifo_level = rd(dev, PLAZER_FIFO_LEVEL_ADDR) & PLAZER_FIFO_LEVEL_VALUE_MASK;
+	return PLAZER_OK;
+}
+
+int plazer_read_errors(struct plazer_dev *dev, uint32_t *errors)
+{
+	if (!dev || !errors)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	*errors = rd(dev, PLAZER_ERRORS_ADDR);
+	return PLAZER_OK;
+}
+
+int plazer_clear_errors(struct plazer_dev *dev, uint32_t mask)
+{
+	if (!dev || (mask & ~PLAZER_ALL_ERRORS))
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	wr(dev, PLAZER_ERRORS_ADDR, mask);
+	return PLAZER_OK;
+}
+
+int plazer_abort(struct plazer_dev *dev)
+{
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	wr(dev, PLAZER_CTRL_ADDR, dev->control | PLAZER_CTRL_ABORT_MASK);
+	/* pixels already in flight may still flag errors; the next frame_begin clears them */
+	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	dev->in_frame = 0;
+	dev->pushed = 0;
+	dev->partial = 0;
+	return (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK) ? PLAZER_E_HW : PLAZER_OK;
+}
+
+int plazer_soft_reset(struct plazer_dev *dev)
+{
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	wr(dev, PLAZER_CTRL_ADDR, PLAZER_CTRL_SOFT_RESET_MASK);
+	/* every register is back at its reset value: the configuration must be written again */
+	dev->control = PLAZER_CTRL_RESET & (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
+	dev->configured = 0;
+	dev->in_frame = 0;
+	dev->pushed = 0;
+	dev->partial = 0;
+	if (rd(dev, PLAZER_ID_ADDR) != PLAZER_ID_MAGIC)
+		return PLAZER_E_HW;
+	return (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK) ? PLAZER_E_HW : PLAZER_OK;
+}
+
+uint32_t plazer_irq_ack(const struct plazer_io *io)
+{
+	uint32_t st, ctrl;
+
+	st = io->read32(io->ctx, PLAZER_STATUS_ADDR);
+	if (!(st & PLAZER_STATUS_IRQ_MASK))
+		return 0;
+	/* pulse fields read as 0, so writing back what we read only drops IRQ_EN */
+	ctrl = io->read32(io->ctx, PLAZER_CTRL_ADDR);
+	io->write32(io->ctx, PLAZER_CTRL_ADDR, ctrl & ~PLAZER_CTRL_IRQ_EN_MASK);
+	return st & (PLAZER_STATUS_DONE_MASK | PLAZER_STATUS_ERROR_MASK | PLAZER_STATUS_IRQ_MASK);
+}
+
+#ifndef __KERNEL__
+int plazer_kernel_from_sigma(double sigma, uint32_t taps, uint32_t shift, uint32_t *coef)
+{
+	/* the same operations in the same order as plazer.model.kernel_from_sigma, so the doubles agree */
+	double g[PLAZER_MAX_TAPS_ANY / 2 + 1], sum = 0.0, total, scale;
+	int32_t side[PLAZER_MAX_TAPS_ANY / 2 + 1], centre, acc = 0;
+	uint32_t half, d, i;
+
+	if (!coef || taps < PLAZER_MIN_TAPS || taps > PLAZER_MAX_TAPS_ANY || taps % 2 == 0)
+		return PLAZER_E_INVAL;
+	if (!isfinite(sigma) || !(sigma > 0.0))
+		return PLAZER_E_INVAL;
+	if (shift < PLAZER_KERNEL_SHIFT_MIN || shift > PLAZER_KERNEL_SHIFT_MAX)
+		return PLAZER_E_INVAL;
+	half = taps / 2;
+	for (d = 0; d <= half; d++)
+		g[d] = exp(-(double)(d * d) / (2.0 * sigma * sigma));
+	for (d = 1; d <= half; d++)
+		sum += g[d];
+	total = g[0] + 2.0 * sum;
+	scale = (double)(1u << shift);
+	for (d = 1; d <= half; d++) {
+		side[d] = (int32_t)floor(g[d] / total * scale + 0.5);
+		acc += side[d];
+	}
+	centre = (int32_t)(1u << shift) - 2 * acc;
+	/* rounding a nearly flat kernel can leave the centre below its neighbours (model.py does the same) */
+	while (half && centre < side[1]) {
+		for (d = half; d >= 1; d--)
+			if (side[d] == side[1])
+				break;
+		side[d] -= 1;
+		centre += 2;
+	}
+	if (centre < 0 || (uint32_t)centre > PLAZER_COEF_MAX)
+		return PLAZER_E_RANGE;
+	coef[half] = (uint32_t)centre;
+	for (d = 1; d <= half; d++) {
+		coef[half - d] = (uint32_t)side[d];
+		coef[half + d] = (uint32_t)side[d];
+	}
+	for (i = taps; i < PLAZER_MAX_TAPS_ANY; i++)
+		coef[i] = 0;
+	return PLAZER_OK;
+}
+#endif

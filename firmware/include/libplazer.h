@@ -1,0 +1,156 @@
+/* SPDX-License-Identifier: MIT */
+/*
+ * libplazer: portable C99 driver core for the PLazeR laser-line SoC peripheral.
+ *
+ * The core never allocates, never aborts and never touches hardware directly: every register access goes
+ * through the read32/write32 callbacks of struct plazer_io, and every wait through its wait hook.  That is
+ * what lets the same object code run in the Linux kernel module (readl/writel + a completion), in the
+ * user-space tool (an mmap of /dev/uio* or /dev/mem), in the unit tests (a register-window model) and
+ * linked against the compiled Verilator simulation of the SoC (firmware in the loop).
+ *
+ * Every function returns PLAZER_OK (0) or a negative enum plazer_err value.
+ */
+#ifndef LIBPLAZER_H
+#define LIBPLAZER_H
+
+#ifdef __KERNEL__
+#include <linux/types.h>
+#else
+#include <stddef.h>
+#include <stdint.h>
+#endif
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define PLAZER_MAX_TAPS_ANY 15 /* largest kernel any device may have (spec.MAX_TAPS) */
+
+enum plazer_err {
+	PLAZER_OK = 0,
+	PLAZER_E_INVAL = -1,    /* an argument is out of range or NULL */
+	PLAZER_E_NODEV = -2,    /* the ID register does not hold the PLazeR magic */
+	PLAZER_E_VERSION = -3,  /* register map major version is not the one this core was built for */
+	PLAZER_E_TIMEOUT = -4,  /* the device did not finish in time */
+	PLAZER_E_BUSY = -5,     /* the device is processing a frame */
+	PLAZER_E_HW = -6,       /* the device flagged an error (read them with plazer_read_errors) */
+	PLAZER_E_STATE = -7,    /* call out of order: not probed, not configured, no frame begun */
+	PLAZER_E_RANGE = -8,    /* a value exceeds what this device instance supports (capabilities) */
+	PLAZER_E_INTR = -9,     /* the wait hook was interrupted (e.g. a signal) */
+	PLAZER_E_IO = -10       /* the wait hook failed */
+};
+
+/* Register access and waiting, supplied by the environment. */
+struct plazer_io {
+	uint32_t (*read32)(void *ctx, uint32_t offset);
+	void (*write32)(void *ctx, uint32_t offset, uint32_t value);
+	/*
+	 * Wait until the device interrupts or max_us microseconds have passed, whichever is first.  Store the
+	 * time actually waited in *waited_us (the core's timeouts are sums of these, so a hook that returns
+	 * early without sleeping must report 0 and the core will still reach its timeout by the polling count
+	 * below).  An interrupt handler that had to acknowledge status bits to silence the line reports them
+	 * in *events; they are merged into the status the core sees.  Return 0, or PLAZER_E_INTR/PLAZER_E_IO.
+	 * May be NULL: the core then busy-polls and counts each poll as 1 us.
+	 */
+	int (*wait)(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events);
+	void *ctx;
+};
+
+/* What probe found. */
+struct plazer_info {
+	uint32_t id;
+	uint32_t version;       /* raw version register */
+	uint32_t version_major;
+	uint32_t version_minor;
+	uint32_t max_width;
+	uint32_t max_height;
+	uint32_t taps;          /* taps the device was elaborated for */
+	uint32_t fifo_depth;    /* pixel FIFO entries */
+};
+
+/* Everything a frame is processed with (what plazer.model.Config holds, plus the frame size). */
+struct plazer_config {
+	uint32_t width;
+	uint32_t height;
+	uint32_t threshold;          /* 0..255 */
+	uint32_t min_weight;         /* 0..2^18-1 */
+	uint32_t channel_weights[3]; /* r, g, b; 0..256 */
+	uint32_t taps;               /* odd, 3..device taps; the kernel is zero-padded to the device's taps */
+	uint32_t coef[PLAZER_MAX_TAPS_ANY]; /* full symmetric kernel, coef[0..taps-1] */
+	uint32_t shift;              /* 0..15 */
+	uint32_t weight_mode;        /* 0 sub-pixel, 1 binary (spec.WeightMode) */
+	uint32_t segment_mode;       /* 0 all, 1 strongest (spec.SegmentMode) */
+};
+
+/* Status snapshot for tools and the ioctl. */
+struct plazer_status {
+	uint32_t status;       /* raw status register */
+	uint32_t errors;       /* raw sticky error register */
+	uint32_t frame_count;
+	uint32_t cycles;       /* cycles of the last frame */
+	uint32_t stall_cycles; /* of which the pipeline waited for pixels */
+	uint32_t fifo_level;
+};
+
+struct plazer_dev {
+	struct plazer_io io;
+	struct plazer_info info;
+	struct plazer_config cfg;
+	uint32_t control;      /* mode bits of the control register (what every CTRL write carries) */
+	uint32_t pushed;       /* bytes of the current frame pushed (including those still in partial) */
+	uint32_t partial;      /* bytes of an incomplete pixel-port word, little-endian */
+	uint8_t probed;
+	uint8_t configured;
+	uint8_t in_frame;
+	uint8_t irq_enabled;
+};
+
+const char *plazer_strerror(int err);
+
+/* Check ID and version, read the capabilities, leave the device idle with interrupts off. */
+int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io);
+/* Fill a default configuration for a width x height frame (spec defaults; kernel from sigma 1.5, 7 taps). */
+int plazer_config_default(struct plazer_config *cfg, uint32_t width, uint32_t height);
+/* Check a configuration against the spec and a device's capabilities without touching the device. */
+int plazer_config_check(const struct plazer_info *info, const struct plazer_config *cfg);
+/* Validate against the spec and the device's capabilities, then program every register. */
+int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg);
+int plazer_set_irq(struct plazer_dev *dev, int enable);
+
+/* Frame in pieces (the kernel copies user memory in chunks): begin, push pixels, end (wait + check). */
+int plazer_frame_begin(struct plazer_dev *dev);
+int plazer_push_pixels(struct plazer_dev *dev, const uint8_t *rgb, uint32_t npixels);
+int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us);
+/* The whole frame in one call: rgb holds width*height RGB888 pixels, row-major. */
+int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len, uint32_t timeout_us);
+
+/* Positions of the last finished frame (Q10.6, 0xFFFF = no return); n_cols/n_rows = room in the arrays. */
+int plazer_read_results(struct plazer_dev *dev, uint16_t *cols, uint32_t n_cols, uint16_t *rows,
+			uint32_t n_rows);
+int plazer_read_status(struct plazer_dev *dev, struct plazer_status *st);
+int plazer_read_errors(struct plazer_dev *dev, uint32_t *errors);
+int plazer_clear_errors(struct plazer_dev *dev, uint32_t mask);
+int plazer_abort(struct plazer_dev *dev);
+int plazer_soft_reset(struct plazer_dev *dev);
+
+/*
+ * Interrupt handler body: read the status, acknowledge (W1C) what raised the line, return those bits
+ * (0 if the device did not interrupt).  Touches no core state, so it is safe in hard-IRQ context while a
+ * process-context call is waiting.
+ */
+uint32_t plazer_irq_ack(const struct plazer_io *io);
+
+#ifndef __KERNEL__
+/*
+ * Kernel coefficients from sigma, exactly as plazer.model.kernel_from_sigma computes them (same double
+ * arithmetic, same order of operations, round half up).  Floating point, so not in the kernel module:
+ * the module takes coefficients, the user-space side computes them.
+ */
+int plazer_kernel_from_sigma(double sigma, uint32_t taps, uint32_t shift, uint32_t *coef);
+#endif
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* LIBPLAZER_H */

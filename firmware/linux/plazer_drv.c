@@ -1,0 +1,559 @@
+// SPDX-License-Identifier: GPL-2.0
+/*
+ * PLazeR laser-line processor: platform driver and /dev/plazer misc device.
+ *
+ * The register programming lives in the portable core (firmware/core/libplazer.c, built into this module
+ * unchanged); this file only adapts it to the kernel: readl/writel accessors, an interrupt handler plus a
+ * completion as the core's wait hook, and the ioctl ABI of include/uapi/plazer.h.
+ *
+ * Lifetime: the driver data is reference counted.  Every open file holds a reference, so unbinding the
+ * device while a file is open only marks it gone (under the mutex, after which no register is touched);
+ * the memory is freed when the last file is closed.
+ */
+#include <linux/completion.h>
+#include <linux/delay.h>
+#include <linux/fs.h>
+#include <linux/interrupt.h>
+#include <linux/io.h>
+#include <linux/jiffies.h>
+#include <linux/kref.h>
+#include <linux/miscdevice.h>
+#include <linux/mod_devicetable.h>
+#include <linux/module.h>
+#include <linux/mutex.h>
+#include <linux/of.h>
+#include <linux/platform_device.h>
+#include <linux/slab.h>
+#include <linux/spinlock.h>
+#include <linux/uaccess.h>
+
+#include "libplazer.h"
+#include "plazer.h"
+
+#define PLAZER_CHUNK 4096 /* bytes copied from/to user space per step; multiple of 3 and of 2 below */
+#define PLAZER_CHUNK_PIXELS (PLAZER_CHUNK / 3)
+#define PLAZER_DEFAULT_TIMEOUT_MS 1000
+#define PLAZER_MAX_TIMEOUT_MS 60000
+
+struct plazer_priv {
+	struct kref ref;
+	struct device *dev;
+	void __iomem *base;
+	int irq;
+	struct miscdevice misc;
+	struct mutex lock;           /* serialises every register sequence; protects everything below */
+	struct plazer_dev core;
+	bool gone;                   /* unbound: registers are unmapped, refuse everything */
+	u32 last_width;              /* size of the last finished frame, 0 = none yet */
+	u32 last_height;
+	u8 *bounce;                  /* PLAZER_CHUNK bytes between user memory and the core */
+	struct completion done;      /* completed by the interrupt handler */
+	spinlock_t irq_lock;         /* protects irq_events against the handler */
+	u32 irq_events;              /* status bits the handler acknowledged, not yet seen by the core */
+};
+
+struct plazer_file {
+	struct plazer_priv *priv;
+	struct plazer_config cfg;    /* this file's configuration, applied at the start of each frame */
+	bool configured;
+};
+
+static u32 plazer_read32(void *ctx, u32 offset)
+{
+	struct plazer_priv *priv = ctx;
+
+	return readl(priv->base + offset);
+}
+
+static void plazer_write32(void *ctx, u32 offset, u32 value)
+{
+	struct plazer_priv *priv = ctx;
+
+	writel(value, priv->base + offset);
+}
+
+static int plazer_wait(void *ctx, u32 max_us, u32 *waited_us, u32 *events)
+{
+	struct plazer_priv *priv = ctx;
+	unsigned long t0 = jiffies;
+	unsigned long flags;
+	long left;
+
+	if (max_us == 0) {
+		/* the core only polls (pixel FIFO full): give the pipeline a moment to drain it */
+		usleep_range(10, 20);
+		*waited_us = 10;
+	} else {
+		left = wait_for_completion_interruptible_timeout(&priv->done,
+								 usecs_to_jiffies(max_us));
+		if (left < 0)
+			return PLAZER_E_INTR;
+		*waited_us = jiffies_to_usecs(jiffies - t0);
+	}
+	spin_lock_irqsave(&priv->irq_lock, flags);
+	*events = priv->irq_events;
+	priv->irq_events = 0;
+	spin_unlock_irqrestore(&priv->irq_lock, flags);
+	return 0;
+}
+
+static irqreturn_t plazer_irq(int irq, void *data)
+{
+	struct plazer_priv *priv = data;
+	u32 events = plazer_irq_ack(&priv->core.io);
+
+	if (!events)
+		return IRQ_NONE;
+	spin_lock(&priv->irq_lock);
+	priv->irq_events |= events;
+	spin_unlock(&priv->irq_lock);
+	complete(&priv->done);
+	return IRQ_HANDLED;
+}
+
+static int plazer_errno(int err)
+{
+	switch (err) {
+	case PLAZER_OK:
+		return 0;
+	case PLAZER_E_INVAL:
+	case PLAZER_E_STATE:
+		return -EINVAL;
+	case PLAZER_E_NODEV:
+	case PLAZER_E_VERSION:
+		return -ENODEV;
+	case PLAZER_E_TIMEOUT:
+		return -ETIMEDOUT;
+	case PLAZER_E_BUSY:
+		return -EBUSY;
+	case PLAZER_E_RANGE:
+		return -ERANGE;
+	case PLAZER_E_INTR:
+		return -ERESTARTSYS;
+	default:
+		return -EIO;
+	}
+}
+
+static void plazer_release_priv(struct kref *ref)
+{
+	struct plazer_priv *priv = container_of(ref, struct plazer_priv, ref);
+
+	kfree(priv->bounce);
+	kfree(priv);
+}
+
+static int plazer_open(struct inode *inode, struct file *file)
+{
+	/* misc_open() set private_data to our miscdevice and holds misc_mtx, so remove cannot race us */
+	struct plazer_priv *priv = container_of(file->private_data, struct plazer_priv, misc);
+	struct plazer_file *pf;
+
+	pf = kzalloc(sizeof(*pf), GFP_KERNEL);
+	if (!pf)
+		return -ENOMEM;
+	kref_get(&priv->ref);
+	pf->priv = priv;
+	file->private_data = pf;
+	return nonseekable_open(inode, file);
+}
+
+static int plazer_release(struct inode *inode, struct file *file)
+{
+	struct plazer_file *pf = file->private_data;
+
+	kref_put(&pf->priv->ref, plazer_release_priv);
+	kfree(pf);
+	return 0;
+}
+
+static int plazer_lock(struct plazer_priv *priv, struct file *file)
+{
+	if (file->f_flags & O_NONBLOCK) {
+		if (!mutex_trylock(&priv->lock))
+			return -EAGAIN;
+	} else if (mutex_lock_interruptible(&priv->lock)) {
+		return -ERESTARTSYS;
+	}
+	if (priv->gone) {
+		mutex_unlock(&priv->lock);
+		return -ENODEV;
+	}
+	return 0;
+}
+
+static bool plazer_zero(const void *p, size_t n)
+{
+	return !memchr_inv(p, 0, n);
+}
+
+static long plazer_ioc_configure(struct plazer_file *pf, void __user *arg)
+{
+	struct plazer_ioc_config uc;
+	struct plazer_config cfg;
+	unsigned int i;
+	int err;
+
+	if (copy_from_user(&uc, arg, sizeof(uc)))
+		return -EFAULT;
+	if (!plazer_zero(uc.pad0, sizeof(uc.pad0)) || !plazer_zero(uc.reserved, sizeof(uc.reserved)))
+		return -EINVAL;
+	if (uc.taps > PLAZER_IOC_MAX_TAPS)
+		return -EINVAL;
+	for (i = uc.taps; i < PLAZER_IOC_MAX_TAPS; i++)
+		if (uc.coef[i])
+			return -EINVAL;
+	memset(&cfg, 0, sizeof(cfg));
+	cfg.width = uc.width;
+	cfg.height = uc.height;
+	cfg.threshold = uc.threshold;
+	cfg.min_weight = uc.min_weight;
+	for (i = 0; i < 3; i++)
+		cfg.channel_weights[i] = uc.channel_weights[i];
+	cfg.taps = uc.taps;
+	for (i = 0; i < uc.taps; i++)
+		cfg.coef[i] = uc.coef[i];
+	cfg.shift = uc.shift;
+	cfg.weight_mode = uc.weight_mode;
+	cfg.segment_mode = uc.segment_mode;
+	/* the capabilities read at probe never change, so checking needs no lock */
+	err = plazer_errno(plazer_config_check(&pf->priv->core.info, &cfg));
+	if (err)
+		return err;
+	pf->cfg = cfg;
+	pf->configured = true;
+	return 0;
+}
+
+/* Copy out positions from the device's results windows through the bounce buffer. */
+static int plazer_copy_results(struct plazer_priv *priv, u16 __user *dst, u32 n, bool rows)
+{
+	u16 *buf = (u16 *)priv->bounce;
+	int err;
+
+	/* a whole line of results fits the bounce buffer (n <= 640 by the capability check) */
+	if (n > PLAZER_CHUNK / sizeof(u16))
+		return -EINVAL;
+	if (rows)
+		err = plazer_read_results(&priv->core, NULL, 0, buf, n);
+	else
+		err = plazer_read_results(&priv->core, buf, n, NULL, 0);
+	if (err)
+		return plazer_errno(err);
+	if (copy_to_user(dst, buf, n * sizeof(u16)))
+		return -EFAULT;
+	return 0;
+}
+
+static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	struct plazer_ioc_frame fr;
+	const u8 __user *src;
+	u32 npix, sent, n, timeout_ms;
+	struct plazer_status st;
+	int err, err2;
+
+	if (copy_from_user(&fr, arg, sizeof(fr)))
+		return -EFAULT;
+	if (!plazer_zero(fr.reserved, sizeof(fr.reserved)))
+		return -EINVAL;
+	if (!pf->configured)
+		return -EINVAL;
+	npix = pf->cfg.width * pf->cfg.height; /* <= 640 * 480: no overflow */
+	if (fr.pixels_len != npix * 3 || !fr.pixels)
+		return -EINVAL;
+	if ((fr.columns && fr.columns_len < pf->cfg.width) || (fr.rows && fr.rows_len < pf->cfg.height))
+		return -EINVAL;
+	if (fr.timeout_ms > PLAZER_MAX_TIMEOUT_MS)
+		return -EINVAL;
+	timeout_ms = fr.timeout_ms ? fr.timeout_ms : PLAZER_DEFAULT_TIMEOUT_MS;
+	src = u64_to_user_ptr(fr.pixels);
+	if (!access_ok(src, fr.pixels_len) ||
+	    (fr.columns && !access_ok(u64_to_user_ptr(fr.columns), pf->cfg.width * sizeof(u16))) ||
+	    (fr.rows && !access_ok(u64_to_user_ptr(fr.rows), pf->cfg.height * sizeof(u16))))
+		return -EFAULT;
+
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	err = plazer_errno(plazer_configure(&priv->core, &pf->cfg));
+	if (err)
+		goto out;
+	reinit_completion(&priv->done);
+	err = plazer_errno(plazer_frame_begin(&priv->core));
+	if (err)
+		goto out;
+	for (sent = 0; sent < npix; sent += n) {
+		n = min_t(u32, npix - sent, PLAZER_CHUNK_PIXELS);
+		if (copy_from_user(priv->bounce, src + sent * 3, n * 3)) {
+			err = -EFAULT;
+			goto abort;
+		}
+		err = plazer_errno(plazer_push_pixels(&priv->core, priv->bounce, n));
+		if (err)
+			goto abort;
+	}
+	err = plazer_errno(plazer_frame_end(&priv->core, timeout_ms * 1000));
+	if (err)
+		goto abort;
+	priv->last_width = pf->cfg.width;
+	priv->last_height = pf->cfg.height;
+	if (fr.columns) {
+		err = plazer_copy_results(priv, u64_to_user_ptr(fr.columns), pf->cfg.width, false);
+		if (err)
+			goto out;
+	}
+	if (fr.rows) {
+		err = plazer_copy_results(priv, u64_to_user_ptr(fr.rows), pf->cfg.height, true);
+		if (err)
+			goto out;
+	}
+	err = plazer_errno(plazer_read_status(&priv->core, &st));
+	if (err)
+		goto out;
+	fr.frame_count = st.frame_count;
+	fr.cycles = st.cycles;
+	mutex_unlock(&priv->lock);
+	return copy_to_user(arg, &fr, sizeof(fr)) ? -EFAULT : 0;
+
+abort:
+	/* leave the device ready for the next frame whatever went wrong with this one */
+	err2 = plazer_abort(&priv->core);
+	if (err2)
+		dev_warn(priv->dev, "abort after a failed frame: %s\n", plazer_strerror(err2));
+out:
+	mutex_unlock(&priv->lock);
+	return err;
+}
+
+static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	struct plazer_ioc_results rs;
+	int err;
+
+	if (copy_from_user(&rs, arg, sizeof(rs)))
+		return -EFAULT;
+	if (!plazer_zero(rs.reserved, sizeof(rs.reserved)))
+		return -EINVAL;
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	err = -EINVAL;
+	if (!priv->last_width)
+		goto out;
+	if ((rs.columns && rs.columns_len < priv->last_width) ||
+	    (rs.rows && rs.rows_len < priv->last_height))
+		goto out;
+	if (rs.columns) {
+		err = plazer_copy_results(priv, u64_to_user_ptr(rs.columns), priv->last_width, false);
+		if (err)
+			goto out;
+	}
+	if (rs.rows) {
+		err = plazer_copy_results(priv, u64_to_user_ptr(rs.rows), priv->last_height, true);
+		if (err)
+			goto out;
+	}
+	rs.width = priv->last_width;
+	rs.height = priv->last_height;
+	err = copy_to_user(arg, &rs, sizeof(rs)) ? -EFAULT : 0;
+out:
+	mutex_unlock(&priv->lock);
+	return err;
+}
+
+static long plazer_ioc_status(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	const struct plazer_info *info = &priv->core.info;
+	struct plazer_ioc_status us;
+	struct plazer_status st;
+	int err;
+
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	err = plazer_errno(plazer_read_status(&priv->core, &st));
+	mutex_unlock(&priv->lock);
+	if (err)
+		return err;
+	memset(&us, 0, sizeof(us));
+	us.id = info->id;
+	us.version = info->version;
+	us.max_width = info->max_width;
+	us.max_height = info->max_height;
+	us.taps = info->taps;
+	us.fifo_depth = info->fifo_depth;
+	us.status = st.status;
+	us.errors = st.errors;
+	us.frame_count = st.frame_count;
+	us.cycles = st.cycles;
+	us.stall_cycles = st.stall_cycles;
+	us.fifo_level = st.fifo_level;
+	return copy_to_user(arg, &us, sizeof(us)) ? -EFAULT : 0;
+}
+
+static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
+{
+	struct plazer_file *pf = file->private_data;
+	struct plazer_priv *priv = pf->priv;
+	void __user *uarg = (void __user *)arg;
+	u32 mask;
+	int err;
+
+	switch (cmd) {
+	case PLAZER_IOC_CONFIGURE:
+		return plazer_ioc_configure(pf, uarg);
+	case PLAZER_IOC_PROCESS:
+		return plazer_ioc_process(pf, file, uarg);
+	case PLAZER_IOC_RESULTS:
+		return plazer_ioc_results(pf, file, uarg);
+	case PLAZER_IOC_STATUS:
+		return plazer_ioc_status(pf, file, uarg);
+	case PLAZER_IOC_CLEAR_ERRORS:
+		if (get_user(mask, (u32 __user *)uarg))
+			return -EFAULT;
+		err = plazer_lock(priv, file);
+		if (err)
+			return err;
+		err = plazer_errno(plazer_clear_errors(&priv->core, mask));
+		mutex_unlock(&priv->lock);
+		return err;
+	case PLAZER_IOC_RESET:
+		err = plazer_lock(priv, file);
+		if (err)
+			return err;
+		err = plazer_errno(plazer_soft_reset(&priv->core));
+		priv->last_width = 0;
+		priv->last_height = 0;
+		mutex_unlock(&priv->lock);
+		return err;
+	default:
+		return -ENOTTY;
+	}
+}
+
+static const struct file_operations plazer_fops = {
+	.owner = THIS_MODULE,
+	.open = plazer_open,
+	.release = plazer_release,
+	.unlocked_ioctl = plazer_ioctl,
+	/* every structure has the same layout for 32- and 64-bit user space */
+	.compat_ioctl = compat_ptr_ioctl,
+	.llseek = no_llseek,
+};
+
+static int plazer_pdev_probe(struct platform_device *pdev)
+{
+	struct device *dev = &pdev->dev;
+	struct plazer_io io;
+	struct plazer_priv *priv;
+	int irq, err;
+
+	priv = kzalloc(sizeof(*priv), GFP_KERNEL);
+	if (!priv)
+		return -ENOMEM;
+	kref_init(&priv->ref);
+	mutex_init(&priv->lock);
+	init_completion(&priv->done);
+	spin_lock_init(&priv->irq_lock);
+	priv->dev = dev;
+	err = -ENOMEM;
+	priv->bounce = kmalloc(PLAZER_CHUNK, GFP_KERNEL);
+	if (!priv->bounce)
+		goto err_put;
+
+	priv->base = devm_platform_ioremap_resource(pdev, 0);
+	if (IS_ERR(priv->base)) {
+		err = PTR_ERR(priv->base);
+		goto err_put;
+	}
+	io.read32 = plazer_read32;
+	io.write32 = plazer_write32;
+	io.wait = plazer_wait;
+	io.ctx = priv;
+	err = plazer_probe(&priv->core, &io);
+	if (err) {
+		dev_err(dev, "no PLazeR core at %pR: %s\n", platform_get_resource(pdev, IORESOURCE_MEM, 0),
+			plazer_strerror(err));
+		err = plazer_errno(err);
+		goto err_put;
+	}
+
+	irq = platform_get_irq(pdev, 0);
+	if (irq < 0) {
+		err = irq;
+		goto err_put;
+	}
+	/*
+	 * Not devm: the handler uses priv, which outlives the binding only while files are open, so the
+	 * IRQ must be gone before remove() drops its reference.
+	 */
+	err = request_irq(irq, plazer_irq, 0, dev_name(dev), priv);
+	if (err) {
+		dev_err(dev, "cannot request IRQ %d: %d\n", irq, err);
+		goto err_put;
+	}
+	priv->irq = irq;
+	err = plazer_errno(plazer_set_irq(&priv->core, 1));
+	if (err)
+		goto err_irq_off;
+
+	priv->misc.minor = MISC_DYNAMIC_MINOR;
+	priv->misc.name = "plazer";
+	priv->misc.fops = &plazer_fops;
+	priv->misc.parent = dev;
+	err = misc_register(&priv->misc);
+	if (err)
+		goto err_irq_off;
+	platform_set_drvdata(pdev, priv);
+	dev_info(dev, "PLazeR %u.%u, %ux%u, %u taps, FIFO %u, IRQ %d\n",
+		 priv->core.info.version_major, priv->core.info.version_minor, priv->core.info.max_width,
+		 priv->core.info.max_height, priv->core.info.taps, priv->core.info.fifo_depth, irq);
+	return 0;
+
+err_irq_off:
+	plazer_set_irq(&priv->core, 0);
+	free_irq(priv->irq, priv);
+err_put:
+	kref_put(&priv->ref, plazer_release_priv);
+	return err;
+}
+
+static int plazer_pdev_remove(struct platform_device *pdev)
+{
+	struct plazer_priv *priv = platform_get_drvdata(pdev);
+
+	/* no new opens after this; files already open keep priv alive but find it gone */
+	misc_deregister(&priv->misc);
+	mutex_lock(&priv->lock);
+	plazer_set_irq(&priv->core, 0);
+	priv->gone = true;
+	mutex_unlock(&priv->lock);
+	free_irq(priv->irq, priv); /* waits for a running handler */
+	/* devm unmaps the registers after this returns; nothing can reach them any more */
+	kref_put(&priv->ref, plazer_release_priv);
+	return 0;
+}
+
+static const struct of_device_id plazer_of_match[] = {
+	{ .compatible = "plazer,laser-line-1.0" },
+	{ }
+};
+MODULE_DEVICE_TABLE(of, plazer_of_match);
+
+static struct platform_driver plazer_driver = {
+	.probe = plazer_pdev_probe,
+	.remove = plazer_pdev_remove,
+	.driver = {
+		.name = "plazer",
+		.of_match_table = plazer_of_match,
+	},
+};
+module_platform_driver(plazer_driver);
+
+MODULE_DESCRIPTION("PLazeR laser-line processor");
+MODULE_AUTHOR("PLazeR contributors");
+MODULE_LICENSE("GPL");
