@@ -1,0 +1,233 @@
+"""The calibration file: one versioned, human-readable YAML file per camera + laser rig.
+
+Layout (metres and pixels; every section but ``image_size`` is optional, at least one must be present)::
+
+    format: plazer-calibration
+    version: 1
+    image_size: {width: 640, height: 480}
+    camera: {fx: .., fy: .., cx: .., cy: .., dist: [k1, k2, p1, p2, k3]}
+    laser: {normal: [nx, ny, nz], offset_m: .., origin_m: [x, y, z]}
+    wall: {model: angle, rpc: .., ro: .., h_m: .., centre_row: ..}
+    provenance: {camera: {...}, laser: {...}, wall: {...}}   # how each section was made
+
+Everything is checked on load, and each problem is one :class:`~plazer.errors.ConfigError` naming the file and
+the key, because a calibration that loads wrong ranges wrong silently.
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import yaml
+
+from .. import __version__
+from ..camera import Camera, LaserPlane
+from ..errors import ConfigError, InputFileError
+from .wall import WallModel
+
+__all__ = ["FORMAT", "VERSION", "Calibration", "load", "save", "update", "to_dict", "from_dict", "stamp"]
+
+FORMAT = "plazer-calibration"
+VERSION = 1
+
+
+class Calibration(NamedTuple):
+    """What a calibration file holds; unpacks as ``camera, laser, wall, image_size, provenance``."""
+
+    camera: Camera | None
+    laser: LaserPlane | None
+    wall: WallModel | None
+    image_size: tuple[int, int]  # (width, height)
+    provenance: dict
+
+
+def stamp(**info: Any) -> dict:
+    """Provenance entry: when and by which plazer a section was made, plus what it was made from."""
+    now = datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat()
+    return {"created": now, "plazer_version": __version__, **info}
+
+
+def _plain(x: Any) -> Any:
+    """numpy scalars/arrays and tuples -> plain YAML types, so the file stays readable and portable."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if hasattr(x, "tolist"):
+        return _plain(x.tolist())
+    if isinstance(x, float):
+        return float(x)
+    return x
+
+
+def to_dict(cal: Calibration) -> dict:
+    w, h = cal.image_size
+    doc: dict = {"format": FORMAT, "version": VERSION, "image_size": {"width": int(w), "height": int(h)}}
+    if cal.camera is not None:
+        c = cal.camera
+        if (c.width, c.height) != (w, h):
+            raise ConfigError(f"camera is {c.width}x{c.height} but the calibration's image size is {w}x{h}")
+        doc["camera"] = {"fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy, "dist": list(c.dist)}
+    if cal.laser is not None:
+        doc["laser"] = {"normal": list(cal.laser.normal), "offset_m": cal.laser.offset,
+                        "origin_m": list(cal.laser.origin)}
+    if cal.wall is not None:
+        m = cal.wall
+        doc["wall"] = {"model": m.kind, "rpc": m.rpc, "ro": m.ro, "h_m": m.h_m, "centre_row": m.centre_row}
+    doc["provenance"] = dict(cal.provenance or {})
+    return _plain(doc)
+
+
+class _Checker:
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def fail(self, msg: str) -> ConfigError:
+        return ConfigError(f"{self.where}: {msg}")
+
+    def section(self, doc: dict, key: str) -> dict:
+        sec = doc[key]
+        if not isinstance(sec, dict):
+            raise self.fail(f"{key!r} must be a mapping")
+        return sec
+
+    def num(self, sec: dict, name: str, key: str) -> float:
+        if key not in sec:
+            raise self.fail(f"missing key {name}.{key}")
+        v = sec[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(f"{name}.{key} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise self.fail(f"{name}.{key} is {v}; it must be finite")
+        return float(v)
+
+    def vec(self, sec: dict, name: str, key: str, lengths: tuple[int, ...]) -> list[float]:
+        if key not in sec:
+            raise self.fail(f"missing key {name}.{key}")
+        v = sec[key]
+        if not isinstance(v, list) or len(v) not in lengths:
+            raise self.fail(f"{name}.{key} must be a list of {' or '.join(map(str, lengths))} numbers, got {v!r}")
+        return [self.num({key: x}, name, key) for x in v]
+
+
+def from_dict(doc: Any, where: str = "calibration", image_size: tuple[int, int] | None = None) -> Calibration:
+    """Validate a parsed document and build the calibration; ``image_size`` is the frame size it must fit."""
+    ck = _Checker(where)
+    if not isinstance(doc, dict):
+        raise ck.fail("not a PLazeR calibration file (expected a YAML mapping)")
+    if doc.get("format") != FORMAT:
+        raise ck.fail(f"not a PLazeR calibration file (format is {doc.get('format')!r}, expected {FORMAT!r})")
+    ver = doc.get("version")
+    if not isinstance(ver, int) or isinstance(ver, bool):
+        raise ck.fail(f"missing or malformed key 'version' (got {ver!r})")
+    if ver > VERSION:
+        raise ck.fail(f"file version {ver} is newer than this plazer understands ({VERSION}); upgrade plazer")
+    if ver < 1:
+        raise ck.fail(f"invalid version {ver}")
+    if "image_size" not in doc:
+        raise ck.fail("missing key 'image_size'")
+    sz = ck.section(doc, "image_size")
+    size = []
+    for key in ("width", "height"):
+        v = sz.get(key)
+        if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
+            raise ck.fail(f"image_size.{key} must be a positive integer, got {v!r}")
+        size.append(v)
+    width, height = size
+    if image_size is not None and tuple(image_size) != (width, height):
+        raise ck.fail(f"calibrated for {width}x{height} images, but the frames are {image_size[0]}x{image_size[1]};"
+                      " recalibrate at this resolution")
+    camera = laser = wall = None
+    try:
+        if "camera" in doc:
+            s = ck.section(doc, "camera")
+            camera = Camera(width=width, height=height, fx=ck.num(s, "camera", "fx"), fy=ck.num(s, "camera", "fy"),
+                            cx=ck.num(s, "camera", "cx"), cy=ck.num(s, "camera", "cy"),
+                            dist=tuple(ck.vec(s, "camera", "dist", (4, 5, 8, 12, 14))))
+            if not (-0.5 * width < camera.cx < 1.5 * width and -0.5 * height < camera.cy < 1.5 * height):
+                raise ck.fail(f"principal point ({camera.cx:.1f}, {camera.cy:.1f}) is far outside the "
+                              f"{width}x{height} image; wrong image size?")
+        if "laser" in doc:
+            s = ck.section(doc, "laser")
+            laser = LaserPlane(normal=tuple(ck.vec(s, "laser", "normal", (3,))), offset=ck.num(s, "laser", "offset_m"),
+                               origin=tuple(ck.vec(s, "laser", "origin_m", (3,))) if "origin_m" in s else (0, 0, 0))
+        if "wall" in doc:
+            s = ck.section(doc, "wall")
+            wall = WallModel(rpc=ck.num(s, "wall", "rpc"), ro=ck.num(s, "wall", "ro"), h_m=ck.num(s, "wall", "h_m"),
+                             centre_row=ck.num(s, "wall", "centre_row"), kind=str(s.get("model", "angle")))
+    except ConfigError as e:
+        if str(e).startswith(where):
+            raise
+        raise ck.fail(str(e)) from None
+    if camera is None and laser is None and wall is None:
+        raise ck.fail("holds no camera, laser or wall section; run `plazer calibrate camera` first")
+    prov = doc.get("provenance") or {}
+    if not isinstance(prov, dict):
+        raise ck.fail("'provenance' must be a mapping")
+    return Calibration(camera, laser, wall, (width, height), prov)
+
+
+def load(path: str | Path, image_size: tuple[int, int] | None = None) -> Calibration:
+    """Read and validate a calibration file (see the module docstring for the layout)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise InputFileError(f"{p}: calibration file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputFileError(f"{p}: cannot read calibration file ({e})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    return from_dict(doc, str(p), image_size)
+
+
+_HEADER = """\
+# PLazeR calibration file (human-readable; see plazer/calibrate/calfile.py for the layout).
+# Units: metres and pixels. camera: pinhole intrinsics + OpenCV distortion (k1 k2 p1 p2 k3).
+# laser: the light sheet, points X with normal . X = offset_m in the camera frame (x right, y down, z forward).
+"""
+
+
+def save(cal: Calibration, path: str | Path) -> None:
+    doc = to_dict(cal)
+    from_dict(doc, str(path))  # never write a file that would not load back
+    p = Path(path)
+    text = _HEADER + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)
+    tmp = p.with_name(p.name + ".tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(p)
+    except OSError as e:
+        raise InputFileError(f"{p}: cannot write calibration file ({e.strerror or e})") from None
+
+
+def update(path: str | Path, image_size: tuple[int, int], *, camera: Camera | None = None,
+           laser: LaserPlane | None = None, wall: WallModel | None = None, provenance: dict | None = None
+           ) -> tuple[Calibration, list[str]]:
+    """Replace some sections of the file at ``path`` (creating it) and save; returns it and notes for the user.
+
+    A file for another image size is not merged into: its sections describe another camera mode.
+    """
+    p = Path(path)
+    notes: list[str] = []
+    old = Calibration(None, None, None, tuple(image_size), {})
+    if p.exists():
+        prev = load(p)
+        if prev.image_size != tuple(image_size):
+            notes.append(f"{p} was for {prev.image_size[0]}x{prev.image_size[1]} images; its sections were dropped")
+        else:
+            old = prev
+    prov = dict(old.provenance)
+    prov.update(provenance or {})
+    new = Calibration(camera if camera is not None else old.camera, laser if laser is not None else old.laser,
+                      wall if wall is not None else old.wall, tuple(image_size), prov)
+    if camera is not None and old.laser is not None and laser is None:
+        notes.append("the laser plane in the file was fitted with the previous intrinsics; rerun "
+                     "`plazer calibrate laser` to refit it")
+    save(new, p)
+    return new, notes

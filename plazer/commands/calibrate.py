@@ -1,0 +1,353 @@
+"""``plazer calibrate camera|laser|wall``: fit the rig's geometry and write it to the calibration file.
+
+* ``camera``: chessboard images -> intrinsics + distortion (per-view reprojection overlays with ``--plots``);
+* ``laser``: laser-on images of a flat target at two or more poses -> the laser plane (residual plot);
+* ``wall``: the upstream single-angle model from a wall at known distances, or from an upstream calibrate.yml.
+
+Each writes or updates one calibration file (``--out``, default ``plazer-calibration.yml``), which
+``plazer demo/detect/sim --calibration FILE`` read back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from .. import model, spec
+from ..calibrate import calfile
+from ..calibrate import camera as ccam
+from ..calibrate import laser as claser
+from ..calibrate import wall as cwall
+from ..errors import ConfigError
+
+DEFAULT_OUT = Path("plazer-calibration.yml")
+
+
+def _progress(args: argparse.Namespace, desc: str):  # noqa: ANN202 - returns a tqdm factory
+    def wrap(it, total=None):  # noqa: ANN001, ANN202
+        return tqdm(it, total=total, desc=desc, unit="img", file=sys.stderr, disable=args.json or None)
+    return wrap
+
+
+def _mm(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of millimetres, got {text!r}") from None
+    return v
+
+
+def _window(text: str) -> int | str:
+    if text == "auto":
+        return text
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a pixel count, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError("subpix window must be >= 1")
+    return v
+
+
+def _pipeline_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("line extraction (the pipeline's own settings)")
+    g.add_argument("--threshold", type=int, default=spec.DEFAULT_THRESHOLD,
+                   help="weight threshold (default %(default)s)")
+    g.add_argument("--min-weight", type=int, default=spec.DEFAULT_MIN_WEIGHT, help="minimum column weight")
+    g.add_argument("--sigma", type=float, default=spec.DEFAULT_SIGMA, help="Gaussian sigma in pixels")
+    g.add_argument("--taps", type=int, default=spec.DEFAULT_TAPS, help="Gaussian taps (odd, 3..15)")
+    g.add_argument("--background", nargs="+", type=Path, metavar="IMAGE",
+                   help="laser-off images, one per laser image, subtracted before extraction")
+
+
+def _pipeline_config(args: argparse.Namespace) -> model.Config:
+    return model.Config.from_sigma(args.sigma, args.taps, threshold=args.threshold, min_weight=args.min_weight)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="calibrate the camera, the laser plane or the wall model",
+                       description=__doc__.split("\n\n")[0])
+    s = p.add_subparsers(dest="what", metavar="WHAT")
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+    c = s.add_parser("camera", help="intrinsics and distortion from chessboard images")
+    c.add_argument("images", nargs="+", type=Path, metavar="IMAGE")
+    c.add_argument("--pattern", required=True, type=ccam.parse_pattern, metavar="COLSxROWS",
+                   help="inner corners of the chessboard, e.g. 9x6")
+    c.add_argument("--square", required=True, type=_mm, metavar="MM", help="square size in millimetres")
+    c.add_argument("--fix-aspect", action="store_true", help="square pixels (OpenCV CALIB_FIX_ASPECT_RATIO)")
+    c.add_argument("--subpix-window", type=_window, default="auto", metavar="auto|N",
+                   help="corner refinement half-window; 'auto' fits it to the corner spacing, 11 is OpenCV's sample")
+    c.add_argument("--min-views", type=int, default=ccam.MIN_VIEWS, help="minimum usable views (default %(default)s)")
+    _common(c)
+    c.set_defaults(func=run_camera)
+
+    la = s.add_parser("laser", help="the laser plane from laser lines on a flat target at two or more poses")
+    la.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="laser-on images, one per target pose")
+    la.add_argument("--calibration", type=Path, metavar="FILE", required=True,
+                    help="calibration file with the camera section (also the default --out)")
+    pose = la.add_argument_group("target pose (one of)")
+    pose.add_argument("--pattern", type=ccam.parse_pattern, metavar="COLSxROWS",
+                      help="chessboard on the target, found in --board images (default: in the laser images)")
+    pose.add_argument("--square", type=_mm, metavar="MM", help="chessboard square size in millimetres")
+    pose.add_argument("--board", nargs="+", type=Path, metavar="IMAGE", help="board images, one per pose")
+    pose.add_argument("--wall-distance", nargs="+", type=_mm, metavar="MM",
+                      help="instead of a board: a wall facing the camera at these distances, one per image")
+    la.add_argument("--laser-origin", type=str, metavar="X,Y,Z", default="0,0,0",
+                    help="laser position in mm in the camera frame (projected onto the plane); default 0,0,0")
+    la.add_argument("--inlier-mm", type=float, default=2.0, help="RANSAC inlier distance (default %(default)s mm)")
+    _pipeline_args(la)
+    _common(la, default_out=None)
+    la.set_defaults(func=run_laser)
+
+    w = s.add_parser("wall", help="the upstream single-angle model from known distances")
+    src = w.add_argument_group("data (one of)")
+    src.add_argument("--upstream-yml", type=Path, metavar="FILE", help="an upstream laser-range-finder calibrate.yml")
+    src.add_argument("images", nargs="*", type=Path, metavar="IMAGE", default=[],
+                     help="laser-on images of a wall, one per --distances entry")
+    src.add_argument("--distances", nargs="+", type=_mm, metavar="MM", help="wall distance of each image")
+    w.add_argument("--baseline", type=_mm, metavar="MM", help="camera-to-laser distance (from the yml if given)")
+    w.add_argument("--model", choices=cwall.KINDS, default="angle", help="theta = rpc*pfc+ro (angle) or h/D (inverse)")
+    w.add_argument("--weighting", choices=cwall.WEIGHTINGS, default="relative",
+                   help="relative: minimise relative range error (default); angle: upstream's fit")
+    _pipeline_args(w)
+    _common(w)
+    w.set_defaults(func=run_wall)
+
+
+def _common(p: argparse.ArgumentParser, default_out: Path | None = DEFAULT_OUT) -> None:
+    p.add_argument("--out", type=Path, default=default_out, metavar="FILE",
+                   help=f"calibration file to write/update (default {default_out or 'the --calibration file'})")
+    p.add_argument("--plots", type=Path, metavar="DIR", help="write pictures (overlays, residual plot) into DIR")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _emit(args: argparse.Namespace, result: dict, lines: list[str], notes: list[str]) -> None:
+    for n in notes:
+        print(f"plazer calibrate: note: {n}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print("\n".join(lines))
+
+
+def _write_png(path: Path, rgb: np.ndarray) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), rgb[:, :, ::-1] if rgb.ndim == 3 else rgb):
+        raise ConfigError(f"{path}: cannot write picture")
+
+
+# --------------------------------------------------------------------------------------------------------------
+
+
+def run_camera(args: argparse.Namespace) -> int:
+    if args.square <= 0:
+        raise ConfigError(f"--square must be > 0 mm, got {args.square}")
+    names = [str(p) for p in args.images]
+    cal = ccam.calibrate_camera(args.images, args.pattern, args.square / 1e3, names=names,
+                                fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
+                                min_views=args.min_views, progress=_progress(args, "chessboards"))
+    c = cal.camera
+    prov = calfile.stamp(images=names, pattern=f"{args.pattern[0]}x{args.pattern[1]}", square_mm=args.square,
+                         fix_aspect=args.fix_aspect, subpix_window=args.subpix_window, rms_px=cal.rms,
+                         views_used=len(cal.views_used), views_rejected=cal.views_rejected)
+    _, notes = calfile.update(args.out, (c.width, c.height), camera=c, provenance={"camera": prov})
+    if args.plots:
+        imgs = [ccam.read_image(n) for n in cal.views_used]
+        for name, ov in zip(cal.views_used, ccam.reprojection_overlays(cal, imgs)):
+            _write_png(args.plots / f"reprojection_{Path(name).stem}.png", ov)
+    res = cal.summary()
+    res.update(out=str(args.out), board_distance_m=[cal.board_distance(i) for i in range(len(cal.views_used))])
+    lines = [
+        f"camera {c.width}x{c.height}: fx {c.fx:.3f}  fy {c.fy:.3f}  cx {c.cx:.3f}  cy {c.cy:.3f} px",
+        "distortion k1 k2 p1 p2 k3: " + " ".join(f"{d:.6g}" for d in c.dist),
+        f"rms reprojection error {cal.rms:.4f} px over {len(cal.views_used)} views",
+    ]
+    lines += [f"  {n}: {e:.3f} px" for n, e in zip(cal.views_used, cal.per_view_rms)]
+    lines += [f"  rejected {n}: {r}" for n, r in cal.views_rejected.items()]
+    lines.append(f"wrote {args.out}")
+    _emit(args, res, lines, notes)
+    return 0
+
+
+def _parse_xyz_mm(text: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(v) / 1e3 for v in text.split(","))
+    except ValueError:
+        raise ConfigError(f"--laser-origin must be X,Y,Z in mm, got {text!r}") from None
+    return x, y, z
+
+
+def _load_frames(paths: list[Path], what: str) -> list[np.ndarray]:
+    frames = []
+    for p in paths:
+        img = ccam.read_image(p)
+        if img.ndim == 2:
+            img = cv2.cvtColor(img, cv2.COLOR_GRAY2RGB)
+        frames.append(model.check_frame(np.ascontiguousarray(img)))
+    return frames
+
+
+def _backgrounds(args: argparse.Namespace, n: int) -> list[np.ndarray | None]:
+    if not args.background:
+        return [None] * n
+    if len(args.background) != n:
+        raise ConfigError(f"{len(args.background)} --background images for {n} laser images; give one per image")
+    return _load_frames(args.background, "background")
+
+
+def run_laser(args: argparse.Namespace) -> int:
+    cal = calfile.load(args.calibration)
+    if cal.camera is None:
+        raise ConfigError(f"{args.calibration}: no camera section; run `plazer calibrate camera` first")
+    cam = cal.camera
+    out = args.out or args.calibration
+    frames = _load_frames(args.images, "laser")
+    bgs = _backgrounds(args, len(frames))
+    if args.wall_distance and args.pattern:
+        raise ConfigError("give either --pattern/--square (board on the target) or --wall-distance, not both")
+    targets: list[claser.TargetPlane] = []
+    if args.wall_distance:
+        if len(args.wall_distance) != len(frames):
+            raise ConfigError(f"{len(args.wall_distance)} --wall-distance values for {len(frames)} images")
+        targets = [claser.TargetPlane.wall(d / 1e3) for d in args.wall_distance]
+    elif args.pattern:
+        if not args.square or args.square <= 0:
+            raise ConfigError("--pattern needs --square MM (> 0)")
+        boards = args.board or args.images
+        if len(boards) != len(frames):
+            raise ConfigError(f"{len(boards)} --board images for {len(frames)} laser images; give one per pose")
+        for b in tqdm(boards, desc="target poses", unit="img", file=sys.stderr, disable=args.json or None):
+            view = ccam.find_board(ccam.read_image(b, cv2.IMREAD_GRAYSCALE), args.pattern, str(b))
+            r, t = ccam.board_pose(cam, view, args.pattern, args.square / 1e3)
+            targets.append(claser.TargetPlane.from_board(r, t, args.pattern, args.square / 1e3))
+    else:
+        raise ConfigError("the target pose is needed: --pattern COLSxROWS --square MM, or --wall-distance MM...")
+    views = [claser.LaserView(str(p), f, t, b) for p, f, t, b in zip(args.images, frames, targets, bgs)]
+    fit = claser.calibrate_laser(cam, views, _pipeline_config(args), progress=_progress(args, "laser lines"),
+                                 inlier_mm=args.inlier_mm, origin_hint=_parse_xyz_mm(args.laser_origin))
+    prov = calfile.stamp(images=[str(p) for p in args.images], residual_rms_mm=fit.residual_rms_mm,
+                         inliers=fit.inliers, outliers=fit.outliers, spread_mm=fit.spread_mm,
+                         pose="wall" if args.wall_distance else "chessboard", threshold=args.threshold,
+                         sigma=args.sigma, taps=args.taps, min_weight=args.min_weight)
+    _, notes = calfile.update(out, cal.image_size, laser=fit.laser, provenance={"laser": prov})
+    if args.plots:
+        _write_png(args.plots / "laser_residuals.png", claser.residual_plot(fit))
+    n = fit.laser.normal
+    res = fit.summary()
+    res["out"] = str(out)
+    lines = [
+        f"laser plane: normal ({n[0]:+.6f}, {n[1]:+.6f}, {n[2]:+.6f})  offset {fit.laser.offset * 1e3:.3f} mm",
+        f"residual rms {fit.residual_rms_mm:.3f} mm, max {fit.residual_max_mm:.3f} mm; {fit.inliers} inliers, "
+        f"{fit.outliers} outliers; line spread {fit.spread_mm:.0f} mm, tilt sigma {fit.tilt_sigma_deg:.4f} deg",
+    ]
+    for name, pv in fit.per_view.items():
+        rms = "-" if pv["rms_mm"] is None else f"{pv['rms_mm']:.3f} mm"
+        lines.append(f"  {name}: {pv['inliers']}/{pv['points']} points, rms {rms}")
+    lines.append(f"wrote {out}")
+    _emit(args, res, lines, notes)
+    return 0
+
+
+def _wall_report(rows: np.ndarray, dist: np.ndarray, h: float, centre: float, kind: str, weighting: str) -> dict:
+    fit = cwall.fit_wall(rows, dist, h, centre, kind, weighting)
+    loo = cwall.leave_one_out(rows, dist, h, centre, kind, weighting)
+    return {
+        "model": kind, "weighting": weighting, "rpc": fit.model.rpc, "ro": fit.model.ro, "h_mm": h * 1e3,
+        "centre_row": centre, "mae_mm": fit.mae_m * 1e3,
+        "loo_mae_mm": float(np.mean(np.abs(loo - dist)) * 1e3),
+        "loo_rel_err_mean": float(np.mean(np.abs(loo - dist) / dist)),
+        "predicted_mm": (fit.predicted_m * 1e3).tolist(), "loo_predicted_mm": (loo * 1e3).tolist(),
+        "_fit": fit,
+    }
+
+
+def run_wall(args: argparse.Namespace) -> int:
+    if args.upstream_yml and args.images:
+        raise ConfigError("give either --upstream-yml or wall images, not both")
+    if args.upstream_yml:
+        up = cwall.load_upstream(args.upstream_yml)
+        cols, rows, dist = up.points()
+        h = (args.baseline if args.baseline is not None else up.h_mm) / 1e3
+        centre, size, source = up.centre_row, (up.width, up.height), str(args.upstream_yml)
+    elif args.images:
+        if not args.distances or len(args.distances) != len(args.images):
+            raise ConfigError("wall images need --distances MM..., one per image")
+        if args.baseline is None:
+            raise ConfigError("wall images need --baseline MM (camera-to-laser distance)")
+        frames = _load_frames(args.images, "wall")
+        bgs = _backgrounds(args, len(frames))
+        cfg = _pipeline_config(args)
+        rows_l = []
+        for p, f, b in tqdm(list(zip(args.images, frames, bgs)), desc="wall lines", unit="img", file=sys.stderr,
+                            disable=args.json or None):
+            r = model.process(claser.subtract_background(f, b), cfg).column_rows()
+            if not np.isfinite(r).any():
+                raise ConfigError(f"{p}: no laser line found (try a lower --threshold or a --background image)")
+            rows_l.append(float(np.nanmedian(r)))
+        sizes = {(f.shape[1], f.shape[0]) for f in frames}
+        if len(sizes) != 1:
+            raise ConfigError(f"wall images differ in size: {sorted(sizes)}")
+        size = sizes.pop()
+        rows, dist = np.array(rows_l), np.array(args.distances) / 1e3
+        h, centre, source, cols = args.baseline / 1e3, float(size[1] // 2), [str(p) for p in args.images], None
+    else:
+        raise ConfigError("give --upstream-yml FILE or wall images with --distances")
+    rep = _wall_report(rows, dist, h, centre, args.model, args.weighting)
+    upstream = _wall_report(rows, dist, h, centre, "angle", "angle")
+    fit = rep.pop("_fit")
+    upstream.pop("_fit")
+    prov = calfile.stamp(source=source, model=args.model, weighting=args.weighting, mae_mm=rep["mae_mm"],
+                         loo_mae_mm=rep["loo_mae_mm"], points=len(dist))
+    _, notes = calfile.update(args.out, size, wall=fit.model, provenance={"wall": prov})
+    if args.plots:
+        _write_png(args.plots / "wall_fit.png", _wall_plot(fit, upstream))
+    res = dict(rep, upstream=upstream, distances_mm=(dist * 1e3).tolist(), rows=rows.tolist(), out=str(args.out),
+               columns=None if cols is None else cols.tolist())
+    lines = [
+        f"wall model ({args.model}, {args.weighting} weighting): rpc {rep['rpc']:.10g}  ro {rep['ro']:.10g}  "
+        f"h {h * 1e3:g} mm  centre row {centre:g}",
+        f"mean abs error {rep['mae_mm']:.3f} mm; leave-one-out {rep['loo_mae_mm']:.1f} mm "
+        f"(mean relative {rep['loo_rel_err_mean'] * 100:.2f} %)",
+        f"upstream fit (angle, unweighted): rpc {upstream['rpc']:.10g}  ro {upstream['ro']:.10g}  "
+        f"mae {upstream['mae_mm']:.3f} mm; leave-one-out {upstream['loo_mae_mm']:.1f} mm "
+        f"({upstream['loo_rel_err_mean'] * 100:.2f} %)",
+        f"wrote {args.out}",
+    ]
+    _emit(args, res, lines, notes)
+    return 0
+
+
+def _wall_plot(fit: cwall.WallFit, upstream: dict, size: tuple[int, int] = (640, 360)) -> np.ndarray:
+    """Measured points and the fitted range curve, D (mm) against pfc (px)."""
+    w, h = size
+    img = np.full((h, w, 3), 255, np.uint8)
+    left, right, top, bottom = 60, 10, 24, 30
+    pmax = float(fit.pfc.max()) * 1.1 + 1
+    dmax = float(fit.distances_m.max()) * 1.25
+    pmin = max(0.5, float(fit.pfc.min()) * 0.8)
+
+    def xy(p: float, d: float) -> tuple[int, int]:
+        x = left + (w - left - right) * (p / pmax)
+        y = h - bottom - (h - top - bottom) * min(d / dmax, 1.0)
+        return int(x), int(y)
+
+    cv2.rectangle(img, (left, top), (w - right, h - bottom), (0, 0, 0), 1)
+    ps = np.linspace(pmin, pmax, 200)
+    for model_, col in ((fit.model, (31, 119, 180)),
+                        (cwall.WallModel(upstream["rpc"], upstream["ro"], fit.model.h_m, fit.model.centre_row),
+                         (214, 39, 40))):
+        d = model_.range_m(fit.model.centre_row + ps)
+        pts = [xy(p, v) for p, v in zip(ps, d) if np.isfinite(v)]
+        cv2.polylines(img, [np.array(pts, np.int32)], False, col, 1, cv2.LINE_AA)
+    for p, d in zip(fit.pfc, fit.distances_m):
+        cv2.circle(img, xy(p, d), 4, (0, 0, 0), 1, cv2.LINE_AA)
+    cv2.putText(img, f"range (0..{dmax * 1e3:.0f} mm) vs pixels from centre row; blue: this fit, red: upstream",
+                (left, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 0, 0), 1, cv2.LINE_AA)
+    return img
