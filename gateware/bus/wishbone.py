@@ -1,0 +1,124 @@
+"""Wishbone B4 classic (32-bit data, 8-bit granularity, word addresses) and its address decoder.
+
+Why classic and these timing rules (docs/architecture.md has the full contract):
+
+- Classic Wishbone is the smallest standard bus that every bridge here (UART, AXI3 from the DE1-SoC's HPS, the
+  simulation harness) can master in a few lines, and it needs no ID/reorder logic.
+- Subordinates may terminate a cycle in the same clock it is presented (asynchronous ``ack``/``err``, allowed
+  by B4 classic).  The CSR bank does that for writes, so a master that keeps ``stb`` high writes one word per
+  clock: that is what lets the pixel port feed the pipeline at its full rate of one pixel per clock.
+- ``err`` terminates an access to an unmapped address: reads return :data:`plazer.regmap.UNMAPPED_VALUE`,
+  writes are dropped, and the SoC's sticky ``ERRORS.UNMAPPED`` is set.  A master that treats ``err`` like
+  ``ack`` still gets a defined value; every access ends in bounded time, the bus cannot hang.
+"""
+
+from __future__ import annotations
+
+from amaranth import Cat, Module, Signal
+from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
+
+from ...regmap import UNMAPPED_VALUE
+
+__all__ = ["Signature", "Decoder", "UnmappedResponder"]
+
+
+class Signature(wiring.Signature):
+    """Initiator view of one Wishbone B4 classic port (``adr`` is a word address)."""
+
+    def __init__(self, addr_width: int, data_width: int = 32) -> None:
+        self.addr_width = addr_width
+        self.data_width = data_width
+        super().__init__({
+            "cyc": Out(1),
+            "stb": Out(1),
+            "we": Out(1),
+            "adr": Out(addr_width),
+            "dat_w": Out(data_width),
+            "sel": Out(data_width // 8),
+            "dat_r": In(data_width),
+            "ack": In(1),
+            "err": In(1),
+        })
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, Signature) and other.addr_width == self.addr_width
+                and other.data_width == self.data_width)
+
+    def __hash__(self) -> int:
+        return hash((Signature, self.addr_width, self.data_width))
+
+    def __repr__(self) -> str:
+        return f"wishbone.Signature(addr_width={self.addr_width}, data_width={self.data_width})"
+
+
+class UnmappedResponder(wiring.Component):
+    """Terminates every access with ``err`` in the cycle it arrives, reads :data:`UNMAPPED_VALUE`."""
+
+    def __init__(self, addr_width: int) -> None:
+        super().__init__({"bus": In(Signature(addr_width)), "hit": Out(1)})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        hit = self.bus.cyc & self.bus.stb
+        m.d.comb += [
+            self.bus.err.eq(hit),
+            self.bus.dat_r.eq(UNMAPPED_VALUE),
+            self.hit.eq(hit),
+        ]
+        return m
+
+
+class Decoder(wiring.Component):
+    """Routes one initiator to subordinate windows by address; everything else goes to the unmapped responder.
+
+    ``regions`` is ``[(name, base, size)]`` in words; ``size`` a power of two and ``base`` aligned to it, so a
+    window is selected by comparing the high address bits only.  Each subordinate sees the offset inside its
+    window.  ``unmapped`` pulses for each access that hit no window (one cycle, as it is terminated at once).
+    """
+
+    def __init__(self, addr_width: int, regions: list[tuple[str, int, int]]) -> None:
+        self.addr_width = addr_width
+        self.regions = []
+        members = {"bus": In(Signature(addr_width)), "unmapped": Out(1)}
+        for name, base, size in regions:
+            bits = (size - 1).bit_length()
+            if size != 1 << bits or base % size or base + size > 1 << addr_width:
+                raise ValueError(f"region {name}: base {base:#x} size {size:#x} not aligned in {addr_width} bits")
+            self.regions.append((name, base, size, bits))
+            members[name] = Out(Signature(bits))
+        super().__init__(members)
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.submodules.unmapped = unm = UnmappedResponder(self.addr_width)
+        bus = self.bus
+        any_sel = Signal()
+        sels = []
+        for name, base, _size, bits in self.regions:
+            sub = getattr(self, name)
+            sel = Signal(name=f"sel_{name}")
+            m.d.comb += sel.eq(bus.adr[bits:] == base >> bits)
+            sels.append((sel, sub))
+            m.d.comb += [
+                sub.cyc.eq(bus.cyc & sel),
+                sub.stb.eq(bus.stb & sel),
+                sub.we.eq(bus.we),
+                sub.adr.eq(bus.adr[:bits]),
+                sub.dat_w.eq(bus.dat_w),
+                sub.sel.eq(bus.sel),
+            ]
+        m.d.comb += any_sel.eq(Cat(*(sel for sel, _ in sels)).any() if sels else 0)
+        m.d.comb += [
+            unm.bus.cyc.eq(bus.cyc & ~any_sel),
+            unm.bus.stb.eq(bus.stb & ~any_sel),
+            unm.bus.we.eq(bus.we),
+            unm.bus.adr.eq(bus.adr),
+            self.unmapped.eq(unm.hit),
+        ]
+        with m.If(~any_sel):
+            m.d.comb += [bus.dat_r.eq(unm.bus.dat_r), bus.ack.eq(0), bus.err.eq(unm.bus.err)]
+        for sel, sub in sels:
+            with m.If(sel):
+                m.d.comb += [bus.dat_r.eq(sub.dat_r), bus.ack.eq(sub.ack), bus.err.eq(sub.err)]
+        return m

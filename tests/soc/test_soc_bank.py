@@ -1,0 +1,238 @@
+"""CSR bank and bus decoder, elaborated from the register map: every access type, resets, holes, back-to-back."""
+
+from __future__ import annotations
+
+from amaranth.sim import Simulator
+from plazer.gateware.bus import Decoder
+from plazer.gateware.csr import CSRBank, port_name
+from plazer.sim import busmaster as wb
+
+from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
+
+
+def run(dut: object, bench: object, clock: bool = True) -> None:
+    sim = Simulator(dut)
+    if clock:
+        sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+
+
+def _readable(r: object) -> bool:
+    return any(f.access not in (Access.PULSE, Access.WO) for f in r.fields)
+
+
+def test_reset_values_of_every_register() -> None:
+    bank = CSRBank()
+
+    async def bench(ctx: object) -> None:
+        for r in REGMAP.registers:
+            data, err = await wb.read(ctx, bank.bus, r.offset)
+            assert not err
+            expect = r.reset  # hardware-driven fields are inputs left at 0 here
+            assert data == expect, f"{r.name}: {data:#x} != {expect:#x}"
+
+    run(bank, bench)
+
+
+def test_rw_fields_store_masked_values_and_ro_ignore_writes() -> None:
+    bank = CSRBank()
+
+    async def bench(ctx: object) -> None:
+        for r in REGMAP.registers:
+            if not _readable(r):
+                continue
+            before, _ = await wb.read(ctx, bank.bus, r.offset)
+            assert not await wb.write(ctx, bank.bus, r.offset, 0xFFFFFFFF)
+            after, _ = await wb.read(ctx, bank.bus, r.offset)
+            rw = sum(f.mask for f in r.fields if f.access is Access.RW)
+            w1c = sum(f.mask for f in r.fields if f.access is Access.W1C)
+            assert after == (before & ~rw & ~w1c) | rw, r.name  # RW all ones; RO unchanged; W1C cleared
+            assert not await wb.write(ctx, bank.bus, r.offset, 0)
+            after, _ = await wb.read(ctx, bank.bus, r.offset)
+            assert after & rw == 0, r.name
+
+    run(bank, bench)
+
+
+def test_w1c_set_clear_and_set_wins_over_clear() -> None:
+    bank = CSRBank()
+    reg = REGMAP["ERRORS"]
+    f = reg.field("FIFO_OVERFLOW")
+    n = port_name(reg, f)
+
+    async def bench(ctx: object) -> None:
+        ctx.set(getattr(bank, n + "_set"), 1)
+        await ctx.tick()
+        ctx.set(getattr(bank, n + "_set"), 0)
+        v, _ = await wb.read(ctx, bank.bus, reg.offset)
+        assert v == f.mask
+        await wb.write(ctx, bank.bus, reg.offset, ~f.mask)  # writing 0 to it: no effect
+        v, _ = await wb.read(ctx, bank.bus, reg.offset)
+        assert v == f.mask
+        # A hardware set in the very cycle of the clearing write wins: no event is lost.
+        ctx.set(getattr(bank, n + "_set"), 1)
+        await wb.write(ctx, bank.bus, reg.offset, f.mask)
+        ctx.set(getattr(bank, n + "_set"), 0)
+        v, _ = await wb.read(ctx, bank.bus, reg.offset)
+        assert v == f.mask
+        await wb.write(ctx, bank.bus, reg.offset, f.mask)
+        v, _ = await wb.read(ctx, bank.bus, reg.offset)
+        assert v == 0
+        # The hardware clear input clears too.
+        ctx.set(getattr(bank, n + "_set"), 1)
+        await ctx.tick()
+        ctx.set(getattr(bank, n + "_set"), 0)
+        ctx.set(getattr(bank, n + "_clr"), 1)
+        await ctx.tick()
+        ctx.set(getattr(bank, n + "_clr"), 0)
+        v, _ = await wb.read(ctx, bank.bus, reg.offset)
+        assert v == 0
+
+    run(bank, bench)
+
+
+def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
+    bank = CSRBank()
+    ctrl = REGMAP["CTRL"]
+
+    async def bench(ctx: object) -> None:
+        seen = []
+        ctx.set(bank.bus.cyc, 1)
+        ctx.set(bank.bus.stb, 1)
+        ctx.set(bank.bus.we, 1)
+        ctx.set(bank.bus.adr, ctrl.offset >> 2)
+        ctx.set(bank.bus.dat_w, ctrl.field("START").mask | ctrl.field("IRQ_EN").mask)
+        seen.append((ctx.get(bank.ctrl_start), ctx.get(bank.ctrl_abort), ctx.get(bank.bus.ack)))
+        await ctx.tick()
+        wb.idle(ctx, bank.bus)
+        for _ in range(3):
+            seen.append((ctx.get(bank.ctrl_start), ctx.get(bank.ctrl_abort), ctx.get(bank.bus.ack)))
+            await ctx.tick()
+        assert seen == [(1, 0, 1), (0, 0, 0), (0, 0, 0), (0, 0, 0)]
+        v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
+        assert v & ctrl.field("START").mask == 0 and v & ctrl.field("IRQ_EN").mask
+
+    run(bank, bench)
+
+
+def test_wo_port_strobes_each_word_back_to_back() -> None:
+    bank = CSRBank()
+    addr = REGMAP["PIXEL"].offset
+
+    async def bench(ctx: object) -> None:
+        got = []
+
+        async def burst() -> None:
+            await wb.write_burst(ctx, bank.bus, addr, [10, 11, 12, 13])
+
+        # Collect the write strobes cycle by cycle while the master holds stb high.
+        ctx.set(bank.bus.cyc, 1)
+        ctx.set(bank.bus.stb, 1)
+        ctx.set(bank.bus.we, 1)
+        ctx.set(bank.bus.adr, addr >> 2)
+        for v in [10, 11, 12, 13]:
+            ctx.set(bank.bus.dat_w, v)
+            assert ctx.get(bank.bus.ack)
+            if ctx.get(bank.pixel_data_we):
+                got.append(ctx.get(bank.pixel_data))
+            await ctx.tick()
+        wb.idle(ctx, bank.bus)
+        assert got == [10, 11, 12, 13]
+        v, _ = await wb.read(ctx, bank.bus, addr)
+        assert v == 0
+
+    run(bank, bench)
+
+
+def test_locked_fields_refuse_changes_while_busy() -> None:
+    bank = CSRBank()
+    thr = REGMAP["THRESHOLD"]
+    ctrl = REGMAP["CTRL"]
+
+    async def bench(ctx: object) -> None:
+        await wb.write(ctx, bank.bus, thr.offset, 100)
+        ctx.set(bank.busy, 1)
+        flags = []
+        ctx.set(bank.bus.cyc, 1)
+        ctx.set(bank.bus.stb, 1)
+        ctx.set(bank.bus.we, 1)
+        ctx.set(bank.bus.adr, thr.offset >> 2)
+        for v in (100, 7):  # same value: no complaint; a change: refused and flagged
+            ctx.set(bank.bus.dat_w, v)
+            flags.append(ctx.get(bank.busy_write))
+            await ctx.tick()
+        wb.idle(ctx, bank.bus)
+        assert flags == [0, 1]
+        v, _ = await wb.read(ctx, bank.bus, thr.offset)
+        assert v == 100
+        # CTRL while busy: IRQ_EN and the strobes still act, the locked mode bits do not change.
+        old, _ = await wb.read(ctx, bank.bus, ctrl.offset)
+        await wb.write(ctx, bank.bus, ctrl.offset, ctrl.field("IRQ_EN").mask)
+        v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
+        assert v == old | ctrl.field("IRQ_EN").mask
+        ctx.set(bank.busy, 0)
+        await wb.write(ctx, bank.bus, thr.offset, 7)
+        v, _ = await wb.read(ctx, bank.bus, thr.offset)
+        assert v == 7
+
+    run(bank, bench)
+
+
+def test_holes_terminate_with_err_and_defined_value() -> None:
+    bank = CSRBank()
+    used = {r.offset for r in REGMAP.registers}
+    holes = [a for a in range(0, 0x800, 4) if a not in used]
+
+    async def bench(ctx: object) -> None:
+        for a in holes[::7] + [holes[-1]]:
+            ctx.set(bank.bus.cyc, 1)
+            ctx.set(bank.bus.stb, 1)
+            ctx.set(bank.bus.we, 0)
+            ctx.set(bank.bus.adr, a >> 2)
+            assert ctx.get(bank.unmapped) and ctx.get(bank.bus.err) and not ctx.get(bank.bus.ack)
+            assert ctx.get(bank.bus.dat_r) == UNMAPPED_VALUE
+            await ctx.tick()
+            wb.idle(ctx, bank.bus)
+            assert await wb.write(ctx, bank.bus, a, 0x1234) == 1
+
+    run(bank, bench)
+
+
+def test_back_to_back_mixed_transactions() -> None:
+    bank = CSRBank()
+    a, b = REGMAP["THRESHOLD"].offset, REGMAP["MIN_WEIGHT"].offset
+
+    async def bench(ctx: object) -> None:
+        for i in range(20):
+            await wb.write(ctx, bank.bus, a, i, keep=True)
+            await wb.write(ctx, bank.bus, b, 1000 + i, keep=True)
+            va, _ = await wb.read(ctx, bank.bus, a, keep=True)
+            vb, _ = await wb.read(ctx, bank.bus, b, keep=True)
+            assert (va, vb) == (i, 1000 + i)
+        wb.idle(ctx, bank.bus)
+
+    run(bank, bench)
+
+
+def test_decoder_routes_and_flags_unmapped() -> None:
+    dec = Decoder(11, [("a", 0, 512), ("b", 0x200, 512), ("c", 0x400, 256)])
+
+    async def bench(ctx: object) -> None:
+        for sub in (dec.a, dec.b, dec.c):
+            ctx.set(sub.ack, 1)
+            ctx.set(sub.dat_r, id(sub) & 0xFFFF)
+        for word, target in ((0, dec.a), (0x1FF, dec.a), (0x200, dec.b), (0x45F, dec.c), (0x4FF, dec.c)):
+            ctx.set(dec.bus.cyc, 1)
+            ctx.set(dec.bus.stb, 1)
+            ctx.set(dec.bus.adr, word)
+            assert ctx.get(target.stb) and ctx.get(dec.bus.ack) and not ctx.get(dec.unmapped)
+            assert ctx.get(dec.bus.dat_r) == id(target) & 0xFFFF
+            assert sum(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c)) == 1
+        for word in (0x500, 0x6AB, 0x7FF):
+            ctx.set(dec.bus.adr, word)
+            assert ctx.get(dec.unmapped) and ctx.get(dec.bus.err) and not ctx.get(dec.bus.ack)
+            assert ctx.get(dec.bus.dat_r) == UNMAPPED_VALUE
+            assert not any(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c))
+
+    run(dec, bench, clock=False)
