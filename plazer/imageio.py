@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -41,17 +42,32 @@ _NUMPY_SUFFIXES = (".npy",)
 
 @contextlib.contextmanager
 def _quiet_opencv() -> Iterator[None]:
-    """Silence OpenCV's own stderr warnings while probing a file or camera: we raise our own one-line error."""
+    """Silence OpenCV's stderr chatter while probing a file or camera: we raise our own one-line error.
+
+    OpenCV's logger covers its own warnings, but FFmpeg (inside the videoio plugin) writes straight to file
+    descriptor 2, so that descriptor is pointed at /dev/null for the duration too.
+    """
     log = getattr(getattr(cv2, "utils", None), "logging", None)
-    if log is None:  # pragma: no cover - every OpenCV build we support has cv2.utils.logging
-        yield
-        return
-    old = log.getLogLevel()
-    log.setLogLevel(log.LOG_LEVEL_SILENT)
+    old = log.getLogLevel() if log is not None else None
+    if log is not None:
+        log.setLogLevel(log.LOG_LEVEL_SILENT)
+    saved = None
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
+    except OSError:  # pragma: no cover - no usable fd 2 (embedded interpreter): keep going, just noisier
+        saved = None
     try:
         yield
     finally:
-        log.setLogLevel(old)
+        if saved is not None:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if log is not None:
+            log.setLogLevel(old)
 
 
 def _check_readable(path: Path, what: str) -> None:
@@ -164,16 +180,24 @@ def match_exposure(off: np.ndarray, on: np.ndarray) -> np.ndarray:
     not undo it (gamma and clipping make the change non-linear), but matching each channel's histogram does:
     the laser covers a tiny fraction of the pixels, so it barely moves the histogram and survives the
     subtraction.  The map is monotonic, so it never reorders intensities within the off picture.
+
+    Each off level is placed at the middle of its own share of the off histogram, not at its top: with the top,
+    the brightest background level would land on the on picture's brightest pixels, which are the laser's, and
+    the line would vanish wherever it crosses the brightest background.  Placed at the middle, a level only maps
+    that high if the laser covers more than half of its share of pixels.  Both placements map a picture that
+    is any non-decreasing tone curve of the other exactly onto it.
     """
     if on.shape != off.shape:
         raise FrameError(f"background is {off.shape[1]}x{off.shape[0]} but the image is {on.shape[1]}x{on.shape[0]}")
     out = np.empty_like(off)
-    n = off.shape[0] * off.shape[1]
     for c in range(off.shape[2]):
-        cdf_off = np.cumsum(np.bincount(off[:, :, c].ravel(), minlength=256)) / n
-        cdf_on = np.cumsum(np.bincount(on[:, :, c].ravel(), minlength=256)) / n
-        # Each off level goes to the first on level whose share of darker-or-equal pixels is at least as large.
-        lut = np.searchsorted(cdf_on, cdf_off, side="left").clip(0, 255).astype(np.uint8)
+        count_off = np.bincount(off[:, :, c].ravel(), minlength=256)
+        cdf_off = np.cumsum(count_off)
+        cdf_on = np.cumsum(np.bincount(on[:, :, c].ravel(), minlength=256))
+        # In integers (2x the pixel counts) so the comparison is exact: first on level whose share of
+        # darker-or-equal pixels reaches the middle of the off level's share.
+        mid_off = 2 * cdf_off - count_off
+        lut = np.searchsorted(2 * cdf_on, mid_off, side="left").clip(0, 255).astype(np.uint8)
         out[:, :, c] = lut[off[:, :, c]]
     return out
 
@@ -230,10 +254,14 @@ class VideoSource:
     def __iter__(self) -> Iterator[np.ndarray]:
         index = 0
         while True:
-            ok, img = self._cap.read()
+            if index == 0:
+                with _quiet_opencv():  # a file that is not a video often "opens" and fails on the first read
+                    ok, img = self._cap.read()
+            else:
+                ok, img = self._cap.read()
             if not ok or img is None:
                 if index == 0:
-                    raise InputFileError(f"{self.name}: no frame could be read")
+                    raise InputFileError(f"{self.name}: no frame could be read (not a video, or damaged)")
                 return
             yield as_rgb_frame(
                 cv2.cvtColor(img, cv2.COLOR_BGR2RGB) if img.ndim == 3 and img.shape[2] == 3 else img,

@@ -3,12 +3,21 @@
 The frames go through the same pipeline the gateware runs (by default the bit-exact model backend), so what
 this prints is what the device would report for that picture.  Host-side work is limited to what a real
 setup does before the pipeline: reading the file, BGR->RGB (in :mod:`plazer.imageio`), optional laser-off
-background subtraction (per channel, saturating ``on - off``) and an optional explicit resize.
+background subtraction (per channel, saturating ``on - off``, optionally after matching the laser-off
+picture's exposure to the laser-on one) and an optional explicit resize.
 
-Parameters that work on real captures are usually lower and sharper than the device defaults, because a
-real line is thin and faint: for the chrisspen laser-range-finder pairs (320x240, 1 mW red laser, with the
-laser-off background) the test suite uses ``--threshold 12 --sigma 1.0 --taps 5 --min-weight 8`` on the red
-channel, strongest-segment mode (see ``tests/test_detect.py``).
+Parameters that work on real captures are lower and sharper than the device defaults, because a real line
+is thin (1-2 px) and often faint.  For the chrisspen laser-range-finder pairs (320x240, 1 mW red line laser,
+laser-off background, see ``tests/test_detect.py``)::
+
+    plazer detect on.jpg --background off.jpg --match-exposure \
+        --threshold 20 --sigma 0.6 --taps 3 --min-weight 5          # red channel, sub-pixel, strongest segment
+
+``--sigma 0.6 --taps 3`` (kernel 170, 684, 170) is about the line's own width, so it smooths JPEG noise without
+spreading a faint line below the threshold; 20 DN sits above most of the difference image's noise (red
+channel, after exposure matching: median 0, 95th percentile 5-17 DN); ``--min-weight 5`` drops the weakest
+noise specks but keeps a faint line's columns.  ``--match-exposure`` is needed for pairs whose auto-exposure
+changed between the two captures (sample 1) and harmless for the rest.
 """
 
 from __future__ import annotations
@@ -45,7 +54,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
         epilog=(
             "Example (red line laser, laser-on and laser-off captures): plazer detect on.jpg --background off.jpg "
-            "--threshold 12 --sigma 1.0 --taps 5 --min-weight 8 --out out/detect"
+            "--match-exposure --threshold 20 --sigma 0.6 --taps 3 --min-weight 5 --out out/detect"
         ),
     )
     src = p.add_argument_group("input (one of)")
@@ -171,9 +180,10 @@ def _prepare(
     frame, scale = imageio.fit_frame(frame, name, args.resize)
     if background is None:
         return frame, frame, scale
+    bg_name = f"background {args.background}"
     if background.shape == frame.shape and args.match_exposure:
         background = imageio.match_exposure(background, frame)
-    return frame, imageio.subtract_background(frame, background), scale
+    return frame, imageio.subtract_background(frame, background, bg_name), scale
 
 
 def _load_background(args: argparse.Namespace) -> np.ndarray | None:

@@ -1,0 +1,410 @@
+"""``plazer detect`` on real captures, on a video written here, and on bad input.
+
+Real data: ../shared/data/chrisspen_laser_range_finder relative to the repository root (README.txt there):
+ten laser-on/laser-off pairs, 320x240, 1 mW red line laser, laser plane roughly parallel to the optical axis.
+
+Detection parameters for this data (also in ``plazer/commands/detect.py``'s docstring), one set for all ten:
+red channel, sub-pixel weights, strongest segment, ``--match-exposure --threshold 20 --sigma 0.6 --taps 3
+--min-weight 5``.  They were chosen on this data: a sharp 3-tap kernel because the line is 1-2 px thick and
+often faint (difference peak 35-60 DN in samples 8-10), a threshold just above the difference image's noise,
+and exposure matching because sample 1's laser-on picture is ~2.5x brighter than its laser-off picture (auto
+exposure), which without it leaves the whole scene in the difference and no column right.
+
+The expected rows below were read off the pictures by eye (8x crops of the laser-on picture and of the red
+channel of on - off, with a row scale), to 0.5 px; columns where the line is hidden or absent were picked the
+same way.  Where the line is hard to see (faint background segments in samples 3 and 10) the test asks less,
+and says so.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from plazer import cli, spec
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO.parent / "shared" / "data" / "chrisspen_laser_range_finder"
+
+PARAMS = ["--match-exposure", "--threshold", "20", "--sigma", "0.6", "--taps", "3", "--min-weight", "5"]
+HAND_TOLERANCE_PX = 1.5
+
+# Per pair (N: sampleN-b-0.jpg laser on, sampleN-a-0.jpg laser off):
+#   hand:      (column, row read off the picture)
+#   spans:     (first column, last column, lowest row, highest row): the line is plainly visible there, so at
+#              least SPAN_COVERAGE of those columns must return a row inside that band
+#   bands:     row bands the line occupies anywhere in the picture: nearly all returns must fall in one
+#   empty:     (first, last) columns where the picture shows no line: no return allowed there ...
+#   tolerated: ... except these known false returns (column: what the picture has there)
+SAMPLES: dict[int, dict] = {
+    1: dict(  # wall, box, picture frame; the line is absent on the dark frame at the left
+        hand=[(100, 143.0), (175, 146.5), (210, 141.0), (280, 144.0)],
+        spans=[(82, 150, 139, 147), (162, 195, 143, 150), (197, 225, 138, 146), (240, 318, 140, 148)],
+        bands=[(138, 150)],
+        empty=[(10, 75)],
+    ),
+    2: dict(  # bottle in front of a wall, faint line
+        hand=[(60, 144.0), (140, 141.0), (200, 145.0), (300, 144.0)],
+        spans=[(40, 318, 136, 149)],
+        bands=[(136, 149)],
+        empty=[(1, 30)],
+    ),
+    3: dict(  # bottle close up (bright, scattering plastic) and the wall behind it
+        # c200: the peak rows 81-82 are saturated; the bottle's glow below the line pulls the centroid ~1.3 px down.
+        hand=[(52, 116.0), (120, 81.5), (200, 81.5), (280, 116.0)],
+        # The wall segment left of the bottle (cols 0-75) is faint (~35 DN): only about a third is found, so
+        # it has no span; the wall segment on the right is clear.
+        spans=[(95, 233, 78, 87), (236, 318, 112, 120)],
+        bands=[(78, 87), (108, 120)],
+        empty=[(65, 90)],
+    ),
+    4: dict(  # flat box front across the whole width, a farther surface at the left edge
+        hand=[(10, 112.5), (40, 116.0), (100, 100.5), (250, 100.0)],
+        spans=[(1, 54, 108, 120), (57, 318, 96, 104)],
+        bands=[(96, 120)],
+        empty=[],
+    ),
+    5: dict(  # shoe and boxes, dark box front without line at cols 200-224
+        hand=[(30, 102.0), (120, 105.5), (170, 108.0), (270, 98.0)],
+        spans=[(5, 198, 95, 115), (265, 287, 94, 102), (300, 318, 112, 120)],
+        bands=[(90, 120)],
+        empty=[(205, 220)],
+    ),
+    6: dict(  # same scene as 5
+        hand=[(30, 102.0), (120, 105.5), (170, 108.0), (270, 98.0)],
+        spans=[(5, 198, 95, 115), (265, 287, 94, 102), (300, 318, 112, 120)],
+        bands=[(90, 120)],
+        empty=[(205, 220)],
+    ),
+    7: dict(  # same scene, line broken up on the shoe
+        hand=[(30, 102.0), (120, 105.5), (227, 106.0), (270, 98.0)],
+        spans=[(5, 198, 95, 115), (265, 287, 94, 102), (300, 318, 112, 120)],
+        bands=[(90, 120)],
+        empty=[(205, 220)],
+    ),
+    8: dict(  # desk lamp: no line on the black shade
+        hand=[(50, 116.5), (114, 110.0), (190, 110.0), (300, 116.5)],
+        spans=[(1, 90, 107, 120), (178, 230, 105, 114), (300, 318, 112, 120)],
+        bands=[(105, 120)],
+        empty=[(130, 170)],
+    ),
+    9: dict(  # same scene as 8
+        hand=[(50, 116.5), (115, 110.0), (190, 110.0), (300, 116.5)],
+        spans=[(1, 90, 107, 120), (178, 230, 105, 114), (300, 318, 112, 120)],
+        bands=[(105, 120)],
+        empty=[(130, 170)],
+    ),
+    10: dict(  # same scene, brighter room: the faintest line of the set
+        hand=[(50, 116.0), (114, 110.0), (190, 110.0), (300, 116.0)],
+        spans=[(20, 90, 110, 120), (180, 213, 105, 114), (300, 318, 112, 120)],
+        bands=[(105, 120)],
+        empty=[(130, 170)],
+        tolerated={157: "JPEG noise speck on the bright desk at row 219 (difference 39 DN in one pixel)"},
+    ),
+}
+SPAN_COVERAGE = 0.75
+IN_BAND_FRACTION = 0.90
+SMOOTH_FRACTION = 0.95  # adjacent returned columns within 2 px of each other
+
+
+def _data_dir() -> Path:
+    if not (DATA / "images").is_dir():
+        pytest.fail(
+            f"real-data acceptance needs {DATA} (../shared/data/chrisspen_laser_range_finder next to the repository); "
+            "it is missing"
+        )
+    return DATA / "images"
+
+
+def _run(argv: list[str], capfd: pytest.CaptureFixture) -> tuple[int, str, str]:
+    rc = cli.main(argv)
+    out, err = capfd.readouterr()
+    return rc, out, err
+
+
+def _rows(doc: dict) -> np.ndarray:
+    return np.array([math.nan if v is None else v for v in doc["column_rows"]])
+
+
+@pytest.mark.parametrize("n", sorted(SAMPLES))
+def test_real_pairs(n: int, tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    images = _data_dir()
+    exp = SAMPLES[n]
+    on, off = images / f"sample{n}-b-0.jpg", images / f"sample{n}-a-0.jpg"
+    rc, out, err = _run(["detect", str(on), "--background", str(off), *PARAMS, "--json", "--out", str(tmp_path)],
+                        capfd)
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert (doc["width"], doc["height"]) == (320, 240)
+    rows = _rows(doc)
+    returned = np.isfinite(rows)
+
+    for col, want in exp["hand"]:
+        assert abs(rows[col] - want) <= HAND_TOLERANCE_PX, f"sample {n} column {col}: {rows[col]} vs {want} by eye"
+
+    # The blur's valid-only border (1 px for 3 taps) can never return.
+    assert not returned[0] and not returned[-1]
+    for a, b in exp["empty"]:
+        found = {c: round(float(rows[c]), 2) for c in range(a, b + 1) if returned[c]}
+        unexpected = {c: r for c, r in found.items() if c not in exp.get("tolerated", {})}
+        assert not unexpected, f"sample {n}: returns where the picture has no line: {unexpected}"
+
+    for c0, c1, lo, hi in exp["spans"]:
+        seg = rows[c0 : c1 + 1]
+        good = np.isfinite(seg) & (seg >= lo) & (seg <= hi)
+        assert good.mean() >= SPAN_COVERAGE, f"sample {n} columns {c0}-{c1}: only {good.mean():.2f} on the line"
+
+    # One roughly horizontal line per column: the returns lie in the line's bands and form a smooth curve.
+    in_band = np.zeros_like(returned)
+    for lo, hi in exp["bands"]:
+        in_band |= returned & (rows >= lo) & (rows <= hi)
+    stray = {c: round(float(rows[c]), 1) for c in np.nonzero(returned & ~in_band)[0]}
+    assert in_band.sum() >= IN_BAND_FRACTION * returned.sum(), f"sample {n}: off-line returns {stray}"
+    cols = np.nonzero(returned)[0]
+    adjacent = cols[1:] == cols[:-1] + 1
+    steps = np.abs(np.diff(rows[cols]))[adjacent]
+    assert (steps <= 2).mean() >= SMOOTH_FRACTION, f"sample {n}: the returns jump about"
+
+    # The files agree with stdout.
+    with open(tmp_path / "columns.csv") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 320
+    for c in (0, *[h[0] for h in exp["hand"]]):
+        cell = table[c]["row_px"]
+        assert (cell == "" and not returned[c]) or float(cell) == rows[c]
+        q = int(table[c]["q10_6"])
+        assert q == (spec.POS_NO_RETURN if not returned[c] else round(rows[c] * spec.POS_SCALE))
+    overlay = cv2.imread(str(tmp_path / "overlay.png"))
+    assert overlay is not None and overlay.shape == (240, 320, 3)
+    assert (tmp_path / "difference.png").is_file() and (tmp_path / "rows.csv").is_file()
+
+
+def test_sample1_needs_exposure_matching(capfd: pytest.CaptureFixture) -> None:
+    """Without --match-exposure the brightened scene swamps sample 1: the strongest run is background, not line."""
+    images = _data_dir()
+    params = [p for p in PARAMS if p != "--match-exposure"]
+    rc, out, _ = _run(["detect", str(images / "sample1-b-0.jpg"), "-b", str(images / "sample1-a-0.jpg"), *params,
+                       "--json"], capfd)
+    assert rc == 0
+    rows = _rows(json.loads(out))
+    on_line = [abs(rows[c] - want) <= HAND_TOLERANCE_PX for c, want in SAMPLES[1]["hand"]]
+    assert not any(on_line)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Synthetic pictures and video
+
+
+def _line_frame(row: float, h: int = 120, w: int = 160, amplitude: float = 180.0, seed: int = 0) -> np.ndarray:
+    """Dark frame with a red horizontal line of Gaussian profile centred on ``row``."""
+    rng = np.random.default_rng(seed)
+    y = np.arange(h, dtype=np.float64)[:, None]
+    profile = amplitude * np.exp(-((y - row) ** 2) / (2 * 1.2**2))
+    frame = np.zeros((h, w, 3), np.float64)
+    frame[:, :, 0] = 20 + profile
+    frame[:, :, 1] = 20 + 0.3 * profile
+    frame[:, :, 2] = 20
+    frame += rng.normal(0, 1.5, frame.shape)
+    return np.clip(np.round(frame), 0, 255).astype(np.uint8)
+
+
+VIDEO_ROWS = [30.0 + 9.25 * k for k in range(6)]
+VIDEO_FPS = 15.0
+
+
+@pytest.fixture
+def video(tmp_path: Path) -> Path:
+    path = tmp_path / "line.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), VIDEO_FPS, (160, 120))
+    assert writer.isOpened(), "cv2.VideoWriter cannot write MJPG here"
+    for k, row in enumerate(VIDEO_ROWS):
+        writer.write(cv2.cvtColor(_line_frame(row, seed=k), cv2.COLOR_RGB2BGR))
+    writer.release()
+    return path
+
+
+def test_video_json_lines(video: Path, tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    rc, out, err = _run(["detect", "--video", str(video), "--json", "--out", str(tmp_path / "o")], capfd)
+    assert rc == 0, err
+    lines = [json.loads(x) for x in out.splitlines()]
+    frames, summary = lines[:-1], lines[-1]
+    assert [f["frame"] for f in frames] == list(range(len(VIDEO_ROWS)))
+    border = spec.border_width(spec.DEFAULT_TAPS)
+    for f, want in zip(frames, VIDEO_ROWS, strict=True):
+        assert f["type"] == "frame"
+        rows = _rows(f)
+        inner = rows[border:-border]
+        assert np.isfinite(inner).all() and np.isnan(rows[:border]).all() and np.isnan(rows[-border:]).all()
+        assert np.abs(inner - want).max() < 0.25, f"frame {f['frame']}: {inner.min()}..{inner.max()} vs {want}"
+        assert f["columns_with_return"] == 160 - 2 * border
+    assert summary["type"] == "summary" and summary["frames"] == len(VIDEO_ROWS)
+    assert summary["fps"] > 0 and summary["process_fps"] >= summary["fps"]
+    assert summary["nominal_fps"] == pytest.approx(VIDEO_FPS)
+    assert summary["wall_s"] > 0
+    with open(tmp_path / "o" / "columns.csv") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == 160 * len(VIDEO_ROWS)
+    assert {int(r["frame"]) for r in table} == set(range(len(VIDEO_ROWS)))
+
+
+def test_video_text_output_and_max_frames(video: Path, capfd: pytest.CaptureFixture) -> None:
+    rc, out, err = _run(["detect", "--video", str(video), "--max-frames", "3"], capfd)
+    assert rc == 0, err
+    lines = out.splitlines()
+    assert [ln.split(":")[0] for ln in lines[:-1]] == ["frame 0", "frame 1", "frame 2"]
+    m = re.fullmatch(r"3 frames in [0-9.]+ s: ([0-9.]+) frames/s overall, ([0-9.]+) frames/s in the pipeline.*",
+                     lines[-1])
+    assert m and float(m.group(1)) > 0 and float(m.group(2)) > 0, lines[-1]
+
+
+def test_video_with_background(video: Path, tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    """A laser-off frame is subtracted from every video frame: here it removes a bright stripe that is no laser."""
+    off = np.full((120, 160, 3), 20, np.uint8)
+    off[90:95, :, 0] = 235  # a bright red object that the laser-off frame shows too
+    cv2.imwrite(str(tmp_path / "off.png"), cv2.cvtColor(off, cv2.COLOR_RGB2BGR))
+    stripe_video = tmp_path / "stripe.avi"
+    writer = cv2.VideoWriter(str(stripe_video), cv2.VideoWriter_fourcc(*"MJPG"), VIDEO_FPS, (160, 120))
+    for k, row in enumerate(VIDEO_ROWS[:3]):
+        f = _line_frame(row, seed=k)
+        f[90:95, :, 0] = 235
+        writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    writer.release()
+    rc, out, _ = _run(["detect", "--video", str(stripe_video), "--json"], capfd)
+    plain = [_rows(json.loads(x)) for x in out.splitlines()[:-1]]
+    rc2, out2, err2 = _run(["detect", "--video", str(stripe_video), "-b", str(tmp_path / "off.png"), "--json"], capfd)
+    assert rc == rc2 == 0, err2
+    sub = [_rows(json.loads(x)) for x in out2.splitlines()[:-1]]
+    assert len(plain) == len(sub) == 3
+    for want, p, s in zip(VIDEO_ROWS[:3], plain, sub, strict=True):
+        assert abs(np.nanmedian(p) - 92) < 1.5  # the stripe is the strongest run without the background...
+        assert abs(np.nanmedian(s) - want) < 0.3  # ...and gone with it
+
+
+def test_greyscale_image(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    grey = _line_frame(57.5)[:, :, 0]
+    cv2.imwrite(str(tmp_path / "g.png"), grey)
+    for channel in ("r", "luma", "0,0,256"):
+        rc, out, err = _run(["detect", str(tmp_path / "g.png"), "--json", "--channel", channel], capfd)
+        assert rc == 0, err
+        rows = _rows(json.loads(out))
+        assert abs(np.nanmedian(rows) - 57.5) < 0.1 and np.isfinite(rows).sum() == 160 - 6
+
+
+def test_large_image_error_and_resize(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    big = cv2.resize(_line_frame(100.0, h=240, w=320), (1280, 960), interpolation=cv2.INTER_LINEAR)
+    cv2.imwrite(str(tmp_path / "big.png"), cv2.cvtColor(big, cv2.COLOR_RGB2BGR))
+    rc, out, err = _run(["detect", str(tmp_path / "big.png")], capfd)
+    assert rc == 2 and out == ""
+    assert err.strip() == (
+        f"plazer detect: error: image {tmp_path / 'big.png'}: 1280x960 is larger than the pipeline's 640x480 "
+        "maximum (use --resize to scale it down)"
+    )
+    rc, out, err = _run(["detect", str(tmp_path / "big.png"), "--resize", "--json"], capfd)
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert (doc["width"], doc["height"], doc["scale"]) == (640, 480, 0.5)
+    # Pixel-centre mapping: row 100 of 240 lands on row 401.5 of 960 (4 * 100.5 - 0.5), and on 200.5 after halving.
+    assert abs(np.nanmedian(_rows(doc)) - 200.5) < 0.3
+
+
+def test_csv_and_config_options(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    np.save(tmp_path / "f.npy", _line_frame(40.25))
+    rc, out, _ = _run(["detect", str(tmp_path / "f.npy"), "--csv", "--binary", "--all-segments", "--taps", "5",
+                       "--sigma", "1.0", "--threshold", "100", "--min-weight", "2"], capfd)
+    assert rc == 0
+    table = list(csv.DictReader(io.StringIO(out)))
+    assert len(table) == 160
+    rows = np.array([float(r["row_px"]) if r["row_px"] else math.nan for r in table])
+    assert np.isnan(rows[:2]).all() and abs(np.nanmedian(rows) - 40.0) <= 0.5  # binary: centre of the lit rows
+    rc, out, _ = _run(["detect", str(tmp_path / "f.npy"), "--json", "--binary", "--all-segments"], capfd)
+    cfg = json.loads(out)["config"]
+    assert (cfg["weight_mode"], cfg["segment_mode"], len(cfg["kernel"])) == ("binary", "all", spec.DEFAULT_TAPS)
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Bad input: one line on stderr naming the problem, exit code 2, no traceback
+
+
+def _bad_files(tmp_path: Path) -> dict[str, Path]:
+    files = {}
+    (tmp_path / "empty.png").write_bytes(b"")
+    files["empty"] = tmp_path / "empty.png"
+    (tmp_path / "notes.png").write_text("this is not a picture\n")
+    files["text"] = tmp_path / "notes.png"
+    ok, jpg = cv2.imencode(".jpg", _line_frame(50.0))
+    (tmp_path / "cut.jpg").write_bytes(jpg.tobytes()[:300])
+    files["truncated"] = tmp_path / "cut.jpg"
+    cv2.imwrite(str(tmp_path / "deep.png"), np.full((30, 40), 1000, np.uint16))
+    files["uint16"] = tmp_path / "deep.png"
+    np.save(tmp_path / "float.npy", np.zeros((30, 40, 3), np.float32))
+    files["float"] = tmp_path / "float.npy"
+    np.save(tmp_path / "two.npy", np.zeros((30, 40, 2), np.uint8))
+    files["shape"] = tmp_path / "two.npy"
+    np.save(tmp_path / "flat.npy", np.zeros((0, 40, 3), np.uint8))
+    files["zero"] = tmp_path / "flat.npy"
+    cv2.imwrite(str(tmp_path / "ok.png"), _line_frame(50.0))
+    files["ok"] = tmp_path / "ok.png"
+    cv2.imwrite(str(tmp_path / "other.png"), np.zeros((60, 80, 3), np.uint8))
+    files["other_size"] = tmp_path / "other.png"
+    return files
+
+
+BAD_CASES = [
+    ("missing", lambda f, t: [str(t / "nope.jpg")], "nope.jpg: no such file"),
+    ("directory", lambda f, t: [str(t)], "is a directory"),
+    ("empty", lambda f, t: [str(f["empty"])], "file is empty"),
+    ("not an image", lambda f, t: [str(f["text"])], "not an image OpenCV can decode"),
+    ("truncated", lambda f, t: [str(f["truncated"])], "not an image OpenCV can decode"),
+    ("16-bit", lambda f, t: [str(f["uint16"])], "pixels are uint16"),
+    ("float", lambda f, t: [str(f["float"])], "pixels are float32"),
+    ("shape", lambda f, t: [str(f["shape"])], "shape (30, 40, 2) is not an image"),
+    ("zero size", lambda f, t: [str(f["zero"])], "image is empty"),
+    ("background size", lambda f, t: [str(f["ok"]), "-b", str(f["other_size"])], "must have the same size"),
+    ("background missing", lambda f, t: [str(f["ok"]), "-b", str(t / "off.png")], "off.png: no such file"),
+    ("even taps", lambda f, t: [str(f["ok"]), "--taps", "4"], "taps must be odd"),
+    ("too many taps", lambda f, t: [str(f["ok"]), "--taps", "17"], "taps must be odd and in 3..15, got 17"),
+    ("sigma", lambda f, t: [str(f["ok"]), "--sigma", "0"], "sigma must be a finite number > 0"),
+    ("threshold", lambda f, t: [str(f["ok"]), "--threshold", "256"], "threshold must be in 0..255"),
+    ("min weight", lambda f, t: [str(f["ok"]), "--min-weight", "-1"], "min_weight must be in"),
+    ("channel", lambda f, t: [str(f["ok"]), "--channel", "ir"], "--channel must be r, g, b, luma"),
+    ("weights", lambda f, t: [str(f["ok"]), "--channel", "300,0,0"], "channel_weights must be three integers"),
+    ("no input", lambda f, t: [], "give exactly one input"),
+    ("two inputs", lambda f, t: [str(f["ok"]), "--camera", "0"], "give exactly one input"),
+    ("video not a video", lambda f, t: ["--video", str(f["text"])], "no frame could be read"),
+    ("video missing", lambda f, t: ["--video", str(t / "v.avi")], "v.avi: no such file"),
+    ("camera", lambda f, t: ["--camera", "97"], "camera 97: cannot open it"),
+    ("max frames", lambda f, t: ["--video", str(f["text"]), "--max-frames", "0"], "--max-frames must be at least 1"),
+    ("match without bg", lambda f, t: [str(f["ok"]), "--match-exposure"], "--match-exposure needs --background"),
+]
+
+
+@pytest.mark.parametrize(("case", "argv", "message"), BAD_CASES, ids=[c[0] for c in BAD_CASES])
+def test_bad_input(case: str, argv, message: str, tmp_path: Path, capfd: pytest.CaptureFixture) -> None:  # noqa: ANN001
+    files = _bad_files(tmp_path)
+    rc, out, err = _run(["detect", *argv(files, tmp_path)], capfd)
+    assert rc == 2, (case, out, err)
+    assert out == ""
+    assert err.startswith("plazer detect: error: ") and err.endswith("\n") and err.count("\n") == 1, err
+    assert message in err
+    assert "Traceback" not in err
+
+
+def test_bad_input_through_the_real_entry_point(tmp_path: Path) -> None:
+    """The installed command, in its own process: same one line, exit code 2, nothing else on stderr."""
+    (tmp_path / "x.png").write_text("text\n")
+    proc = subprocess.run([sys.executable, "-m", "plazer", "detect", str(tmp_path / "x.png")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr == f"plazer detect: error: image {tmp_path / 'x.png'}: not an image OpenCV can decode " \
+        "(unknown format or truncated file)\n"
+    assert proc.stdout == ""
