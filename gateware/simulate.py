@@ -1,0 +1,184 @@
+"""Drive :class:`~plazer.gateware.pipeline.LaserLinePipeline` in Amaranth's simulator from Python.
+
+This is the per-pixel testbench the tests use (random valid/ready stalls, malformed frames, aborts).  It is
+flexible but slow (a few thousand pixels per second); full frames go through
+:mod:`plazer.gateware.fullframe`, which feeds pixels from inside the design.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+from amaranth.sim import Simulator
+
+from plazer import model, spec
+
+from .layouts import Axis
+from .pipeline import LaserLinePipeline
+
+__all__ = ["config_value", "frame_pixels", "Pixel", "SetConfig", "Abort", "ClearErrors", "Idle", "SimResult",
+           "simulate", "results_to_positions"]
+
+
+def config_value(cfg: model.Config, width: int, height: int, taps: int) -> dict:
+    """The ``config`` port value for a model config on a ``taps`` device (kernel zero-padded if shorter)."""
+    cfg = cfg.padded(taps)
+    h = taps // 2
+    return {
+        "width": width,
+        "height": height,
+        "threshold": cfg.threshold,
+        "min_weight": cfg.min_weight,
+        "weights": dict(zip("rgb", cfg.channel_weights)),
+        "coef": [cfg.kernel[h + d] for d in range(h + 1)],
+        "shift": cfg.shift,
+        "weight_mode": int(cfg.weight_mode),
+        "segment_mode": int(cfg.segment_mode),
+    }
+
+
+@dataclass(frozen=True)
+class Pixel:
+    r: int
+    g: int
+    b: int
+    first: bool = False
+    last: bool = False
+
+
+@dataclass(frozen=True)
+class SetConfig:
+    value: dict
+
+
+@dataclass(frozen=True)
+class Abort:
+    pass
+
+
+@dataclass(frozen=True)
+class ClearErrors:
+    pass
+
+
+@dataclass(frozen=True)
+class Idle:
+    cycles: int
+
+
+def frame_pixels(frame: np.ndarray, first: bool = True) -> Iterator[Pixel]:
+    """A frame as a pixel stream: ``first`` on (0, 0), ``last`` on every line's last pixel."""
+    h, w = frame.shape[:2]
+    for y in range(h):
+        for x in range(w):
+            r, g, b = (int(v) for v in frame[y, x])
+            yield Pixel(r, g, b, first and x == 0 and y == 0, x == w - 1)
+
+
+@dataclass
+class SimResult:
+    frames: list = field(default_factory=list)  # one list of (axis, index, pos) per emitted frame
+    errors: dict = field(default_factory=dict)
+    cycles: int = 0
+
+
+def results_to_positions(beats: list, width: int, height: int) -> model.Positions:
+    """Check one frame's result order (columns 0..w-1, then rows 0..h-1) and return its positions."""
+    expect = [(Axis.COLUMN, i) for i in range(width)] + [(Axis.ROW, i) for i in range(height)]
+    got = [(a, i) for a, i, _ in beats]
+    if got != expect:
+        raise AssertionError(f"result order wrong: got {got[:8]}... ({len(got)} beats), expected {len(expect)}")
+    pos = np.array([p for _, _, p in beats], dtype=np.uint16)
+    return model.Positions(columns=pos[:width], rows=pos[width:])
+
+
+def simulate(
+    items: Iterable,
+    *,
+    taps: int = 15,
+    max_width: int = 64,
+    max_height: int = 64,
+    in_stall: float = 0.0,
+    out_stall: float = 0.0,
+    seed: int = 0,
+    drain_cycles: int = 0,
+    dut: LaserLinePipeline | None = None,
+) -> SimResult:
+    """Feed ``items`` (Pixel / SetConfig / Abort / ClearErrors / Idle) and collect every result beat."""
+    dut = dut or LaserLinePipeline(taps=taps, max_width=max_width, max_height=max_height)
+    rng = random.Random(seed)
+    items = list(items)
+    res = SimResult()
+    state = {"fed": False, "cur": [], "cycle": 0}
+
+    async def feeder(ctx: object) -> None:
+        for it in items:
+            if isinstance(it, SetConfig):
+                ctx.set(dut.config, it.value)
+            elif isinstance(it, Abort):
+                ctx.set(dut.abort, 1)
+                await ctx.tick()
+                ctx.set(dut.abort, 0)
+            elif isinstance(it, ClearErrors):
+                ctx.set(dut.clear_errors, 1)
+                await ctx.tick()
+                ctx.set(dut.clear_errors, 0)
+            elif isinstance(it, Idle):
+                await ctx.tick().repeat(it.cycles)
+            else:
+                while in_stall and rng.random() < in_stall:
+                    await ctx.tick()
+                ctx.set(dut.i.payload, {"r": it.r, "g": it.g, "b": it.b, "first": it.first, "last": it.last})
+                ctx.set(dut.i.valid, 1)
+                await ctx.tick().until(dut.i.ready)
+                ctx.set(dut.i.valid, 0)
+        state["fed"] = True
+
+    async def collector(ctx: object) -> None:
+        while True:
+            ready = not (out_stall and rng.random() < out_stall)
+            ctx.set(dut.o.ready, ready)
+            _, _, valid, payload = await ctx.tick().sample(dut.o.valid, dut.o.payload)
+            state["cycle"] += 1
+            if valid and ready:
+                state["cur"].append((int(payload.axis), int(payload.index), int(payload.pos)))
+                if payload.last:
+                    res.frames.append(state["cur"])
+                    state["cur"] = []
+
+    async def waiter(ctx: object) -> None:
+        quiet = 0
+        while quiet < 4 + drain_cycles:
+            await ctx.tick()
+            quiet = quiet + 1 if state["fed"] and not ctx.get(dut.busy) else 0
+        errs = ctx.get(dut.errors)
+        res.errors = {name: int(getattr(errs, name)) for name in
+                      ("short_line", "long_line", "no_sof", "extra_line", "sof_mid_frame", "bad_config")}
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    sim.add_testbench(feeder)
+    sim.add_testbench(collector, background=True)
+    sim.add_testbench(waiter)
+    sim.run()
+    res.cycles = state["cycle"]
+    if state["cur"]:
+        res.frames.append(state["cur"])  # a partial frame: the caller's order check reports it
+    return res
+
+
+def run_frame(frame: np.ndarray, cfg: model.Config, taps: int = 15, **kw: object) -> model.Positions:
+    """One frame through the pipeline; its positions (raises if the pipeline emitted anything else)."""
+    h, w = frame.shape[:2]
+    kw.setdefault("max_width", max(w, 8))
+    kw.setdefault("max_height", max(h, 8))
+    r = simulate([SetConfig(config_value(cfg, w, h, taps)), *frame_pixels(frame)], taps=taps, **kw)
+    if len(r.frames) != 1:
+        raise AssertionError(f"expected one frame of results, got {len(r.frames)}; errors {r.errors}")
+    return results_to_positions(r.frames[0], w, h)
+
+
+_ = spec

@@ -1,0 +1,21 @@
+"""The pipeline's stages, each a public component with its own tests (see docs/gateware.md)."""
+
+from .column_centroid import ColumnCentroid
+from .divider import Divider
+from .framer import Framer
+from .hblur import HorizontalBlur
+from .intensity import Intensity
+from .row_centroid import RowCentroid
+from .vblur import VerticalBlur
+from .weight import Weight
+
+__all__ = [
+    "Framer",
+    "Intensity",
+    "VerticalBlur",
+    "HorizontalBlur",
+    "Weight",
+    "ColumnCentroid",
+    "RowCentroid",
+    "Divider",
+]

@@ -1,0 +1,57 @@
+"""The symmetric FIR datapath both blur passes share: pre-add mirror taps, one DSP multiply per distance,
+registered adder tree, round-half-up normalisation shift and clamp (``docs/fixed-point.md`` step 2)."""
+
+from __future__ import annotations
+
+from amaranth.hdl import Module, Mux, Signal, Value
+
+from plazer import spec
+
+from ._common import Latch, adder_tree
+
+ACC_BITS = 25  # 15 taps x 4095 x 255 < 2**24, plus the rounding constant
+
+
+def fir_latency(taps: int) -> int:
+    """Clocks from the window being valid (level ``b``) to the normalised output register."""
+    tree = max(1, (taps // 2).bit_length())  # ceil(log2(taps // 2 + 1)) terms; one register even for 1 term
+    return 1 + 1 + tree + 1 + 1 + 1
+
+
+def symmetric_fir(
+    m: Module, window: list[Value], base: int, latch: Latch, name: str
+) -> Signal:
+    """Build the FIR on a ``taps`` long window that is valid at pipeline level ``base``.
+
+    ``latch`` gives the per-level copies of the stage config (``coef`` array, ``shift``).  Returns the
+    8-bit output register, valid at level ``base + fir_latency(taps)``.
+    """
+    taps = len(window)
+    h = taps // 2
+    # Level base -> base+1: pre-add the mirror taps (9 bits), so h+1 multipliers do the work of taps.
+    pre = []
+    for d in range(h + 1):
+        p = Signal(spec.PIXEL_BITS + 1, name=f"{name}_pre{d}")
+        m.d.sync += p.eq(window[h] if d == 0 else window[h - d] + window[h + d])
+        pre.append(p)
+    # base+1 -> base+2: one multiplier per distance (a MULT18X18D each), output registered.
+    cfg = latch.at(base + 1)
+    prods = []
+    for d in range(h + 1):
+        pr = Signal(spec.PIXEL_BITS + 1 + spec.COEF_BITS, name=f"{name}_prod{d}")
+        m.d.sync += pr.eq(pre[d] * cfg.coef[d])
+        prods.append(pr)
+    acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
+    lvl = base + 2 + tree
+    # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
+    shift = latch.at(lvl).shift
+    rounded = Signal(ACC_BITS, name=f"{name}_rnd")
+    m.d.sync += rounded.eq(acc + ((1 << shift) >> 1))
+    # lvl+1 -> lvl+2: the barrel shift; lvl+2 -> lvl+3: the clamp, kept apart to keep both paths short.
+    shift2 = latch.at(lvl + 1).shift
+    shifted = Signal(ACC_BITS, name=f"{name}_shr")
+    m.d.sync += shifted.eq(rounded >> shift2)
+    out = Signal(spec.PIXEL_BITS, name=f"{name}_out")
+    m.d.sync += out.eq(Mux(shifted[spec.PIXEL_BITS :].any(), spec.PIXEL_MAX, shifted[: spec.PIXEL_BITS]))
+    assert lvl + 3 == base + fir_latency(taps)
+    return out

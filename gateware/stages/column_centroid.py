@@ -1,0 +1,104 @@
+"""Column centroid: per-column (S0, S1) accumulators in block RAM, with the strongest-segment mode."""
+
+from __future__ import annotations
+
+from amaranth.hdl import Module, ShapeLike, Signal
+from amaranth.lib import stream, wiring
+from amaranth.lib.memory import Memory
+from amaranth.lib.wiring import In, Out
+
+from plazer import spec
+
+from ..layouts import height_bits
+from ._centroid import centroid_config_layout, centroid_in_layout, finals_output, pick, state_layout, update
+from ._common import Latch, adder_tree, delay_line, lut_product_terms
+from .divider import DivisionLayout
+
+__all__ = ["ColumnCentroid"]
+
+
+class ColumnCentroid(wiring.Component):
+    """Per-column centroid sums over a raster stream (counterpart: :func:`plazer.model.centroid_sums` /
+    :func:`plazer.model.strongest_segment_sums` with ``axis=0``).
+
+    Every interior token reads its column's state from block RAM, adds ``(w, w * row)`` to the running run
+    and writes it back; in strongest-segment mode a zero weight ends the run and the best run is kept.  The
+    state is 84 bits per column (cur S0/S1, best S0/S1) in 5 DP16KD at 640 columns.  ``w * row`` is a
+    shift-and-add product (no DSP).  On the last row each token also emits its column's final sums, then
+    the stage emits the border columns itself (see :func:`finals_output`); the output is the divider's
+    input stream, one column per clock, in column order.
+
+    The same column must not come back within 4 clocks (read-modify-write distance); the pipeline
+    guarantees it by stalling frames narrower than that.  Parameters: ``taps``, ``max_width``,
+    ``max_height``, ``tag_shape``.  Latency :attr:`LATENCY` from a token to its final.
+    """
+
+    READ_LEVEL = 3
+    LATENCY = 8
+
+    def __init__(
+        self,
+        taps: int = spec.MAX_TAPS,
+        max_width: int = spec.MAX_WIDTH,
+        max_height: int = spec.MAX_HEIGHT,
+        tag_shape: ShapeLike = 1,
+    ):
+        self.taps, self.max_width, self.max_height = taps, max_width, max_height
+        self.in_layout = centroid_in_layout(height_bits(max_height - 1), tag_shape)
+        self.state = state_layout(spec.S0_COL_BITS, spec.S1_COL_BITS)
+        super().__init__(
+            {
+                "i": In(stream.Signature(self.in_layout, always_ready=True)),
+                "o": Out(stream.Signature(DivisionLayout(tag_shape), always_ready=True)),
+                "config": In(centroid_config_layout(max_width, max_height)),
+            }
+        )
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        p = self.i.payload
+        valid = delay_line(m, self.i.valid, 7, "cc_valid")
+        first = delay_line(m, p.first, 7, "cc_first")
+        tok = delay_line(m, p, 7, "cc_tok")  # tok[k] = the token at level k
+        latch = Latch(m, self.config, valid, first, "cc")
+        wi, tree = adder_tree(m, lut_product_terms(tok[1].index, tok[1].weight), "cc_wi", spec.S1_COL_BITS)
+        assert tree == 3
+        wi5 = Signal.like(wi, name="cc_wi5")
+        m.d.sync += wi5.eq(wi)
+
+        mem = Memory(shape=self.state, depth=self.max_width, init=[])
+        m.submodules.state_ram = mem
+        rd = mem.read_port()
+        wr = mem.write_port()
+        m.d.comb += rd.addr.eq(tok[self.READ_LEVEL].line)
+        old = Signal(self.state, name="cc_old")
+        m.d.sync += old.eq(rd.data)  # level 5: RAM output registered in fabric
+
+        t5 = tok[5]
+        strongest = latch.at(5).segment_mode == spec.SegmentMode.STRONGEST
+        nxt = update(old, t5.weight, wi5, strongest, t5.reset)
+        new = Signal(self.state, name="cc_new")  # level 6
+        m.d.sync += [getattr(new, k).eq(v) for k, v in nxt.items()]
+        t6 = tok[6]
+        m.d.comb += [wr.addr.eq(t6.line), wr.data.eq(new), wr.en.eq(valid[6] & t6.interior)]
+
+        s0, s1 = pick(new)
+        f_s0 = Signal(spec.S0_COL_BITS, name="cc_f_s0")  # level 7
+        f_s1 = Signal(spec.S1_COL_BITS, name="cc_f_s1")
+        f_valid = Signal(name="cc_f_valid")
+        f_eof = Signal(name="cc_f_eof")
+        f_line = Signal.like(t6.line, name="cc_f_line")
+        f_tag = Signal.like(t6.tag, name="cc_f_tag")
+        m.d.sync += [
+            f_s0.eq(s0 & t6.interior.replicate(len(f_s0))),
+            f_s1.eq(s1 & t6.interior.replicate(len(f_s1))),
+            f_valid.eq(valid[6] & t6.final),
+            f_eof.eq(valid[6] & t6.eof),
+            f_line.eq(t6.line),
+            f_tag.eq(t6.tag),
+        ]
+        finals_output(
+            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=f_line, eof_valid=f_eof, tag=f_tag,
+            cfg=latch.at(7), taps=self.taps, out=self.o, name="cc",
+        )
+        return m

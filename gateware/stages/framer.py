@@ -1,0 +1,198 @@
+"""Framer: checks start-of-frame / end-of-line against the configured size, raises sticky errors, resyncs,
+and turns accepted pixels into the tokens the rest of the pipeline consumes."""
+
+from __future__ import annotations
+
+from amaranth.hdl import Module, Mux, Signal
+from amaranth.lib import data, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from plazer import spec
+
+from ..layouts import ConfigLayout, ErrorLayout, PixelLayout, height_bits, width_bits
+
+__all__ = ["Framer", "token_layout"]
+
+
+def token_layout(max_width: int = spec.MAX_WIDTH, max_height: int = spec.MAX_HEIGHT) -> data.StructLayout:
+    """One accepted pixel and where it sits: the flags every later stage needs, computed once here.
+
+    With ``h = taps // 2``: the blurred pixel this token finally carries is (row - h, col - h), and it is
+    ``interior`` (inside the valid-only region) when row >= 2h and col >= 2h.
+    """
+    return data.StructLayout(
+        {
+            "r": spec.PIXEL_BITS,
+            "g": spec.PIXEL_BITS,
+            "b": spec.PIXEL_BITS,
+            "first": 1,
+            "col": width_bits(max_width),
+            "row": height_bits(max_height),
+            "interior": 1,
+            "first_row": 1,  # row == 2h: first interior row, column accumulators restart
+            "first_col": 1,  # col == 2h: first interior column, the row accumulator restarts
+            "col_final": 1,  # last row, col >= h: column col-h's result is due
+            "row_final": 1,  # last column, row >= h: row row-h's result is due
+            "eof": 1,  # last pixel of a good frame
+            "bank": 1,  # which result bank this frame writes
+        }
+    )
+
+
+class Framer(wiring.Component):
+    """Frame checker and token generator.
+
+    Rules (documented in docs/gateware.md): a frame opens on a pixel with ``first``; the framer then expects
+    exactly ``height`` lines of ``width`` pixels, each line's last pixel carrying ``last``.  Violations set a
+    sticky flag in ``errors``, drop the frame (no ``eof`` token, so no results) and the framer ignores
+    pixels until the next ``first``; a ``first`` inside an open frame drops that frame and opens the new one.
+    ``abort`` drops the open frame.  The frame is judged on its ``height`` lines: pixels after them without
+    ``first`` raise ``extra_line`` (the frame's results are already out) and are dropped.
+
+    Flow control (``i.ready`` low): while both result banks are taken (results not yet read out); for a new
+    frame within ``holdoff`` clocks of the previous one (only frames smaller than the pipeline depth: the
+    stages latch their config from :attr:`frame_config` as the start-of-frame token passes them); and
+    ``min_line - width`` clocks after each line of a frame narrower than ``min_line`` (the line buffers and
+    column accumulators need that read-modify-write distance).  Frames of ``min_line`` pixels or wider that
+    fit the bank read-out stream at one pixel per clock with no bubbles.
+    """
+
+    def __init__(
+        self,
+        taps: int = spec.MAX_TAPS,
+        max_width: int = spec.MAX_WIDTH,
+        max_height: int = spec.MAX_HEIGHT,
+        *,
+        holdoff: int = 64,
+        min_line: int = 8,
+    ):
+        self.taps, self.max_width, self.max_height = taps, max_width, max_height
+        self.holdoff, self.min_line = holdoff, min_line
+        self.tok_layout = token_layout(max_width, max_height)
+        super().__init__(
+            {
+                "i": In(stream.Signature(PixelLayout)),
+                "config": In(ConfigLayout(taps, max_width, max_height)),
+                "o": Out(stream.Signature(self.tok_layout, always_ready=True)),
+                "frame_config": Out(ConfigLayout(taps, max_width, max_height)),
+                "errors": Out(ErrorLayout),
+                "clear_errors": In(1),
+                "abort": In(1),
+                "release": In(1),  # the oldest pending bank has been read out
+                "open": Out(1),
+                "pending": Out(2),  # good frames whose results are not yet fully read out
+            }
+        )
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        h = self.taps // 2
+        px = self.i.payload
+        cfg = self.frame_config
+        err = Signal(ErrorLayout)
+        new_err = Signal(ErrorLayout)
+        m.d.comb += self.errors.eq(err)
+        with m.If(self.clear_errors):
+            m.d.sync += err.eq(new_err)
+        with m.Else():
+            m.d.sync += err.eq(err.as_value() | new_err.as_value())
+
+        # after_frame: the last frame completed (a non-first pixel now means extra lines);
+        # idle: nothing seen since reset/clear (a non-first pixel means a missing start-of-frame).
+        open_ = Signal()
+        after_frame = Signal()
+        idle = Signal(init=1)
+        row = Signal(height_bits(self.max_height))
+        col = Signal(width_bits(self.max_width))
+        have_bank = Signal(init=1)
+        bank = Signal()
+        pending = Signal(2)
+        since_sof = Signal(range(self.holdoff + 1), init=self.holdoff)
+        stall = Signal(range(self.min_line + 1))
+        m.d.comb += [self.open.eq(open_), self.pending.eq(pending)]
+
+        with m.If(since_sof != self.holdoff):
+            m.d.sync += since_sof.eq(since_sof + 1)
+        with m.If(stall != 0):
+            m.d.sync += stall.eq(stall - 1)
+
+        between = ~open_ | self.abort
+        m.d.comb += self.i.ready.eq(have_bank & (stall == 0) & ~(between & (since_sof != self.holdoff)))
+        accept = self.i.valid & self.i.ready
+
+        # The geometry this pixel is checked against: the new config on a start-of-frame, else the frame's.
+        width = Mux(px.first, self.config.width, cfg.width)
+        height = Mux(px.first, self.config.height, cfg.height)
+        cur_row = Mux(px.first, 0, row)
+        cur_col = Mux(px.first, 0, col)
+        bad_cfg = (
+            (self.config.width == 0) | (self.config.width > self.max_width)
+            | (self.config.height == 0) | (self.config.height > self.max_height)
+        )
+        end_of_line = cur_col == width - 1
+        last_row = cur_row == height - 1
+        in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
+        line_ok = px.last == end_of_line
+
+        tok = self.o.payload
+        emit = Signal()
+        eof = Signal()
+        m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
+        m.d.sync += [
+            self.o.valid.eq(emit),
+            tok.r.eq(px.r),
+            tok.g.eq(px.g),
+            tok.b.eq(px.b),
+            tok.first.eq(px.first),
+            tok.col.eq(cur_col),
+            tok.row.eq(cur_row),
+            tok.interior.eq((cur_row >= 2 * h) & (cur_col >= 2 * h)),
+            tok.first_row.eq(cur_row == 2 * h),
+            tok.first_col.eq(cur_col == 2 * h),
+            tok.col_final.eq(last_row & (cur_col >= h)),
+            tok.row_final.eq(end_of_line & (cur_row >= h)),
+            tok.eof.eq(eof),
+            tok.bank.eq(bank),
+        ]
+
+        with m.If(self.abort):
+            m.d.sync += open_.eq(0)
+        with m.If(accept):
+            m.d.sync += [idle.eq(0), after_frame.eq(0)]
+            with m.If(px.first):
+                m.d.sync += since_sof.eq(0)
+                m.d.comb += new_err.sof_mid_frame.eq(open_ & ~self.abort)
+                with m.If(bad_cfg):
+                    m.d.comb += new_err.bad_config.eq(1)
+                    m.d.sync += open_.eq(0)
+                with m.Else():
+                    m.d.sync += [cfg.eq(self.config), open_.eq(1)]
+            with m.Elif(~in_frame):
+                m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
+            with m.If(in_frame):
+                with m.If(~line_ok):
+                    m.d.comb += [new_err.short_line.eq(px.last), new_err.long_line.eq(~px.last)]
+                    m.d.sync += open_.eq(0)
+                with m.Elif(end_of_line):
+                    m.d.sync += [col.eq(0), row.eq(cur_row + 1)]
+                    with m.If(width < self.min_line):
+                        m.d.sync += stall.eq(self.min_line - width)
+                    with m.If(last_row):
+                        m.d.sync += [open_.eq(0), after_frame.eq(1)]
+                with m.Else():
+                    m.d.sync += [col.eq(cur_col + 1), row.eq(cur_row)]
+
+        # Result banks: the framer writes one, the read-out drains the other.  A good frame hands its bank
+        # over; the next frame takes the other bank at once if it is free, else input waits for `release`.
+        after_release = pending - self.release
+        m.d.sync += pending.eq(after_release + eof)
+        with m.If(eof):
+            with m.If(after_release == 0):
+                m.d.sync += bank.eq(~bank)
+            with m.Else():
+                m.d.sync += have_bank.eq(0)
+        with m.Elif(~have_bank & self.release):
+            m.d.sync += [bank.eq(~bank), have_bank.eq(1)]
+        with m.If(self.clear_errors):
+            m.d.sync += idle.eq(~open_)
+        return m
