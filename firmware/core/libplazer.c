@@ -51,6 +51,22 @@ static void wr(const struct plazer_dev *dev, uint32_t addr, uint32_t value)
 	dev->io.write32(dev->io.ctx, addr, value);
 }
 
+/*
+ * Acknowledge the sticky events that are set, by writing back exactly the bits read.  On the SoC this is
+ * the same as writing all ones; it also never sets a bit on a bus that is plain memory (the emulated-ARM
+ * test backs the device with RAM), and leaves bits that rise after the read for the next look.
+ */
+static void plazer_ack_events(const struct plazer_dev *dev)
+{
+	uint32_t st = rd(dev, PLAZER_STATUS_ADDR), errs;
+
+	if (st & PLAZER_STATUS_DONE_MASK)
+		wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	errs = rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ALL_ERRORS;
+	if (errs)
+		wr(dev, PLAZER_ERRORS_ADDR, errs);
+}
+
 const char *plazer_strerror(int err)
 {
 	switch (err) {
@@ -142,8 +158,7 @@ int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io)
 		wr(dev, PLAZER_CTRL_ADDR, dev->control | PLAZER_CTRL_ABORT_MASK);
 	else
 		wr(dev, PLAZER_CTRL_ADDR, dev->control);
-	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
-	wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ALL_ERRORS);
+	plazer_ack_events(dev);
 	dev->probed = 1;
 	return PLAZER_OK;
 }
@@ -262,8 +277,7 @@ int plazer_frame_begin(struct plazer_dev *dev)
 	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
 		return PLAZER_E_BUSY;
 	/* events of earlier frames were reported then; clear them so they cannot end or fail this one */
-	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
-	wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ALL_ERRORS);
+	plazer_ack_events(dev);
 	ctrl = dev->control | PLAZER_CTRL_START_MASK;
 	if (dev->irq_enabled)
 		ctrl |= PLAZER_CTRL_IRQ_EN_MASK;
@@ -320,6 +334,9 @@ int plazer_push_pixels(struct plazer_dev *dev, const uint8_t *rgb, uint32_t npix
 	total = dev->cfg.width * dev->cfg.height * PLAZER_PIXEL_BYTES;
 	if (npixels > (total - dev->pushed) / PLAZER_PIXEL_BYTES)
 		return PLAZER_E_INVAL; /* more pixels than the frame has */
+	/* a frame the device already dropped (overflow, framing) is not worth pushing further */
+	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_ERROR_MASK)
+		return PLAZER_E_HW;
 	bytes = npixels * PLAZER_PIXEL_BYTES;
 	i = 0;
 	/* top up a word left incomplete by the previous call */
@@ -507,7 +524,8 @@ int plazer_abort(struct plazer_dev *dev)
 		return PLAZER_E_STATE;
 	wr(dev, PLAZER_CTRL_ADDR, dev->control | PLAZER_CTRL_ABORT_MASK);
 	/* pixels already in flight may still flag errors; the next frame_begin clears them */
-	wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_DONE_MASK)
+		wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
 	dev->in_frame = 0;
 	dev->pushed = 0;
 	dev->partial = 0;

@@ -1,0 +1,423 @@
+// SPDX-License-Identifier: MIT
+/*
+ * In-VM test of /dev/plazer (static armhf binary, run by the initrd's /init under qemu-system-arm).
+ *
+ * The device node is backed by plain RAM that /init seeds with busybox devmem before insmod (see
+ * run-qemu-test.sh), so the register window reads back what was last written: these phases test the
+ * driver's plumbing and its argument checking, not the image pipeline (that is the firmware-in-the-loop
+ * test's job):
+ *   timeout  STATUS seeded without DONE: every bad-argument case, ETIMEDOUT, concurrency, open/close churn
+ *   data     STATUS seeded with DONE and the results windows with a pattern: PROCESS and RESULTS data path
+ *   unbind   unbind the platform device while a file is open
+ * Prints "ok <what>" / "FAIL <what>" lines and "plazer_test <phase>: N passed, N failed".
+ */
+#include <errno.h>
+#include <fcntl.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/mman.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "libplazer.h"
+#include "plazer.h"
+
+static int passed, failed;
+
+static void check(int cond, const char *what)
+{
+	if (cond) {
+		passed++;
+		printf("ok %s\n", what);
+	} else {
+		failed++;
+		printf("FAIL %s (errno %d %s)\n", what, errno, strerror(errno));
+	}
+	fflush(stdout);
+}
+
+/* ioctl must fail with exactly `err` */
+static void check_errno(int fd, unsigned long cmd, void *arg, int err, const char *what)
+{
+	int r;
+
+	errno = 0;
+	r = ioctl(fd, cmd, arg);
+	if (r == -1 && errno == err) {
+		passed++;
+		printf("ok %s -> %s\n", what, strerror(err));
+	} else {
+		failed++;
+		printf("FAIL %s: returned %d errno %d (%s), expected %s\n", what, r, errno, strerror(errno),
+		       strerror(err));
+	}
+	fflush(stdout);
+}
+
+static int open_dev(int flags)
+{
+	int fd = open("/dev/plazer", O_RDWR | flags);
+
+	if (fd < 0) {
+		printf("FAIL open /dev/plazer: %s\n", strerror(errno));
+		exit(1);
+	}
+	return fd;
+}
+
+#define W 16
+#define H 8
+static uint8_t pixels[W * H * 3];
+static uint16_t cols[W + 1], rows[H + 1];
+
+static void good_config(struct plazer_ioc_config *c)
+{
+	uint32_t k[PLAZER_MAX_TAPS_ANY];
+	unsigned int i;
+
+	memset(c, 0, sizeof(*c));
+	c->width = W;
+	c->height = H;
+	c->threshold = 77;
+	c->taps = 7;
+	c->shift = 10;
+	c->weight_mode = 0;
+	c->segment_mode = 1;
+	c->min_weight = 123;
+	c->channel_weights[0] = 256;
+	if (plazer_kernel_from_sigma(1.5, 7, 10, k))
+		exit(2);
+	for (i = 0; i < 7; i++)
+		c->coef[i] = (uint16_t)k[i];
+}
+
+static void good_frame(struct plazer_ioc_frame *f)
+{
+	memset(f, 0, sizeof(*f));
+	f->pixels = (uintptr_t)pixels;
+	f->pixels_len = sizeof(pixels);
+	f->columns = (uintptr_t)cols;
+	f->columns_len = W;
+	f->rows = (uintptr_t)rows;
+	f->rows_len = H;
+	f->timeout_ms = 200;
+}
+
+static void bad_configs(int fd)
+{
+	struct plazer_ioc_config c;
+
+#define BADCFG(stmt, err, what)                                     \
+	do {                                                        \
+		good_config(&c);                                    \
+		stmt;                                               \
+		check_errno(fd, PLAZER_IOC_CONFIGURE, &c, err, what); \
+	} while (0)
+	BADCFG(c.width = 0, EINVAL, "configure width 0");
+	BADCFG(c.height = 0, EINVAL, "configure height 0");
+	BADCFG(c.width = 641, ERANGE, "configure width above caps");
+	BADCFG(c.height = 481, ERANGE, "configure height above caps");
+	BADCFG(c.taps = 8, EINVAL, "configure even taps");
+	BADCFG(c.taps = 17, EINVAL, "configure taps above 15");
+	BADCFG(c.coef[1] = 1, EINVAL, "configure asymmetric kernel");
+	BADCFG(c.coef[9] = 1, EINVAL, "configure coefficient beyond taps");
+	BADCFG((c.coef[0] = 4096, c.coef[6] = 4096), EINVAL, "configure coefficient above 4095");
+	BADCFG(c.shift = 16, EINVAL, "configure shift 16");
+	BADCFG(c.weight_mode = 2, EINVAL, "configure weight mode 2");
+	BADCFG(c.segment_mode = 9, EINVAL, "configure segment mode 9");
+	BADCFG(c.min_weight = 1u << 18, EINVAL, "configure min weight 2^18");
+	BADCFG(c.channel_weights[2] = 257, EINVAL, "configure channel weight 257");
+	BADCFG(c.pad0[1] = 1, EINVAL, "configure non-zero padding");
+	BADCFG(c.reserved[3] = 1, EINVAL, "configure non-zero reserved");
+#undef BADCFG
+	check_errno(fd, PLAZER_IOC_CONFIGURE, NULL, EFAULT, "configure NULL pointer");
+	check_errno(fd, PLAZER_IOC_CONFIGURE, (void *)16, EFAULT, "configure pointer into page 0");
+	check_errno(fd, PLAZER_IOC_CONFIGURE, (void *)0xc0000000, EFAULT, "configure kernel address");
+}
+
+static void bad_frames(int fd)
+{
+	struct plazer_ioc_frame f;
+	void *guard;
+	uint8_t *edge;
+
+#define BADFR(stmt, err, what)                                    \
+	do {                                                      \
+		good_frame(&f);                                   \
+		stmt;                                             \
+		check_errno(fd, PLAZER_IOC_PROCESS, &f, err, what); \
+	} while (0)
+	BADFR(f.pixels_len--, EINVAL, "process pixels_len one short");
+	BADFR(f.pixels_len++, EINVAL, "process pixels_len one long");
+	BADFR(f.pixels_len = 0xffffffffu, EINVAL, "process pixels_len 4 GiB");
+	BADFR(f.pixels = 0, EINVAL, "process NULL pixels");
+	BADFR(f.columns_len = W - 1, EINVAL, "process columns buffer too small");
+	BADFR(f.rows_len = H - 1, EINVAL, "process rows buffer too small");
+	BADFR(f.timeout_ms = 60001, EINVAL, "process timeout above 60 s");
+	BADFR(f.reserved[0] = 1, EINVAL, "process non-zero reserved");
+	BADFR(f.pixels = 16, EFAULT, "process pixels in page 0");
+	BADFR(f.pixels = 0xbf000000u, EFAULT, "process pixels unmapped");
+	BADFR(f.pixels = 0xfffff000u, EFAULT, "process pixels in kernel space");
+	BADFR(f.rows = 0xffff0000u, EFAULT, "process rows in kernel space");
+	/* a frame that runs off the end of its mapping into a guard page: the fault comes mid-copy */
+	guard = mmap(NULL, 8192, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+	check(guard != MAP_FAILED && mprotect((char *)guard + 4096, 4096, PROT_NONE) == 0, "guard page");
+	edge = (uint8_t *)guard + 4096 - sizeof(pixels) / 2;
+	BADFR(f.pixels = (uintptr_t)edge, EFAULT, "process pixels crossing into a guard page");
+	munmap(guard, 8192);
+	check_errno(fd, PLAZER_IOC_PROCESS, NULL, EFAULT, "process NULL argument");
+#undef BADFR
+}
+
+static long slab_kmalloc_active(void)
+{
+	/* active objects of every kmalloc-* cache: a per-open leak shows as one object per open */
+	FILE *f = fopen("/proc/slabinfo", "r");
+	char line[512], name[64];
+	long active, total = 0;
+
+	if (!f)
+		return -1;
+	while (fgets(line, sizeof(line), f))
+		if (sscanf(line, "%63s %ld", name, &active) == 2 && strncmp(name, "kmalloc-", 8) == 0)
+			total += active;
+	fclose(f);
+	return total;
+}
+
+static int phase_timeout(void)
+{
+	struct plazer_ioc_config c;
+	struct plazer_ioc_frame f;
+	struct plazer_ioc_status st;
+	struct plazer_ioc_results rs;
+	uint32_t mask;
+	long before, after;
+	int fd, fd2, i, status;
+	pid_t pid;
+	struct timespec t0, t1;
+	double ms;
+
+	fd = open_dev(0);
+	memset(&st, 0xff, sizeof(st));
+	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status");
+	check(st.id == 0x504c5a52u && st.max_width == 640 && st.max_height == 480 && st.taps == 15 &&
+	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[3] == 0, "status reports the seeded caps");
+	check_errno(fd, PLAZER_IOC_STATUS, (void *)16, EFAULT, "status into page 0");
+	check_errno(fd, PLAZER_IOC_STATUS, (void *)0xc0000000u, EFAULT, "status into kernel space");
+
+	good_frame(&f);
+	check_errno(fd, PLAZER_IOC_PROCESS, &f, EINVAL, "process before configure");
+	memset(&rs, 0, sizeof(rs));
+	rs.columns = (uintptr_t)cols;
+	rs.columns_len = W;
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results before any frame");
+	bad_configs(fd);
+	good_config(&c);
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure");
+	bad_frames(fd);
+
+	/* the device never raises DONE: ETIMEDOUT after about timeout_ms */
+	good_frame(&f);
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	check_errno(fd, PLAZER_IOC_PROCESS, &f, ETIMEDOUT, "process on a device that never finishes");
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	ms = (t1.tv_sec - t0.tv_sec) * 1e3 + (t1.tv_nsec - t0.tv_nsec) / 1e6;
+	printf("info timeout took %.0f ms for timeout_ms=200\n", ms);
+	check(ms >= 190 && ms < 5000, "timeout honoured");
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results after a failed frame");
+
+	/* unknown ioctls: another magic, another number, a known number with a wrong size or direction */
+	check_errno(fd, _IO('X', 1), NULL, ENOTTY, "unknown ioctl magic");
+	check_errno(fd, _IO(PLAZER_IOC_MAGIC, 99), NULL, ENOTTY, "unknown ioctl number");
+	check_errno(fd, _IOW(PLAZER_IOC_MAGIC, 1, uint32_t), &mask, ENOTTY, "configure with a wrong size");
+	check_errno(fd, _IOR(PLAZER_IOC_MAGIC, 1, struct plazer_ioc_config), &c, ENOTTY,
+		    "configure with a wrong direction");
+	check_errno(fd, PLAZER_IOC_CLEAR_ERRORS, NULL, EFAULT, "clear errors NULL");
+	mask = 0x80;
+	check_errno(fd, PLAZER_IOC_CLEAR_ERRORS, &mask, EINVAL, "clear errors unknown bit");
+	check(write(fd, "x", 1) == -1 && errno == EINVAL, "write() is not supported");
+	check(lseek(fd, 0, SEEK_SET) == -1 && errno == ESPIPE, "lseek() is not supported");
+
+	/* concurrency: a child holds the device for a 1.5 s frame; meanwhile O_NONBLOCK gets EAGAIN and a
+	 * blocking user waits for the mutex instead of interleaving */
+	pid = fork();
+	if (pid == 0) {
+		int cfd = open_dev(0);
+		struct plazer_ioc_frame cf;
+
+		if (ioctl(cfd, PLAZER_IOC_CONFIGURE, &c))
+			_exit(3);
+		good_frame(&cf);
+		cf.timeout_ms = 1500;
+		_exit(ioctl(cfd, PLAZER_IOC_PROCESS, &cf) == -1 && errno == ETIMEDOUT ? 0 : 4);
+	}
+	usleep(300000);
+	fd2 = open_dev(O_NONBLOCK);
+	check_errno(fd2, PLAZER_IOC_PROCESS, &f, EINVAL, "second file has its own (empty) configuration");
+	check(ioctl(fd2, PLAZER_IOC_CONFIGURE, &c) == 0, "second file configures while the first runs");
+	check_errno(fd2, PLAZER_IOC_PROCESS, &f, EAGAIN, "O_NONBLOCK process while another frame runs");
+	check_errno(fd2, PLAZER_IOC_STATUS, &st, EAGAIN, "O_NONBLOCK status while another frame runs");
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "blocking status waits for the running frame");
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	ms = (t1.tv_sec - t0.tv_sec) * 1e3 + (t1.tv_nsec - t0.tv_nsec) / 1e6;
+	printf("info blocking status waited %.0f ms\n", ms);
+	check(ms > 500, "blocking status was serialised behind the frame");
+	check(waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0,
+	      "child's frame timed out on its own");
+	close(fd2);
+
+	/* open/close and configure churn must not leak */
+	before = slab_kmalloc_active();
+	for (i = 0; i < 3000; i++) {
+		fd2 = open_dev(0);
+		ioctl(fd2, PLAZER_IOC_CONFIGURE, &c);
+		close(fd2);
+	}
+	after = slab_kmalloc_active();
+	printf("info kmalloc active objects before %ld after %ld (3000 opens)\n", before, after);
+	check(before > 0 && after - before < 1000, "no per-open leak");
+
+	/* many files open at once */
+	{
+		int fds[64], n;
+
+		for (n = 0; n < 64; n++)
+			fds[n] = open_dev(0);
+		int good = 0;
+
+		for (n = 0; n < 64; n++)
+			good += ioctl(fds[n], PLAZER_IOC_STATUS, &st) == 0 && close(fds[n]) == 0;
+		check(good == 64, "64 files open at once, each works and closes");
+	}
+	/* last: on RAM the W1C write leaves every error bit set, which would fail the frames above */
+	mask = 0x7f;
+	check(ioctl(fd, PLAZER_IOC_CLEAR_ERRORS, &mask) == 0, "clear errors");
+	check(ioctl(fd, PLAZER_IOC_RESET, NULL) == 0, "soft reset");
+	close(fd);
+	return failed;
+}
+
+static int phase_data(void)
+{
+	struct plazer_ioc_config c;
+	struct plazer_ioc_frame f;
+	struct plazer_ioc_results rs;
+	unsigned int i, ok;
+	FILE *out;
+	int fd;
+
+	for (i = 0; i < sizeof(pixels); i++)
+		pixels[i] = (uint8_t)(i * 7 + 3);
+	fd = open_dev(0);
+	good_config(&c);
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure");
+	good_frame(&f);
+	memset(cols, 0xee, sizeof(cols));
+	memset(rows, 0xee, sizeof(rows));
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "process a frame (DONE seeded)");
+	for (ok = 1, i = 0; i < W; i++)
+		ok &= cols[i] == (uint16_t)(0x1000 + i);
+	check(ok, "column positions copied from the COLS window");
+	for (ok = 1, i = 0; i < H; i++)
+		ok &= rows[i] == (uint16_t)(0x2000 + i);
+	check(ok, "row positions copied from the ROWS window");
+	check(cols[W] == 0xeeee && rows[H] == 0xeeee, "nothing written past the buffers");
+	check(f.frame_count == 0x55, "frame count reported");
+	/* rows only, columns not wanted */
+	good_frame(&f);
+	f.columns = 0;
+	f.columns_len = 0;
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "process with columns = 0");
+
+	memset(&rs, 0, sizeof(rs));
+	memset(cols, 0, sizeof(cols));
+	rs.columns = (uintptr_t)cols;
+	rs.columns_len = W;
+	rs.rows = (uintptr_t)rows;
+	rs.rows_len = H;
+	check(ioctl(fd, PLAZER_IOC_RESULTS, &rs) == 0 && rs.width == W && rs.height == H, "results");
+	for (ok = 1, i = 0; i < W; i++)
+		ok &= cols[i] == (uint16_t)(0x1000 + i);
+	check(ok, "results ioctl returns the columns");
+	rs.columns_len = W - 1;
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results buffer too small");
+	rs.columns_len = W;
+	rs.rows = 0xc0000000u;
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EFAULT, "results into kernel space");
+	rs.rows = (uintptr_t)rows;
+	{
+		/* results to a read-only page: the frame runs, the copy-out faults */
+		void *ro = mmap(NULL, 4096, PROT_READ, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+
+		good_frame(&f);
+		f.columns = (uintptr_t)ro;
+		check_errno(fd, PLAZER_IOC_PROCESS, &f, EFAULT, "process with read-only columns buffer");
+		good_frame(&f);
+		f.columns = 16;
+		check_errno(fd, PLAZER_IOC_PROCESS, &f, EFAULT, "process with columns in page 0");
+		munmap(ro, 4096);
+		good_frame(&f);
+		check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "process works again after the fault");
+	}
+	rs.reserved[1] = 1;
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results non-zero reserved");
+	close(fd);
+	/* /init checks the registers the driver wrote once the module is gone and devmem may read them */
+	out = fopen("/expect", "w");
+	if (out) {
+		fprintf(out, "THRESHOLD=0x%08X\nMIN_WEIGHT=0x%08X\nFRAME_WIDTH=0x%08X\nFRAME_HEIGHT=0x%08X\n"
+			"COEF0=0x%08X\nCOEF3=0x%08X\nCOEF4=0x%08X\nPIXEL=0x%08X\n",
+			77u, 123u, (unsigned int)W, (unsigned int)H, (unsigned int)c.coef[3],
+			(unsigned int)c.coef[0], 0u,
+			(unsigned int)(pixels[sizeof(pixels) - 4] | pixels[sizeof(pixels) - 3] << 8 |
+				       pixels[sizeof(pixels) - 2] << 16 | (unsigned int)pixels[sizeof(pixels) - 1] << 24));
+		fclose(out);
+	}
+	return failed;
+}
+
+static int phase_unbind(void)
+{
+	struct plazer_ioc_status st;
+	struct plazer_ioc_config c;
+	int fd = open_dev(0), ufd;
+	ssize_t n;
+
+	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status before unbind");
+	ufd = open("/sys/bus/platform/drivers/plazer/unbind", O_WRONLY);
+	n = ufd >= 0 ? write(ufd, "4f000000.plazer", 15) : -1;
+	check(n == 15, "unbind the device with a file open");
+	if (ufd >= 0)
+		close(ufd);
+	check(access("/dev/plazer", F_OK) != 0, "/dev/plazer is gone");
+	check_errno(fd, PLAZER_IOC_STATUS, &st, ENODEV, "status on an unbound device");
+	good_config(&c);
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure still validates (no register access)");
+	check(close(fd) == 0, "close after unbind");
+	return failed;
+}
+
+int main(int argc, char **argv)
+{
+	const char *phase = argc > 1 ? argv[1] : "";
+	int r;
+
+	if (!strcmp(phase, "timeout"))
+		r = phase_timeout();
+	else if (!strcmp(phase, "data"))
+		r = phase_data();
+	else if (!strcmp(phase, "unbind"))
+		r = phase_unbind();
+	else {
+		fprintf(stderr, "usage: plazer_test timeout|data|unbind\n");
+		return 2;
+	}
+	printf("plazer_test %s: %d passed, %d failed\n", phase, passed, failed);
+	return r ? 1 : 0;
+}

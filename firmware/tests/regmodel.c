@@ -1,0 +1,308 @@
+// SPDX-License-Identifier: MIT
+/* Register-window model of the PLazeR SoC: see regmodel.h. */
+#include "regmodel.h"
+
+#include <string.h>
+
+#include "plazer_regs.h"
+
+#define ALL_ERRORS 0x7fu
+#define LOCKED_CTRL (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK)
+
+static uint32_t rm_caps(uint32_t w, uint32_t h, uint32_t taps)
+{
+	return w | h << 12 | taps << 24;
+}
+
+void rm_soft_reset(struct regmodel *m)
+{
+	m->ctrl = PLAZER_CTRL_RESET;
+	m->status_done = 0;
+	m->errors = 0;
+	m->pipe_errors = 0;
+	m->width = 0;
+	m->height = 0;
+	m->threshold = PLAZER_THRESHOLD_RESET;
+	m->min_weight = PLAZER_MIN_WEIGHT_RESET;
+	m->channel_weights = PLAZER_CHANNEL_WEIGHTS_RESET;
+	m->coef_shift = PLAZER_COEF_SHIFT_RESET;
+	memset(m->coef, 0, sizeof(m->coef));
+	m->coef[0] = PLAZER_COEF0_RESET;
+	m->frame_count = 0;
+	m->cycles = 0;
+	m->stall_cycles = 0;
+	m->busy = 0;
+	m->expect_words = m->received_words = m->consumed_words = m->fifo_level = m->done_in = 0;
+}
+
+void rm_init(struct regmodel *m)
+{
+	memset(m, 0, sizeof(*m));
+	m->id = PLAZER_ID_MAGIC;
+	m->version = PLAZER_VERSION_RESET;
+	m->caps = rm_caps(PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, PLAZER_MAX_TAPS);
+	m->fifo_depth = PLAZER_FIFO_DEPTH;
+	m->drain_per_tick = 64;
+	m->done_delay_ticks = 2;
+	rm_soft_reset(m);
+}
+
+uint16_t rm_expected_col(const struct regmodel *m, uint32_t i)
+{
+	/* a function of the received pixel bytes of column i (first row) and the frame number */
+	uint32_t k = 3u * i;
+
+	return (uint16_t)((m->bytes[k] | (uint32_t)m->bytes[k + 1] << 8) ^ (m->frame_count * 7u) ^ i);
+}
+
+uint16_t rm_expected_row(const struct regmodel *m, uint32_t i)
+{
+	uint32_t k = 3u * i * m->width;
+
+	return (uint16_t)((m->bytes[k + 2] | (uint32_t)i << 8) ^ (m->frame_count * 13u));
+}
+
+static void rm_commit(struct regmodel *m)
+{
+	uint32_t i;
+
+	m->frame_count++;
+	for (i = 0; i < m->width; i++)
+		m->cols[i] = rm_expected_col(m, i);
+	for (i = 0; i < m->height; i++)
+		m->rows[i] = rm_expected_row(m, i);
+	m->status_done = 1;
+	m->busy = 0;
+}
+
+static int rm_irq_line(const struct regmodel *m)
+{
+	return (m->ctrl & PLAZER_CTRL_IRQ_EN_MASK) && (m->status_done || m->errors);
+}
+
+static uint32_t rm_status(const struct regmodel *m)
+{
+	return (m->busy ? PLAZER_STATUS_BUSY_MASK : 0) | (m->status_done ? PLAZER_STATUS_DONE_MASK : 0) |
+	       (m->errors ? PLAZER_STATUS_ERROR_MASK : 0) | (rm_irq_line(m) ? PLAZER_STATUS_IRQ_MASK : 0);
+}
+
+static void rm_abort(struct regmodel *m)
+{
+	m->busy = 0;
+	m->fifo_level = 0;
+	m->expect_words = 0;
+	m->done_in = 0;
+}
+
+void rm_tick(struct regmodel *m)
+{
+	uint32_t n;
+
+	m->ticks++;
+	if (!m->busy)
+		return;
+	m->cycles += 64;
+	n = m->fifo_level < m->drain_per_tick ? m->fifo_level : m->drain_per_tick;
+	m->fifo_level -= n;
+	m->consumed_words += n;
+	if (m->inject_error_at && m->consumed_words >= m->inject_error_at && !(m->errors & 0x40u)) {
+		m->errors |= PLAZER_ERRORS_FRAMING_MASK;
+		m->pipe_errors |= 1;
+		rm_abort(m); /* the pipeline drops a broken frame and emits nothing */
+		return;
+	}
+	if (m->consumed_words == m->expect_words && m->fifo_level == 0 && !m->never_done) {
+		if (m->done_in == 0)
+			m->done_in = m->done_delay_ticks + 1;
+		if (--m->done_in == 0)
+			rm_commit(m);
+	}
+}
+
+static uint32_t rm_window(const uint16_t *pos, uint32_t word)
+{
+	return pos[2 * word] | (uint32_t)pos[2 * word + 1] << 16;
+}
+
+uint32_t rm_read32(void *ctx, uint32_t addr)
+{
+	struct regmodel *m = ctx;
+
+	m->reads++;
+	if (addr >= PLAZER_COLS_ADDR && addr < PLAZER_COLS_ADDR + 4u * PLAZER_COLS_WORDS && addr % 4 == 0)
+		return rm_window(m->cols, (addr - PLAZER_COLS_ADDR) / 4);
+	if (addr >= PLAZER_ROWS_ADDR && addr < PLAZER_ROWS_ADDR + 4u * PLAZER_ROWS_WORDS && addr % 4 == 0)
+		return rm_window(m->rows, (addr - PLAZER_ROWS_ADDR) / 4);
+	if (addr >= PLAZER_COEF0_ADDR && addr <= PLAZER_COEF7_ADDR && addr % 4 == 0)
+		return m->coef[(addr - PLAZER_COEF0_ADDR) / 4];
+	switch (addr) {
+	case PLAZER_ID_ADDR: return m->id;
+	case PLAZER_VERSION_ADDR: return m->version;
+	case PLAZER_CAPS_ADDR: return m->caps;
+	case PLAZER_FIFO_DEPTH_ADDR: return m->fifo_depth;
+	case PLAZER_CTRL_ADDR: return m->ctrl & ~(PLAZER_CTRL_START_MASK | PLAZER_CTRL_ABORT_MASK |
+						PLAZER_CTRL_SOFT_RESET_MASK);
+	case PLAZER_STATUS_ADDR: return rm_status(m);
+	case PLAZER_ERRORS_ADDR: return m->errors;
+	case PLAZER_PIPE_ERRORS_ADDR: return m->pipe_errors;
+	case PLAZER_FRAME_WIDTH_ADDR: return m->width;
+	case PLAZER_FRAME_HEIGHT_ADDR: return m->height;
+	case PLAZER_THRESHOLD_ADDR: return m->threshold;
+	case PLAZER_MIN_WEIGHT_ADDR: return m->min_weight;
+	case PLAZER_CHANNEL_WEIGHTS_ADDR: return m->channel_weights;
+	case PLAZER_COEF_SHIFT_ADDR: return m->coef_shift;
+	case PLAZER_FRAME_COUNT_ADDR: return m->frame_count;
+	case PLAZER_CYCLES_ADDR: return m->cycles;
+	case PLAZER_STALL_CYCLES_ADDR: return m->stall_cycles;
+	case PLAZER_FIFO_LEVEL_ADDR: return m->fifo_level;
+	case PLAZER_PIXEL_ADDR: return 0;
+	default:
+		m->unmapped_accesses++;
+		m->errors |= PLAZER_ERRORS_UNMAPPED_MASK;
+		return PLAZER_UNMAPPED_VALUE;
+	}
+}
+
+/* A locked configuration register: ignored (and flagged) when a busy write would change it. */
+static void rm_locked(struct regmodel *m, uint32_t *reg, uint32_t value, uint32_t mask)
+{
+	value &= mask;
+	if (m->busy) {
+		if (value != *reg)
+			m->errors |= PLAZER_ERRORS_BUSY_WRITE_MASK;
+		return;
+	}
+	*reg = value;
+}
+
+static void rm_start(struct regmodel *m)
+{
+	if (m->busy) {
+		m->errors |= PLAZER_ERRORS_START_BUSY_MASK;
+		return;
+	}
+	if (m->width < 1 || m->width > (m->caps & 0xfffu) || m->height < 1 ||
+	    m->height > ((m->caps >> 12) & 0xfffu)) {
+		m->errors |= PLAZER_ERRORS_BAD_CONFIG_MASK;
+		return;
+	}
+	m->busy = 1;
+	m->status_done = 0;
+	m->expect_words = plazer_pixel_words(m->width, m->height);
+	m->received_words = m->consumed_words = m->fifo_level = 0;
+	m->cycles = 0;
+	m->done_in = 0;
+	memset(m->bytes, 0, sizeof(m->bytes));
+}
+
+static void rm_pixel(struct regmodel *m, uint32_t value)
+{
+	uint32_t k;
+
+	if (!m->busy || m->received_words >= m->expect_words) {
+		m->errors |= PLAZER_ERRORS_PIXEL_IDLE_MASK;
+		return;
+	}
+	if (m->fifo_level >= m->fifo_depth) {
+		m->overflow_writes++;
+		m->errors |= PLAZER_ERRORS_FIFO_OVERFLOW_MASK;
+		rm_abort(m);
+		return;
+	}
+	for (k = 0; k < 4; k++)
+		m->bytes[4u * m->received_words + k] = (uint8_t)(value >> (8 * k));
+	m->received_words++;
+	m->fifo_level++;
+}
+
+void rm_write32(void *ctx, uint32_t addr, uint32_t value)
+{
+	struct regmodel *m = ctx;
+	uint32_t keep;
+
+	m->writes++;
+	if (addr >= PLAZER_COEF0_ADDR && addr <= PLAZER_COEF7_ADDR && addr % 4 == 0) {
+		rm_locked(m, &m->coef[(addr - PLAZER_COEF0_ADDR) / 4], value, PLAZER_COEF0_VALUE_MASK);
+		return;
+	}
+	switch (addr) {
+	case PLAZER_CTRL_ADDR:
+		if (value & PLAZER_CTRL_SOFT_RESET_MASK) {
+			rm_soft_reset(m);
+			return;
+		}
+		keep = m->ctrl & LOCKED_CTRL;
+		if (m->busy && (value & LOCKED_CTRL) != keep)
+			m->errors |= PLAZER_ERRORS_BUSY_WRITE_MASK;
+		else
+			keep = value & LOCKED_CTRL;
+		m->ctrl = keep | (value & PLAZER_CTRL_IRQ_EN_MASK);
+		if (value & PLAZER_CTRL_ABORT_MASK)
+			rm_abort(m);
+		if (value & PLAZER_CTRL_START_MASK)
+			rm_start(m);
+		return;
+	case PLAZER_STATUS_ADDR:
+		if (value & PLAZER_STATUS_DONE_MASK)
+			m->status_done = 0;
+		return;
+	case PLAZER_ERRORS_ADDR:
+		m->errors &= ~(value & ALL_ERRORS);
+		if (value & PLAZER_ERRORS_FRAMING_MASK)
+			m->pipe_errors = 0;
+		return;
+	case PLAZER_FRAME_WIDTH_ADDR: rm_locked(m, &m->width, value, PLAZER_FRAME_WIDTH_VALUE_MASK); return;
+	case PLAZER_FRAME_HEIGHT_ADDR: rm_locked(m, &m->height, value, PLAZER_FRAME_HEIGHT_VALUE_MASK); return;
+	case PLAZER_THRESHOLD_ADDR: rm_locked(m, &m->threshold, value, PLAZER_THRESHOLD_VALUE_MASK); return;
+	case PLAZER_MIN_WEIGHT_ADDR: rm_locked(m, &m->min_weight, value, PLAZER_MIN_WEIGHT_VALUE_MASK); return;
+	case PLAZER_CHANNEL_WEIGHTS_ADDR:
+		rm_locked(m, &m->channel_weights, value,
+			  PLAZER_CHANNEL_WEIGHTS_R_MASK | PLAZER_CHANNEL_WEIGHTS_G_MASK |
+			  PLAZER_CHANNEL_WEIGHTS_B_MASK);
+		return;
+	case PLAZER_COEF_SHIFT_ADDR: rm_locked(m, &m->coef_shift, value, PLAZER_COEF_SHIFT_VALUE_MASK); return;
+	case PLAZER_PIXEL_ADDR: rm_pixel(m, value); return;
+	case PLAZER_ID_ADDR: case PLAZER_VERSION_ADDR: case PLAZER_CAPS_ADDR: case PLAZER_FIFO_DEPTH_ADDR:
+	case PLAZER_PIPE_ERRORS_ADDR: case PLAZER_FRAME_COUNT_ADDR: case PLAZER_CYCLES_ADDR:
+	case PLAZER_STALL_CYCLES_ADDR: case PLAZER_FIFO_LEVEL_ADDR:
+		return; /* RO: ignored */
+	default:
+		m->unmapped_accesses++;
+		m->errors |= PLAZER_ERRORS_UNMAPPED_MASK;
+		return;
+	}
+}
+
+int rm_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events)
+{
+	struct regmodel *m = ctx;
+	uint32_t t = 0;
+
+	m->waits++;
+	if (m->wait_ret)
+		return m->wait_ret;
+	/* one tick = 10 us of device time; a waiter with an interrupt sleeps until the line rises */
+	do {
+		rm_tick(m);
+		t += 10;
+		if (m->isr && rm_irq_line(m)) {
+			*events = plazer_irq_ack(m->io);
+			m->irq_acks++;
+			m->last_events = *events;
+			break;
+		}
+	} while (m->isr && t < max_us);
+	*waited_us = t;
+	return 0;
+}
+
+struct plazer_io rm_io(struct regmodel *m)
+{
+	struct plazer_io io;
+
+	io.read32 = rm_read32;
+	io.write32 = rm_write32;
+	io.wait = rm_wait;
+	io.ctx = m;
+	return io;
+}

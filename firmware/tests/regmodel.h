@@ -1,0 +1,61 @@
+/* SPDX-License-Identifier: MIT */
+/*
+ * A register-window model of the PLazeR SoC for the driver core's unit tests.
+ *
+ * It follows the documented bus semantics of plazer/regmap.py (the same source as plazer_regs.h): RO/RW/
+ * W1C/PULSE/WO fields, configuration locked while BUSY (BUSY_WRITE), START refused when unconfigured
+ * (BAD_CONFIG) or busy (START_BUSY), a pixel FIFO of a chosen depth that drains a chosen number of words per
+ * tick and overflows when written full, unmapped addresses, and IRQ = IRQ_EN && (DONE || ERRORS).  It does
+ * not run the image pipeline: when a frame's last word has drained it commits results that are a function
+ * of the received bytes, so tests can check both the pixel packing and the results unpacking.  The real
+ * pipeline is checked against plazer.model by the firmware-in-the-loop run on the Verilator SoC.
+ */
+#ifndef REGMODEL_H
+#define REGMODEL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "libplazer.h"
+
+#define RM_MAX_BYTES (640u * 480u * 3u + 4u)
+
+struct regmodel {
+	/* knobs the tests set */
+	uint32_t id, version, caps, fifo_depth;
+	uint32_t drain_per_tick;   /* FIFO words consumed per tick (0: stuck) */
+	uint32_t done_delay_ticks; /* ticks from the last word to DONE */
+	int never_done;            /* the pipeline swallows the frame and never commits */
+	uint32_t inject_error_at;  /* raise ERRORS.FRAMING when this many words were consumed (0 = never) */
+	int isr;                   /* the wait hook plays interrupt handler (plazer_irq_ack) */
+	int wait_ret;              /* what the wait hook returns (to test PLAZER_E_INTR) */
+
+	/* registers */
+	uint32_t ctrl, status_done, errors, pipe_errors;
+	uint32_t width, height, threshold, min_weight, channel_weights, coef_shift, coef[8];
+	uint32_t frame_count, cycles, stall_cycles;
+	int busy;
+
+	/* frame state */
+	uint32_t expect_words, received_words, consumed_words, fifo_level, done_in;
+	uint8_t bytes[RM_MAX_BYTES];
+	uint16_t cols[640], rows[480];
+
+	/* statistics for assertions */
+	uint64_t reads, writes, ticks, waits, overflow_writes, unmapped_accesses, irq_acks;
+	uint32_t last_events;
+	const struct plazer_io *io; /* for the ISR emulation */
+};
+
+void rm_init(struct regmodel *m);      /* a healthy 640x480, 15-tap, FIFO 512 device */
+void rm_soft_reset(struct regmodel *m);
+uint32_t rm_read32(void *ctx, uint32_t addr);
+void rm_write32(void *ctx, uint32_t addr, uint32_t value);
+void rm_tick(struct regmodel *m);
+int rm_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events);
+struct plazer_io rm_io(struct regmodel *m);
+/* what the model commits for a frame (so tests can predict it) */
+uint16_t rm_expected_col(const struct regmodel *m, uint32_t i);
+uint16_t rm_expected_row(const struct regmodel *m, uint32_t i);
+
+#endif

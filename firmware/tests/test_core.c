@@ -1,0 +1,492 @@
+// SPDX-License-Identifier: MIT
+/*
+ * Unit tests of libplazer against the register-window model (regmodel.c).  Built natively with ASan and
+ * UBSan and cross-built for armhf (run under qemu-arm-static) by firmware/Makefile; prints one line per
+ * failed check and a final "N passed, N failed" line, exit status 1 on any failure.
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "libplazer.h"
+#include "plazer_regs.h"
+#include "regmodel.h"
+
+static int passed, failed;
+
+#define CHECK(cond)                                                                  \
+	do {                                                                         \
+		if (cond) {                                                          \
+			passed++;                                                    \
+		} else {                                                             \
+			failed++;                                                    \
+			printf("FAIL %s:%d: %s\n", __func__, __LINE__, #cond);       \
+		}                                                                    \
+	} while (0)
+#define CHECK_EQ(a, b)                                                                          \
+	do {                                                                                    \
+		long long a_ = (long long)(a), b_ = (long long)(b);                             \
+		if (a_ == b_) {                                                                 \
+			passed++;                                                               \
+		} else {                                                                        \
+			failed++;                                                               \
+			printf("FAIL %s:%d: %s == %s (%lld != %lld)\n", __func__, __LINE__, #a, #b, \
+			       a_, b_);                                                         \
+		}                                                                               \
+	} while (0)
+
+static struct regmodel M; /* big (a full frame of bytes): static, not on the stack */
+static uint8_t frame[640 * 480 * 3];
+static uint16_t cols[641], rows[481];
+
+static uint32_t rng_state = 12345;
+static uint32_t rnd(void)
+{
+	rng_state = rng_state * 1103515245u + 12345u;
+	return rng_state >> 8;
+}
+
+static void fill_random(uint8_t *p, size_t n)
+{
+	size_t i;
+
+	for (i = 0; i < n; i++)
+		p[i] = (uint8_t)rnd();
+}
+
+/* a probed device over a fresh model */
+static struct plazer_io setup(struct plazer_dev *dev)
+{
+	struct plazer_io io;
+
+	rm_init(&M);
+	io = rm_io(&M);
+	CHECK_EQ(plazer_probe(dev, &io), PLAZER_OK);
+	return io;
+}
+
+static void test_probe(void)
+{
+	struct plazer_dev dev;
+	struct plazer_io io;
+
+	io = setup(&dev);
+	CHECK_EQ(dev.info.id, PLAZER_ID_MAGIC);
+	CHECK_EQ(dev.info.version_major, PLAZER_SPEC_VERSION_MAJOR);
+	CHECK_EQ(dev.info.max_width, 640);
+	CHECK_EQ(dev.info.max_height, 480);
+	CHECK_EQ(dev.info.taps, 15);
+	CHECK_EQ(dev.info.fifo_depth, PLAZER_FIFO_DEPTH);
+	CHECK_EQ(M.unmapped_accesses, 0);
+
+	CHECK_EQ(plazer_probe(NULL, &io), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_probe(&dev, NULL), PLAZER_E_INVAL);
+	io.read32 = NULL;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_INVAL);
+	io = rm_io(&M);
+
+	M.id = PLAZER_UNMAPPED_VALUE; /* what a bus without the SoC behind it answers */
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_NODEV);
+	CHECK_EQ(plazer_configure(&dev, &dev.cfg), PLAZER_E_STATE); /* a failed probe leaves it unusable */
+	M.id = PLAZER_ID_MAGIC;
+	M.version = (PLAZER_SPEC_VERSION_MAJOR + 1) << 8;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_VERSION);
+	M.version = PLAZER_VERSION_RESET | 7; /* a newer minor is compatible */
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(dev.info.version_minor, 7);
+	M.caps = 641 | 480 << 12 | 15u << 24;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
+	M.caps = 640 | 480 << 12 | 14u << 24;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
+	M.caps = 640 | 480 << 12 | 15u << 24;
+	M.fifo_depth = 0;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
+
+	/* probe leaves an armed device idle and clears stale events */
+	rm_init(&M);
+	M.width = 4;
+	M.height = 4;
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK);
+	M.errors = 0x7f;
+	CHECK(M.busy);
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK(!M.busy);
+	CHECK_EQ(M.errors, 0);
+}
+
+static void test_config_check(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config c, bad;
+
+	setup(&dev);
+	CHECK_EQ(plazer_config_default(&c, 640, 480), PLAZER_OK);
+	CHECK_EQ(plazer_config_check(&dev.info, &c), PLAZER_OK);
+	CHECK_EQ(plazer_config_default(NULL, 1, 1), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_config_check(NULL, &c), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_config_check(&dev.info, NULL), PLAZER_E_INVAL);
+
+#define BAD(field, value, err)                                         \
+	do {                                                           \
+		bad = c;                                               \
+		bad.field = (value);                                   \
+		CHECK_EQ(plazer_config_check(&dev.info, &bad), (err)); \
+	} while (0)
+	BAD(width, 0, PLAZER_E_INVAL);
+	BAD(height, 0, PLAZER_E_INVAL);
+	BAD(width, 641, PLAZER_E_RANGE);
+	BAD(height, 481, PLAZER_E_RANGE);
+	BAD(threshold, 256, PLAZER_E_INVAL);
+	BAD(min_weight, 1u << 18, PLAZER_E_INVAL);
+	BAD(shift, 16, PLAZER_E_INVAL);
+	BAD(weight_mode, 2, PLAZER_E_INVAL);
+	BAD(segment_mode, 2, PLAZER_E_INVAL);
+	BAD(channel_weights[1], 257, PLAZER_E_INVAL);
+	BAD(taps, 8, PLAZER_E_INVAL);
+	BAD(taps, 1, PLAZER_E_INVAL);
+	BAD(taps, 17, PLAZER_E_INVAL);
+	BAD(coef[0], 4096, PLAZER_E_INVAL);
+	BAD(coef[1], 115, PLAZER_E_INVAL); /* asymmetric */
+	bad = c;
+	bad.coef[0] = bad.coef[6] = 4096;
+	CHECK_EQ(plazer_config_check(&dev.info, &bad), PLAZER_E_INVAL);
+#undef BAD
+	/* a 15-tap kernel does not fit a 7-tap device */
+	dev.info.taps = 7;
+	bad = c;
+	bad.taps = 15;
+	memset(bad.coef, 0, sizeof(bad.coef));
+	bad.coef[7] = 1024;
+	CHECK_EQ(plazer_config_check(&dev.info, &bad), PLAZER_E_RANGE);
+	CHECK_EQ(plazer_config_check(&dev.info, &c), PLAZER_OK);
+}
+
+static void test_configure_registers(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config c;
+	uint32_t d;
+
+	setup(&dev);
+	plazer_config_default(&c, 33, 17);
+	c.threshold = 99;
+	c.min_weight = 0x3ffff;
+	c.channel_weights[0] = 77;
+	c.channel_weights[1] = 150;
+	c.channel_weights[2] = 256;
+	c.shift = 11;
+	c.weight_mode = 1;
+	c.segment_mode = 0;
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	CHECK_EQ(M.width, 33);
+	CHECK_EQ(M.height, 17);
+	CHECK_EQ(M.threshold, 99);
+	CHECK_EQ(M.min_weight, 0x3ffff);
+	CHECK_EQ(M.channel_weights, 77u | 150u << 10 | 256u << 20);
+	CHECK_EQ(M.coef_shift, 11);
+	CHECK_EQ(M.ctrl & PLAZER_CTRL_WEIGHT_MODE_MASK, PLAZER_CTRL_WEIGHT_MODE_MASK);
+	CHECK_EQ(M.ctrl & PLAZER_CTRL_SEGMENT_MODE_MASK, 0);
+	/* COEFd = distance d from the centre; the 7-tap kernel zero padded on a 15-tap device */
+	for (d = 0; d < 8; d++)
+		CHECK_EQ(M.coef[d], d <= 3 ? c.coef[3 + d] : 0);
+	CHECK_EQ(M.errors, 0);
+	CHECK_EQ(plazer_configure(&dev, NULL), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_configure(NULL, &c), PLAZER_E_INVAL);
+	c.width = 0;
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_E_INVAL);
+	CHECK_EQ(M.width, 33); /* a rejected configuration writes nothing */
+
+	/* someone else armed the device: configure refuses instead of corrupting that frame */
+	c.width = 8;
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK);
+	CHECK(M.busy);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_E_BUSY);
+	CHECK_EQ(M.errors & PLAZER_ERRORS_BUSY_WRITE_MASK, 0);
+}
+
+/* Run a frame in chunks of `chunk` pixels (0 = one call) and check bytes in, results out. */
+static void run_frame(uint32_t w, uint32_t h, uint32_t chunk, uint32_t fifo, int irq)
+{
+	struct plazer_dev dev;
+	struct plazer_config c;
+	struct plazer_io io;
+	uint32_t n = w * h, sent = 0, step, i;
+	int err = 0;
+
+	io = setup(&dev);
+	M.fifo_depth = fifo;
+	M.io = &io;
+	M.isr = irq;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(plazer_set_irq(&dev, irq), PLAZER_OK);
+	plazer_config_default(&c, w, h);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	fill_random(frame, (size_t)n * 3);
+	if (chunk == 0) {
+		err = plazer_process_frame(&dev, frame, (size_t)n * 3, 1000000);
+	} else {
+		CHECK_EQ(plazer_frame_begin(&dev), PLAZER_OK);
+		while (!err && sent < n) {
+			step = n - sent < chunk ? n - sent : chunk;
+			err = plazer_push_pixels(&dev, frame + 3 * sent, step);
+			sent += step;
+		}
+		if (!err)
+			err = plazer_frame_end(&dev, 1000000);
+	}
+	CHECK_EQ(err, PLAZER_OK);
+	CHECK_EQ(M.overflow_writes, 0);
+	CHECK_EQ(M.errors, 0);
+	CHECK_EQ(M.received_words, plazer_pixel_words(w, h));
+	CHECK(memcmp(M.bytes, frame, (size_t)n * 3) == 0);
+	for (i = n * 3; i < 4 * M.received_words; i++)
+		CHECK_EQ(M.bytes[i], 0); /* the last word is zero padded */
+	CHECK_EQ(M.frame_count, 1);
+	CHECK_EQ(M.status_done, 0); /* frame_end acknowledged DONE */
+	CHECK_EQ(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK, 0);
+	if (irq)
+		CHECK(M.irq_acks >= 1);
+	memset(cols, 0xAA, sizeof(cols));
+	memset(rows, 0xAA, sizeof(rows));
+	CHECK_EQ(plazer_read_results(&dev, cols, w, rows, h), PLAZER_OK);
+	for (i = 0; i < w; i++)
+		if (cols[i] != rm_expected_col(&M, i))
+			break;
+	CHECK_EQ(i, w);
+	for (i = 0; i < h; i++)
+		if (rows[i] != rm_expected_row(&M, i))
+			break;
+	CHECK_EQ(i, h);
+	CHECK_EQ(cols[w], 0xAAAA); /* nothing written past the requested entries */
+	CHECK_EQ(rows[h], 0xAAAA);
+	CHECK_EQ(M.unmapped_accesses, 0);
+}
+
+static void test_frames(void)
+{
+	run_frame(1, 1, 0, 512, 0);
+	run_frame(3, 1, 0, 512, 0);
+	run_frame(5, 3, 1, 2, 0);      /* one pixel per call through a 2-word FIFO */
+	run_frame(7, 5, 3, 1, 1);      /* 1-word FIFO, interrupt-driven wait */
+	run_frame(33, 17, 11, 16, 1);
+	run_frame(640, 480, 1365, 512, 1); /* the kernel module's chunk size */
+	run_frame(640, 480, 0, 512, 0);
+	run_frame(639, 479, 1000, 7, 0);
+}
+
+static void test_order_and_bounds(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config c;
+	uint8_t px[12] = { 0 };
+
+	setup(&dev);
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_E_STATE);               /* not configured */
+	CHECK_EQ(plazer_push_pixels(&dev, px, 1), PLAZER_E_STATE);        /* no frame */
+	CHECK_EQ(plazer_frame_end(&dev, 10), PLAZER_E_STATE);
+	CHECK_EQ(plazer_read_results(&dev, cols, 1, NULL, 0), PLAZER_E_STATE);
+	plazer_config_default(&c, 2, 2);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, px, 11, 1000), PLAZER_E_INVAL); /* wrong length */
+	CHECK_EQ(plazer_process_frame(&dev, NULL, 12, 1000), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_OK);
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_E_STATE);                /* already in a frame */
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_E_BUSY);
+	CHECK_EQ(plazer_push_pixels(&dev, NULL, 1), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_push_pixels(&dev, px, 5), PLAZER_E_INVAL);          /* more than the frame */
+	CHECK_EQ(plazer_push_pixels(&dev, px, 3), PLAZER_OK);
+	CHECK_EQ(plazer_push_pixels(&dev, px, 2), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_frame_end(&dev, 1000), PLAZER_E_STATE);             /* one pixel short */
+	CHECK_EQ(plazer_read_results(&dev, cols, 2, rows, 2), PLAZER_E_BUSY);
+	CHECK_EQ(plazer_abort(&dev), PLAZER_OK);
+	CHECK(!M.busy);
+	CHECK_EQ(plazer_read_results(&dev, cols, 3, rows, 2), PLAZER_E_INVAL); /* more than the frame has */
+	CHECK_EQ(plazer_read_results(&dev, NULL, 2, rows, 2), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_read_results(&dev, cols, 0, NULL, 0), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, px, 12, 100000), PLAZER_OK);    /* and it works after abort */
+	CHECK_EQ(M.errors, 0);
+	CHECK_EQ(plazer_read_status(&dev, NULL), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_read_errors(&dev, NULL), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_clear_errors(&dev, 0x80), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_abort(NULL), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_soft_reset(NULL), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_set_irq(NULL, 1), PLAZER_E_INVAL);
+	CHECK_EQ(M.unmapped_accesses, 0);
+}
+
+static void test_timeouts_and_errors(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config c;
+	struct plazer_status st;
+	struct plazer_io io;
+	uint32_t errs;
+
+	/* the pipeline never finishes: a timeout, then abort, then the next frame works */
+	io = setup(&dev);
+	plazer_config_default(&c, 16, 8);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	fill_random(frame, 16 * 8 * 3);
+	M.never_done = 1;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 5000), PLAZER_E_TIMEOUT);
+	CHECK(!M.busy); /* process_frame aborted it */
+	CHECK(!dev.in_frame);
+	M.never_done = 0;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_OK);
+
+	/* frame_end alone leaves the frame armed so the caller may wait longer */
+	M.done_delay_ticks = 50;
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_OK);
+	CHECK_EQ(plazer_push_pixels(&dev, frame, 16 * 8), PLAZER_OK);
+	CHECK_EQ(plazer_frame_end(&dev, 100), PLAZER_E_TIMEOUT);
+	CHECK(dev.in_frame);
+	CHECK_EQ(plazer_frame_end(&dev, 100000), PLAZER_OK);
+	M.done_delay_ticks = 2;
+
+	/* a stuck FIFO: the push times out instead of overflowing it */
+	M.drain_per_tick = 0;
+	M.fifo_depth = 4;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_TIMEOUT);
+	CHECK_EQ(M.overflow_writes, 0);
+	CHECK(!M.busy);
+	M.drain_per_tick = 64;
+
+	/* the pipeline flags a framing error mid-frame: PLAZER_E_HW, the flags readable and clearable */
+	M.inject_error_at = 10;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_HW);
+	CHECK_EQ(plazer_read_errors(&dev, &errs), PLAZER_OK);
+	CHECK(errs & PLAZER_ERRORS_FRAMING_MASK);
+	CHECK_EQ(plazer_read_status(&dev, &st), PLAZER_OK);
+	CHECK(st.status & PLAZER_STATUS_ERROR_MASK);
+	/* pixels after the error are dropped by the device (PIXEL_IDLE) until the core notices */
+	CHECK_EQ(plazer_clear_errors(&dev, PLAZER_ERRORS_FRAMING_MASK | PLAZER_ERRORS_PIXEL_IDLE_MASK),
+		 PLAZER_OK);
+	CHECK_EQ(plazer_read_errors(&dev, &errs), PLAZER_OK);
+	CHECK_EQ(errs, 0);
+	M.inject_error_at = 0;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_OK);
+
+	/* the same error with the interrupt: the handler's events end the wait */
+	M.isr = 1;
+	M.io = &io;
+	CHECK_EQ(plazer_set_irq(&dev, 1), PLAZER_OK);
+	M.inject_error_at = 10;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_HW);
+	CHECK(M.last_events & PLAZER_STATUS_ERROR_MASK);
+	M.inject_error_at = 0;
+
+	/* an interrupted wait is reported as such and the frame can be aborted */
+	M.wait_ret = PLAZER_E_INTR;
+	M.never_done = 1;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_INTR);
+	CHECK(!dev.in_frame);
+	M.wait_ret = -42;
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_IO);
+	M.wait_ret = 0;
+	M.never_done = 0;
+
+	/* START refused by the device (another master armed it): reported, nothing pushed */
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK);
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_E_BUSY);
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_ABORT_MASK);
+
+	/* no wait hook at all: the core busy-polls and still times out */
+	io.wait = NULL;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 1000), PLAZER_E_TIMEOUT);
+	CHECK_EQ(M.unmapped_accesses, 0);
+}
+
+static void test_soft_reset_and_status(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config c;
+	struct plazer_status st;
+
+	setup(&dev);
+	plazer_config_default(&c, 10, 10);
+	c.threshold = 5;
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	fill_random(frame, 300);
+	CHECK_EQ(plazer_process_frame(&dev, frame, 300, 100000), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, 300, 100000), PLAZER_OK);
+	CHECK_EQ(plazer_read_status(&dev, &st), PLAZER_OK);
+	CHECK_EQ(st.frame_count, 2);
+	CHECK(st.cycles > 0);
+	CHECK_EQ(st.errors, 0);
+	CHECK_EQ(st.fifo_level, 0);
+	CHECK_EQ(plazer_soft_reset(&dev), PLAZER_OK);
+	CHECK_EQ(M.threshold, PLAZER_THRESHOLD_RESET);
+	CHECK_EQ(M.width, 0);
+	CHECK_EQ(M.frame_count, 0);
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_E_STATE); /* must configure again */
+	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, 300, 100000), PLAZER_OK);
+	M.id = 0; /* a reset that takes the device off the bus */
+	CHECK_EQ(plazer_soft_reset(&dev), PLAZER_E_HW);
+}
+
+static void test_sigma(void)
+{
+	uint32_t k[15], d[15];
+	struct plazer_config c;
+	unsigned int i;
+
+	CHECK_EQ(plazer_kernel_from_sigma(1.5, 7, 10, k), PLAZER_OK);
+	plazer_config_default(&c, 1, 1);
+	for (i = 0; i < 7; i++)
+		CHECK_EQ(k[i], c.coef[i]); /* the fixed default equals the computed one */
+	for (i = 7; i < 15; i++)
+		CHECK_EQ(k[i], 0);
+	CHECK_EQ(plazer_kernel_from_sigma(0.0, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(-1.0, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0 / 0.0, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(0.0 / 0.0, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0, 8, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0, 17, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0, 7, 5, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0, 7, 12, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(1.0, 7, 10, NULL), PLAZER_E_INVAL);
+	/* sums to 1 << shift, symmetric, falls away from the centre, for a sweep */
+	for (i = 1; i < 200; i++) {
+		uint32_t taps = 3 + 2 * (i % 7), shift = 6 + i % 6, s = 0, j, ok = 1;
+
+		CHECK_EQ(plazer_kernel_from_sigma(0.05 * i, taps, shift, d), PLAZER_OK);
+		for (j = 0; j < taps; j++) {
+			s += d[j];
+			ok &= d[j] == d[taps - 1 - j];
+			if (j > 0 && j <= taps / 2)
+				ok &= d[j] >= d[j - 1];
+		}
+		CHECK_EQ(s, 1u << shift);
+		CHECK(ok);
+	}
+}
+
+static void test_strerror(void)
+{
+	int e;
+
+	for (e = 0; e >= -10; e--)
+		CHECK(strcmp(plazer_strerror(e), "unknown error") != 0);
+	CHECK(strcmp(plazer_strerror(-11), "unknown error") == 0);
+	CHECK(strcmp(plazer_strerror(1), "unknown error") == 0);
+}
+
+int main(void)
+{
+	test_probe();
+	test_config_check();
+	test_configure_registers();
+	test_frames();
+	test_order_and_bounds();
+	test_timeouts_and_errors();
+	test_soft_reset_and_status();
+	test_sigma();
+	test_strerror();
+	printf("%d passed, %d failed\n", passed, failed);
+	return failed ? 1 : 0;
+}
