@@ -20,7 +20,7 @@ INC := -Iinclude -Itests
 SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 CORE := core/libplazer.c
 TOOL_SRC := tools/plazer_capture.c tools/transport.c tools/image.c
-TOOL_INC := -Itools
+TOOL_INC := -Itools -Iinclude/uapi
 
 .PHONY: all check test-native test-armhf sigma-native sigma-armhf tool tool-armhf modules module-amd64 \
         module-armmp cppcheck clang-tidy checkpatch qemu-test clean
@@ -61,7 +61,10 @@ $(B)/plazer-capture.armhf: $(TOOL_SRC) tools/*.h $(CORE) include/*.h include/uap
 	$(CROSS)gcc $(CSTD) -D_POSIX_C_SOURCE=200809L -O2 -static $(WARN) $(INC) $(TOOL_INC) \
 		-DPLAZER_NO_SIM $(TOOL_SRC) $(CORE) -lm -o $@
 
-tool: $(B)/plazer-capture
+$(B)/fake_sim.so: tests/fake_sim.c tests/regmodel.c tests/regmodel.h $(CORE) include/*.h | $(B)
+	$(CC) $(CSTD) -O1 -g -fPIC -shared $(WARN) $(INC) tests/fake_sim.c tests/regmodel.c $(CORE) -o $@
+
+tool: $(B)/plazer-capture $(B)/fake_sim.so
 tool-armhf: $(B)/plazer-capture.armhf
 
 # ---- kernel module (built in a copy so the amd64 and arm objects never mix) --------------------------------
@@ -88,7 +91,7 @@ modules: module-amd64 module-armmp
 # ---- static analysis ------------------------------------------------------------------------------------------
 cppcheck:
 	cppcheck --error-exitcode=1 --enable=warning,style,performance,portability --std=c99 --inline-suppr \
-		--suppress=missingIncludeSystem -Iinclude -Itests -Itools -D__GNUC__ -UPLAZER_NO_SIM \
+		--suppress=missingIncludeSystem -Iinclude -Itests -Itools -Iinclude/uapi -D__GNUC__ -UPLAZER_NO_SIM \
 		core tests tools
 
 clang-tidy:

@@ -1,0 +1,375 @@
+// SPDX-License-Identifier: MIT
+/* plazer-capture transports: see transport.h. */
+#include "transport.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/ioctl.h>
+#include <sys/mman.h>
+#include <time.h>
+#include <unistd.h>
+#ifndef PLAZER_NO_SIM
+#include <dlfcn.h>
+#endif
+
+#include "plazer.h"
+#include "plazer_regs.h"
+
+/* ---- register access for the mapped transports ---- */
+static uint32_t map_read32(void *ctx, uint32_t off)
+{
+	struct transport *t = ctx;
+
+	return t->map[off / 4];
+}
+
+static void map_write32(void *ctx, uint32_t off, uint32_t value)
+{
+	struct transport *t = ctx;
+
+	t->map[off / 4] = value;
+}
+
+static uint64_t now_us(void)
+{
+	struct timespec ts;
+
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+/* No interrupt in user space here: sleep a little and report the real time that passed. */
+static int map_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events)
+{
+	struct timespec ts;
+	uint64_t t0 = now_us();
+	uint32_t us = max_us < 50u ? max_us : 50u;
+
+	(void)ctx;
+	ts.tv_sec = 0;
+	ts.tv_nsec = (long)(us ? us : 5u) * 1000L;
+	nanosleep(&ts, NULL);
+	*waited_us = (uint32_t)(now_us() - t0);
+	*events = 0;
+	return 0;
+}
+
+/* ---- the simulation: time is simulated clocks ---- */
+static uint32_t sim_read32(void *ctx, uint32_t off)
+{
+	struct transport *t = ctx;
+
+	return t->api.read32(t->sim, off);
+}
+
+static void sim_write32(void *ctx, uint32_t off, uint32_t value)
+{
+	struct transport *t = ctx;
+
+	t->api.write32(t->sim, off, value);
+}
+
+static int sim_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events)
+{
+	struct transport *t = ctx;
+	uint64_t c0 = t->api.cycles(t->sim);
+	uint64_t want = (uint64_t)((max_us ? max_us : 1u) * t->sim_mhz);
+
+	/* sleeping on the interrupt line, as the kernel module does, instead of polling the bus */
+	if (t->dev.irq_enabled)
+		t->api.wait_irq(t->sim, want);
+	else
+		t->api.tick(t->sim, want);
+	*waited_us = (uint32_t)((double)(t->api.cycles(t->sim) - c0) / t->sim_mhz);
+	*events = 0;
+	return 0;
+}
+
+static int open_core(struct transport *t, const struct plazer_io *io, char *err, size_t errlen)
+{
+	int e = plazer_probe(&t->dev, io);
+
+	if (e) {
+		snprintf(err, errlen, "probe: %s", plazer_strerror(e));
+		return -1;
+	}
+	t->info = t->dev.info;
+	return 0;
+}
+
+static int open_uio(struct transport *t, const char *path, char *err, size_t errlen)
+{
+	char sys[256];
+	unsigned long long size = 0;
+	FILE *f;
+	const char *base = strrchr(path, '/');
+	struct plazer_io io;
+
+	snprintf(sys, sizeof(sys), "/sys/class/uio/%s/maps/map0/size", base ? base + 1 : path);
+	f = fopen(sys, "r");
+	if (!f || fscanf(f, "%llx", &size) != 1) {
+		snprintf(err, errlen, "%s: cannot read the map size from %s", path, sys);
+		if (f)
+			fclose(f);
+		return -1;
+	}
+	fclose(f);
+	if (size < PLAZER_ADDR_BYTES) {
+		snprintf(err, errlen, "%s: map0 is %llu bytes, the SoC needs %u", path, size,
+			 (unsigned int)PLAZER_ADDR_BYTES);
+		return -1;
+	}
+	t->fd = open(path, O_RDWR | O_SYNC);
+	if (t->fd < 0) {
+		snprintf(err, errlen, "%s: %s", path, strerror(errno));
+		return -1;
+	}
+	t->map_len = PLAZER_ADDR_BYTES;
+	t->map = mmap(NULL, t->map_len, PROT_READ | PROT_WRITE, MAP_SHARED, t->fd, 0);
+	if (t->map == MAP_FAILED) {
+		t->map = NULL;
+		snprintf(err, errlen, "%s: mmap: %s", path, strerror(errno));
+		return -1;
+	}
+	io.read32 = map_read32;
+	io.write32 = map_write32;
+	io.wait = map_wait;
+	io.ctx = t;
+	return open_core(t, &io, err, errlen);
+}
+
+static int open_mem(struct transport *t, const char *addr, char *err, size_t errlen)
+{
+	char *end;
+	unsigned long long phys = strtoull(addr, &end, 0);
+	long page = sysconf(_SC_PAGESIZE);
+	struct plazer_io io;
+
+	if (*addr == '\0' || *end != '\0' || page <= 0 || phys % (unsigned long long)page) {
+		snprintf(err, errlen, "mem:%s: need a page-aligned physical address, e.g. mem:0xFF200000", addr);
+		return -1;
+	}
+	t->fd = open("/dev/mem", O_RDWR | O_SYNC);
+	if (t->fd < 0) {
+		snprintf(err, errlen, "/dev/mem: %s", strerror(errno));
+		return -1;
+	}
+	t->map_len = PLAZER_ADDR_BYTES;
+	t->map = mmap(NULL, t->map_len, PROT_READ | PROT_WRITE, MAP_SHARED, t->fd, (off_t)phys);
+	if (t->map == MAP_FAILED) {
+		t->map = NULL;
+		snprintf(err, errlen, "/dev/mem at %s: mmap: %s", addr, strerror(errno));
+		return -1;
+	}
+	io.read32 = map_read32;
+	io.write32 = map_write32;
+	io.wait = map_wait;
+	io.ctx = t;
+	return open_core(t, &io, err, errlen);
+}
+
+static int open_sim(struct transport *t, const char *lib, char *err, size_t errlen)
+{
+#ifdef PLAZER_NO_SIM
+	(void)t;
+	snprintf(err, errlen, "sim:%s: this build has no simulation transport", lib);
+	return -1;
+#else
+	struct plazer_io io;
+	const char *mhz = getenv("PLAZER_SIM_MHZ");
+
+	t->dl = dlopen(lib, RTLD_NOW | RTLD_LOCAL);
+	if (!t->dl) {
+		snprintf(err, errlen, "sim: %s", dlerror());
+		return -1;
+	}
+	/* POSIX guarantees dlsym's object pointer converts to a function pointer; say so to the compiler */
+#define SYM(field, name)                                                                   \
+	do {                                                                               \
+		void *p_ = dlsym(t->dl, name);                                              \
+		if (!p_) {                                                                 \
+			snprintf(err, errlen, "sim: %s has no %s", lib, name);             \
+			return -1;                                                         \
+		}                                                                          \
+		memcpy(&t->api.field, &p_, sizeof(p_));                                    \
+	} while (0)
+	SYM(open, "plazer_sim_open");
+	SYM(close, "plazer_sim_close");
+	SYM(read32, "plazer_sim_read32");
+	SYM(write32, "plazer_sim_write32");
+	SYM(wait_irq, "plazer_sim_wait_irq");
+	SYM(tick, "plazer_sim_tick");
+	SYM(cycles, "plazer_sim_cycles");
+#undef SYM
+	t->sim_mhz = mhz ? strtod(mhz, NULL) : 150.0;
+	if (!(t->sim_mhz > 0.0))
+		t->sim_mhz = 150.0;
+	t->sim = t->api.open(NULL);
+	if (!t->sim) {
+		snprintf(err, errlen, "sim: plazer_sim_open failed");
+		return -1;
+	}
+	io.read32 = sim_read32;
+	io.write32 = sim_write32;
+	io.wait = sim_wait;
+	io.ctx = t;
+	if (open_core(t, &io, err, errlen))
+		return -1;
+	/* the harness models the IRQ line: wait on it like the kernel does */
+	plazer_set_irq(&t->dev, 1);
+	return 0;
+#endif
+}
+
+static int open_ioctl(struct transport *t, const char *path, char *err, size_t errlen)
+{
+	struct plazer_ioc_status st;
+
+	t->fd = open(path, O_RDWR);
+	if (t->fd < 0) {
+		snprintf(err, errlen, "%s: %s", path, strerror(errno));
+		return -1;
+	}
+	memset(&st, 0, sizeof(st));
+	if (ioctl(t->fd, PLAZER_IOC_STATUS, &st)) {
+		snprintf(err, errlen, "%s: PLAZER_IOC_STATUS: %s", path, strerror(errno));
+		return -1;
+	}
+	t->info.id = st.id;
+	t->info.version = st.version;
+	t->info.max_width = st.max_width;
+	t->info.max_height = st.max_height;
+	t->info.taps = st.taps;
+	t->info.fifo_depth = st.fifo_depth;
+	return 0;
+}
+
+int transport_open(struct transport *t, const char *spec, char *err, size_t errlen)
+{
+	memset(t, 0, sizeof(*t));
+	t->fd = -1;
+	if (strncmp(spec, "sim:", 4) == 0) {
+		t->kind = T_SIM;
+		return open_sim(t, spec + 4, err, errlen);
+	}
+	if (strncmp(spec, "mem:", 4) == 0) {
+		t->kind = T_MEM;
+		return open_mem(t, spec + 4, err, errlen);
+	}
+	if (strncmp(spec, "/dev/uio", 8) == 0) {
+		t->kind = T_UIO;
+		return open_uio(t, spec, err, errlen);
+	}
+	t->kind = T_IOCTL;
+	return open_ioctl(t, spec, err, errlen);
+}
+
+int transport_configure(struct transport *t, const struct plazer_config *cfg, char *err, size_t errlen)
+{
+	struct plazer_ioc_config c;
+	unsigned int i;
+	int e;
+
+	e = plazer_config_check(&t->info, cfg);
+	if (e) {
+		snprintf(err, errlen, "configuration: %s (device: %ux%u, %u taps)", plazer_strerror(e),
+			 (unsigned int)t->info.max_width, (unsigned int)t->info.max_height,
+			 (unsigned int)t->info.taps);
+		return -1;
+	}
+	if (t->kind == T_IOCTL) {
+		memset(&c, 0, sizeof(c));
+		c.width = (uint16_t)cfg->width;
+		c.height = (uint16_t)cfg->height;
+		c.threshold = (uint8_t)cfg->threshold;
+		c.taps = (uint8_t)cfg->taps;
+		c.shift = (uint8_t)cfg->shift;
+		c.weight_mode = (uint8_t)cfg->weight_mode;
+		c.segment_mode = (uint8_t)cfg->segment_mode;
+		c.min_weight = cfg->min_weight;
+		for (i = 0; i < 3; i++)
+			c.channel_weights[i] = (uint16_t)cfg->channel_weights[i];
+		for (i = 0; i < cfg->taps; i++)
+			c.coef[i] = (uint16_t)cfg->coef[i];
+		if (ioctl(t->fd, PLAZER_IOC_CONFIGURE, &c)) {
+			snprintf(err, errlen, "PLAZER_IOC_CONFIGURE: %s", strerror(errno));
+			return -1;
+		}
+	} else {
+		e = plazer_configure(&t->dev, cfg);
+		if (e) {
+			snprintf(err, errlen, "configure: %s", plazer_strerror(e));
+			return -1;
+		}
+	}
+	t->cfg = *cfg;
+	t->have_cfg = 1;
+	return 0;
+}
+
+int transport_process(struct transport *t, const uint8_t *rgb, uint16_t *cols, uint16_t *rows,
+		      uint32_t timeout_ms, struct frame_stats *st, char *err, size_t errlen)
+{
+	struct plazer_ioc_frame f;
+	struct plazer_status s;
+	size_t len = (size_t)t->cfg.width * t->cfg.height * 3u;
+	uint64_t c0 = 0;
+	uint32_t errors = 0;
+	int e;
+
+	memset(st, 0, sizeof(*st));
+	if (t->kind == T_IOCTL) {
+		memset(&f, 0, sizeof(f));
+		f.pixels = (uintptr_t)rgb;
+		f.pixels_len = (uint32_t)len;
+		f.columns = (uintptr_t)cols;
+		f.columns_len = t->cfg.width;
+		f.rows = (uintptr_t)rows;
+		f.rows_len = t->cfg.height;
+		f.timeout_ms = timeout_ms;
+		if (ioctl(t->fd, PLAZER_IOC_PROCESS, &f)) {
+			e = -errno;
+			snprintf(err, errlen, "PLAZER_IOC_PROCESS: %s", strerror(errno));
+			return e;
+		}
+		st->frame_count = f.frame_count;
+		st->cycles = f.cycles;
+		return 0;
+	}
+	if (t->kind == T_SIM)
+		c0 = t->api.cycles(t->sim);
+	e = plazer_process_frame(&t->dev, rgb, len, timeout_ms * 1000u);
+	if (!e)
+		e = plazer_read_results(&t->dev, cols, t->cfg.width, rows, t->cfg.height);
+	if (e) {
+		plazer_read_errors(&t->dev, &errors);
+		snprintf(err, errlen, "frame: %s (ERRORS=0x%02x)", plazer_strerror(e), (unsigned int)errors);
+		return e;
+	}
+	if (!plazer_read_status(&t->dev, &s)) {
+		st->frame_count = s.frame_count;
+		st->cycles = s.cycles;
+	}
+	if (t->kind == T_SIM)
+		st->sim_cycles = t->api.cycles(t->sim) - c0;
+	return 0;
+}
+
+void transport_close(struct transport *t)
+{
+	if (t->map)
+		munmap((void *)t->map, t->map_len);
+	if (t->fd >= 0)
+		close(t->fd);
+#ifndef PLAZER_NO_SIM
+	if (t->sim)
+		t->api.close(t->sim);
+	if (t->dl)
+		dlclose(t->dl);
+#endif
+	memset(t, 0, sizeof(*t));
+	t->fd = -1;
+}
