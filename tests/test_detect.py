@@ -97,6 +97,8 @@ SAMPLES: dict[int, dict] = {
         spans=[(1, 90, 107, 120), (178, 230, 105, 114), (300, 318, 112, 120)],
         bands=[(105, 120)],
         empty=[(130, 170)],
+        # Not returned as the files decode here (weight sum 4 < 5), but one grey level from returning.
+        tolerated={146: "sharp edge at row 162 that moved ~1 px between the captures (difference 45 DN)"},
     ),
     9: dict(  # same scene as 8
         hand=[(50, 116.5), (115, 110.0), (190, 110.0), (300, 116.5)],
@@ -288,6 +290,22 @@ def test_video_with_background(video: Path, tmp_path: Path, capfd: pytest.Captur
     for want, p, s in zip(VIDEO_ROWS[:3], plain, sub, strict=True):
         assert abs(np.nanmedian(p) - 92) < 1.5  # the stripe is the strongest run without the background...
         assert abs(np.nanmedian(s) - want) < 0.3  # ...and gone with it
+
+
+def test_large_video_needs_resize(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    path = tmp_path / "big.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), VIDEO_FPS, (800, 600))
+    for k in range(2):
+        writer.write(cv2.cvtColor(_line_frame(300.0, h=600, w=800, seed=k), cv2.COLOR_RGB2BGR))
+    writer.release()
+    rc, out, err = _run(["detect", "--video", str(path)], capfd)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "frame 0: 800x600 is larger than the pipeline's 640x480 maximum (use --resize" in err
+    rc, out, err = _run(["detect", "--video", str(path), "--resize", "--json"], capfd)
+    assert rc == 0, err
+    frames = [json.loads(x) for x in out.splitlines()[:-1]]
+    assert len(frames) == 2 and all(len(f["column_rows"]) == 640 for f in frames)
+    assert all(abs(np.nanmedian(_rows(f)) - 239.9) < 0.3 for f in frames)  # 300 * 0.8 + (0.8 - 1) / 2
 
 
 def test_greyscale_image(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
