@@ -187,7 +187,9 @@ def test_real_pairs(n: int, tmp_path: Path, capfd: pytest.CaptureFixture) -> Non
         q = int(table[c]["q10_6"])
         assert q == (spec.POS_NO_RETURN if not returned[c] else round(rows[c] * spec.POS_SCALE))
     overlay = cv2.imread(str(tmp_path / "overlay.png"))
-    assert overlay is not None and overlay.shape == (240, 320, 3)
+    assert overlay is not None and overlay.shape[2] == 3  # plazer.pictures.overlay may enlarge it k times
+    k = overlay.shape[0] // 240
+    assert k >= 1 and overlay.shape[:2] == (240 * k, 320 * k)
     assert (tmp_path / "difference.png").is_file() and (tmp_path / "rows.csv").is_file()
 
 

@@ -169,8 +169,14 @@ def _rows_csv(pos: Positions) -> Iterator[str]:
         yield f"{r},{'' if math.isnan(c) else repr(c)},{q}"
 
 
-def _overlay(frame: np.ndarray, pos: Positions) -> np.ndarray:
-    return imageio.draw_positions(frame, pos.column_rows())
+def _overlay(frame: np.ndarray, pos: Positions, config: Config, label: str) -> np.ndarray:
+    """The project's overlay picture (:func:`plazer.pictures.overlay`) when installed, else imageio's stand-in."""
+    try:
+        from ..pictures import overlay
+    except ImportError:
+        return imageio.draw_positions(frame, pos.column_rows())
+    scale = 2 if frame.shape[1] <= spec.MAX_WIDTH // 2 else 1  # small real captures are easier to read doubled
+    return overlay(frame, pos.column_rows(), taps=config.taps, scale=scale, label=label)
 
 
 def _prepare(
@@ -235,7 +241,7 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
     if out is not None:
         (out / "columns.csv").write_text("column,row_px,q10_6\n" + "\n".join(_columns_csv(pos)) + "\n")
         (out / "rows.csv").write_text("row,column_px,q10_6\n" + "\n".join(_rows_csv(pos)) + "\n")
-        imageio.write_png(out / "overlay.png", _overlay(shown, pos))
+        imageio.write_png(out / "overlay.png", _overlay(shown, pos, config, Path(args.image).name))
         outputs = {k: str(out / f) for k, f in (("columns", "columns.csv"), ("rows", "rows.csv"),
                                                 ("overlay", "overlay.png"))}
         if background is not None:
@@ -317,7 +323,7 @@ def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Back
     outputs = {}
     if out is not None and last is not None:
         (out / "columns.csv").write_text("frame,column,row_px,q10_6\n" + "\n".join(csv_lines) + "\n")
-        imageio.write_png(out / "overlay.png", _overlay(*last))
+        imageio.write_png(out / "overlay.png", _overlay(*last, config, f"{source.name}, frame {frames - 1}"))
         outputs = {"columns": str(out / "columns.csv"), "overlay": str(out / "overlay.png")}
     fps = frames / elapsed if elapsed > 0 else float("nan")
     process_fps = frames / process_s if process_s > 0 else float("nan")
