@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 
 from plazer import cli, spec
+from plazer.commands import detect
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "chrisspen_laser_range_finder"
@@ -191,6 +192,18 @@ def test_real_pairs(n: int, tmp_path: Path, capfd: pytest.CaptureFixture) -> Non
     k = overlay.shape[0] // 240
     assert k >= 1 and overlay.shape[:2] == (240 * k, 320 * k)
     assert (tmp_path / "difference.png").is_file() and (tmp_path / "rows.csv").is_file()
+
+
+def test_overlay_stand_in(tmp_path: Path, capfd: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without plazer.pictures the overlay still comes out, frame-sized, from plazer.imageio's stand-in."""
+    monkeypatch.setattr(detect, "_project_overlay", lambda: None)
+    cv2.imwrite(str(tmp_path / "f.png"), cv2.cvtColor(_line_frame(33.0), cv2.COLOR_RGB2BGR))
+    rc, _, err = _run(["detect", str(tmp_path / "f.png"), "--out", str(tmp_path / "o")], capfd)
+    assert rc == 0, err
+    overlay = cv2.imread(str(tmp_path / "o" / "overlay.png"))[:, :, ::-1]
+    assert overlay.shape == (120, 160, 3)
+    assert overlay[33, 80, 1] > 200 and overlay[33, 80, 0] < 100  # green mark on the red line
+    assert "difference" not in {p.stem for p in (tmp_path / "o").iterdir()}  # no background, no difference
 
 
 def test_sample1_needs_exposure_matching(capfd: pytest.CaptureFixture) -> None:

@@ -169,11 +169,18 @@ def _rows_csv(pos: Positions) -> Iterator[str]:
         yield f"{r},{'' if math.isnan(c) else repr(c)},{q}"
 
 
-def _overlay(frame: np.ndarray, pos: Positions, config: Config, label: str) -> np.ndarray:
-    """The project's overlay picture (:func:`plazer.pictures.overlay`) when installed, else imageio's stand-in."""
+def _project_overlay():  # noqa: ANN202 - returns plazer.pictures.overlay or None
     try:
         from ..pictures import overlay
     except ImportError:
+        return None
+    return overlay
+
+
+def _overlay(frame: np.ndarray, pos: Positions, config: Config, label: str) -> np.ndarray:
+    """The project's overlay picture (:func:`plazer.pictures.overlay`) when installed, else imageio's stand-in."""
+    overlay = _project_overlay()
+    if overlay is None:
         return imageio.draw_positions(frame, pos.column_rows())
     scale = 2 if frame.shape[1] <= spec.MAX_WIDTH // 2 else 1  # small real captures are easier to read doubled
     return overlay(frame, pos.column_rows(), taps=config.taps, scale=scale, label=label)
