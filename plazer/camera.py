@@ -17,6 +17,8 @@ from .errors import ConfigError
 
 __all__ = ["Camera", "LaserPlane", "DEMO_CAMERA", "DEMO_LASER"]
 
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+
 
 @dataclass(frozen=True)
 class Camera:
@@ -72,7 +74,10 @@ class Camera:
         """
         px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
         if self.distorted:
-            xy = cv2.undistortPoints(px.reshape(-1, 1, 2), self.matrix, self.dist_coeffs).reshape(-1, 2)
+            # OpenCV's default is 5 fixed iterations, which leaves ~1e-4 px (more for strong distortion) of
+            # round-trip error; iterating to convergence makes rays() the exact inverse of project().
+            xy = cv2.undistortPoints(px.reshape(-1, 1, 2), self.matrix, self.dist_coeffs, None, None, None,
+                                     _UNDISTORT_CRITERIA).reshape(-1, 2)
         else:
             xy = np.stack([(px[:, 0] - self.cx) / self.fx, (px[:, 1] - self.cy) / self.fy], axis=1)
         return np.concatenate([xy, np.ones((len(xy), 1))], axis=1)

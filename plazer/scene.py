@@ -54,9 +54,20 @@ __all__ = [
     "render_demo",
     "render_target",
     "TargetTruth",
+    "DEMO_THRESHOLD",
+    "demo_config",
 ]
 
 _EPS = 1e-7  # metres: ray offsets for shadow/occlusion casts, far below any feature size
+
+
+def _mat(a: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``a @ m`` for (N, 3) batches; einsum, because a BLAS matmul of this shape is ~10x slower (threads)."""
+    return np.einsum("ij,jk->ik", a, m) if a.ndim == 2 else a @ m
+
+
+def _dot(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,j->i", a, v) if a.ndim == 2 else a @ v
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -104,13 +115,13 @@ class Pose:
         return cv2.Rodrigues(self.R)[0].reshape(3)
 
     def to_local(self, p: np.ndarray) -> np.ndarray:
-        return (p - self.t) @ self.R
+        return _mat(p - self.t, self.R)
 
     def dir_to_local(self, d: np.ndarray) -> np.ndarray:
-        return d @ self.R
+        return _mat(d, self.R)
 
     def dir_to_world(self, d: np.ndarray) -> np.ndarray:
-        return d @ self.R.T
+        return _mat(d, self.R.T)
 
 
 @dataclass(frozen=True)
@@ -160,7 +171,7 @@ class Material:
             p = np.zeros(len(uv))
             for _ in range(6):  # a few random plane waves make smooth, non-repeating blotches
                 k = rng.normal(size=2) * (2 * np.pi / s)
-                p += np.sin(uv @ k + rng.uniform(0, 2 * np.pi))
+                p += np.sin(_dot(uv, k) + rng.uniform(0, 2 * np.pi))
             p = 0.5 + p / (2 * math.sqrt(6) * 1.2)
         return 1.0 - self.texture_depth * np.clip(p, 0.0, 1.0)
 
@@ -444,7 +455,7 @@ class _Source:
     via: int = -1  # index of the glossy rectangle the light passes, -1 for the real laser
 
     def distance(self, p: np.ndarray) -> np.ndarray:
-        return p @ self.normal - self.offset
+        return _dot(p, self.normal) - self.offset
 
 
 def _sources(scene: Scene, laser: LaserPlane) -> list[_Source]:
@@ -497,8 +508,8 @@ def _illumination(
         inside = np.isfinite(t) & (t < 1.0)
         mp = src.origin + np.where(inside, t, 0.5)[:, None] * dirs
         o_real = np.asarray(laser.origin)
-        same_side = np.sign((pm - mirror.pose.t) @ mirror.pose.R[:, 2]) == np.sign((o_real - mirror.pose.t)
-                                                                                 @ mirror.pose.R[:, 2])
+        nm_ = mirror.pose.R[:, 2]
+        same_side = np.sign(_dot(pm - mirror.pose.t, nm_)) == np.sign((o_real - mirror.pose.t) @ nm_)
         lit = inside & same_side
         lit &= ~scene.blocked(np.broadcast_to(o_real, pm.shape).copy(), mp, skip=src.via)
         lit &= ~scene.blocked(mp, pm, skip=src.via)
@@ -519,17 +530,17 @@ def _laser_albedo_pattern(scene: Scene, idx: np.ndarray, uv: np.ndarray) -> np.n
     return pat
 
 
-def _shade(scene: Scene, camera: Camera, settings: RenderSettings, uv_pix: np.ndarray) -> np.ndarray:
-    """Ambient RGB (DN) at pixel positions ``uv_pix`` (N, 2)."""
-    d = _pixel_rays(camera, uv_pix)
-    t, idx = scene.cast(np.zeros(3), d)
+def _shade(scene: Scene, camera: Camera, settings: RenderSettings, uv_pix: np.ndarray,
+           cast: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Ambient RGB (DN) at pixel positions ``uv_pix`` (N, 2); ``cast`` reuses ``(rays, t, idx)`` already cast."""
+    d, t, idx = cast if cast is not None else (lambda r: (r, *scene.cast(np.zeros(3), r)))(_pixel_rays(camera, uv_pix))
     hit = idx >= 0
     out = np.tile(np.asarray(scene.background, dtype=np.float64), (len(d), 1))
     if hit.any():
         p = d[hit] * t[hit, None]
         n, uvs = scene.normals_uv(p, idx[hit])
         light = np.asarray(settings.ambient_light) / np.linalg.norm(settings.ambient_light)
-        shade = 0.55 + 0.45 * np.abs(n @ light)
+        shade = 0.55 + 0.45 * np.abs(_dot(n, light))
         rgb = np.zeros((len(p), 3))
         for i, s in enumerate(scene.surfaces):
             m = idx[hit] == i
@@ -582,20 +593,25 @@ def render(
     rng = np.random.default_rng(settings.seed)
     sources = _sources(scene, laser)
 
-    # Ambient image (optionally supersampled, for sharp calibration targets).
-    sa = settings.ambient_supersample
-    grid = _grid(w, h)
-    offs = (np.arange(sa) + 0.5) / sa - 0.5
-    ambient = np.zeros((h * w, 3))
-    for dv in offs:
-        for du in offs:
-            ambient += _shade(scene, camera, settings, grid + [du, dv])
-    ambient = (ambient / (sa * sa)).reshape(h, w, 3)
-
     # One ray per pixel centre: depth, surface, and each source's plane distance, to find the line's pixels.
+    grid = _grid(w, h)
     rays = _pixel_rays(camera, grid)
     t, idx = scene.cast(np.zeros(3), rays)
     p = rays * np.where(np.isfinite(t), t, 0.0)[:, None]
+
+    # Ambient image (optionally supersampled, for sharp calibration targets).
+    sa = settings.ambient_supersample
+    if sa == 1:
+        ambient = _shade(scene, camera, settings, grid, cast=(rays, t, idx))
+    else:
+        offs = (np.arange(sa) + 0.5) / sa - 0.5
+        ambient = np.zeros((h * w, 3))
+        for dv in offs:
+            for du in offs:
+                ambient += _shade(scene, camera, settings, grid + [du, dv])
+        ambient /= sa * sa
+    ambient = ambient.reshape(h, w, 3)
+
     idx_img = idx.reshape(h, w)
     r_las = np.linalg.norm(p - np.asarray(laser.origin), axis=1)
     sig_pix = (settings.sigma_at(r_las)).reshape(h, w)
@@ -808,7 +824,7 @@ def render_target(
     rendered = render(Scene((board,), background=(10.0, 10.0, 10.0)), camera, laser, settings)
     jj, ii = np.mgrid[0:rows, 0:cols]
     obj = np.stack([ii.ravel() * sq, jj.ravel() * sq, np.zeros(ii.size)], axis=1)
-    cam_pts = obj @ pose.R.T + pose.t
+    cam_pts = _mat(obj, pose.R.T) + pose.t
     corners = camera.project(cam_pts)
     corners[cam_pts[:, 2] <= 0] = np.nan
     n = pose.R[:, 2]
@@ -836,3 +852,27 @@ class _ShiftedChessboard(Material):
         inside = (i >= -1) & (i <= cols - 1) & (j >= -1) & (j <= rows - 1)
         black = ((i + j) % 2 == 0) & inside
         return np.where(black, 0.06, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The pipeline configuration the demo is measured with
+
+DEMO_THRESHOLD = 80
+"""The demo's threshold: above the brightest ambient the demo's red channel holds (62 DN, blurred), so ambient
+texture never forms a lit segment, and low enough for the far wall's line (peaks ~140-180 DN blurred) and its
+reflection.  The spec default (``spec.DEFAULT_THRESHOLD`` = 64) would light ambient patches on its own; every
+other parameter is the spec default (sigma 1.5, 7 taps, min weight 32, sub-pixel weights, strongest segment)."""
+
+
+def demo_config(**overrides: object) -> object:
+    """``model.Config`` for the demo: spec defaults with :data:`DEMO_THRESHOLD`; ``sigma``/``taps`` and any
+    ``Config`` field can be overridden."""
+    from .model import Config
+
+    sigma = overrides.pop("sigma", None)
+    taps = overrides.pop("taps", None)
+    overrides.setdefault("threshold", DEMO_THRESHOLD)
+    from . import spec as _spec
+
+    return Config.from_sigma(_spec.DEFAULT_SIGMA if sigma is None else sigma,
+                             _spec.DEFAULT_TAPS if taps is None else taps, **overrides)

@@ -1,0 +1,132 @@
+"""Pictures of a scan, drawn with OpenCV (no plotting library): the detected line over the frame and a
+top-down plot of the points.  Both take and return RGB uint8 images; :func:`save_png` writes one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import spec
+from .errors import FrameError, InputFileError
+from .ranging import RangeScan
+
+__all__ = ["overlay", "scan_plot", "save_png"]
+
+_SHIFT = 4  # cv2 fixed-point drawing: coordinates in 1/16 px, so sub-pixel positions are drawn where they are
+_ONE = 1 << _SHIFT
+
+GREEN = (40, 230, 60)
+CYAN = (0, 200, 255)
+MAGENTA = (255, 60, 220)
+GREY = (150, 150, 150)
+WHITE = (235, 235, 235)
+
+
+def _pt(x: float, y: float, scale: float) -> tuple[int, int]:
+    # Pixel centres sit at integers; in the scaled image pixel c covers [c*s, (c+1)*s), centre (c+0.5)*s.
+    return int(round((x + 0.5) * scale * _ONE - 0.5 * _ONE)), int(round((y + 0.5) * scale * _ONE - 0.5 * _ONE))
+
+
+def overlay(
+    frame: np.ndarray, rows: np.ndarray, truth_rows: np.ndarray | None = None,
+    reflection_rows: np.ndarray | None = None, taps: int | None = spec.DEFAULT_TAPS, scale: int = 2,
+    label: str | None = None,
+) -> np.ndarray:
+    """The frame (dimmed, enlarged ``scale`` x) with the detected row of each column (green), the true row
+    (cyan) and a reflection's row (magenta) where given; the border band the blur leaves dark is hatched grey."""
+    if not (isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3):
+        raise FrameError(f"overlay needs an RGB uint8 frame (h, w, 3), got {getattr(frame, 'shape', None)}")
+    h, w = frame.shape[:2]
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.shape != (w,):
+        raise FrameError(f"overlay needs one row per column ({w}), got shape {rows.shape}")
+    img = cv2.resize(frame, (w * scale, h * scale), interpolation=cv2.INTER_NEAREST)
+    img = (img.astype(np.float32) * 0.75).astype(np.uint8)
+    if taps:
+        b = spec.border_width(taps) * scale
+        band = np.zeros(img.shape[:2], dtype=bool)
+        band[:b], band[-b:], band[:, :b], band[:, -b:] = True, True, True, True
+        img[band] = (img[band] * 0.4 + np.array(GREY) * 0.6).astype(np.uint8)
+    r = max(1, scale // 2)
+    for arr, colour, rad in ((truth_rows, CYAN, r), (reflection_rows, MAGENTA, r), (rows, GREEN, r)):
+        if arr is None:
+            continue
+        arr = np.asarray(arr, dtype=np.float64)
+        for c in np.nonzero(np.isfinite(arr))[0]:
+            cv2.circle(img, _pt(float(c), float(arr[c]), scale), rad * _ONE // 2 + _ONE // 2, colour, -1,
+                       cv2.LINE_AA, _SHIFT)
+    y = 22
+    for text, colour in ((label, WHITE), ("detected", GREEN), ("truth", CYAN if truth_rows is not None else None),
+                         ("reflection (truth)", MAGENTA if reflection_rows is not None else None)):
+        if text and colour:
+            cv2.putText(img, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.6, colour, 1, cv2.LINE_AA)
+            y += 22
+    return img
+
+
+def scan_plot(
+    scan: RangeScan, truth_points: np.ndarray | None = None, size: int = 720, max_range: float | None = None,
+    hfov_deg: float | None = None, laser_origin: tuple | None = None, lines: list[str] | None = None,
+) -> np.ndarray:
+    """Top-down view (x right, z up the picture) of the scan's points, camera at the bottom centre.
+
+    Range rings every 0.5 m, the camera's horizontal field of view as two lines, true points (grey) under the
+    measured ones (green); ``lines`` are text lines printed top left (e.g. the error summary).
+    """
+    img = np.full((size, size, 3), 18, dtype=np.uint8)
+    pts = scan.points[np.all(np.isfinite(scan.points), axis=1)]
+    if max_range is None:
+        every = [pts] + ([truth_points[np.all(np.isfinite(truth_points), axis=1)]] if truth_points is not None else [])
+        allp = np.concatenate(every) if any(len(p) for p in every) else np.zeros((0, 3))
+        reach = max(allp[:, 2].max(initial=0.5), np.abs(allp[:, 0]).max(initial=0.25) * 2)
+        max_range = float(np.ceil(reach * 1.08 * 2) / 2)
+    margin = 30
+    ppm = (size - 2 * margin) / max_range  # pixels per metre: max_range fits the height and twice the width
+    ox, oy = size / 2, size - margin
+
+    def to_px(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        return np.stack([ox + x * ppm, oy - z * ppm], axis=-1)
+
+    centre = (int(ox * _ONE), int(oy * _ONE))
+    for k in range(1, int(max_range / 0.5) + 1):
+        rr = k * 0.5
+        cv2.circle(img, centre, int(rr * ppm * _ONE), (55, 55, 55) if k % 2 else (80, 80, 80), 1, cv2.LINE_AA,
+                   _SHIFT)
+        if k % 2 == 0:
+            cv2.putText(img, f"{rr:.0f} m", (int(ox + 4), int(oy - rr * ppm) - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (120, 120, 120), 1, cv2.LINE_AA)
+    if hfov_deg:
+        a = np.radians(hfov_deg / 2)
+        for s in (-1, 1):
+            end = to_px(np.array(s * np.sin(a) * max_range * 1.5), np.array(np.cos(a) * max_range * 1.5))
+            cv2.line(img, centre, (int(end[0] * _ONE), int(end[1] * _ONE)), (70, 70, 110), 1, cv2.LINE_AA, _SHIFT)
+    if truth_points is not None:
+        tp = truth_points[np.all(np.isfinite(truth_points), axis=1)]
+        for p in to_px(tp[:, 0], tp[:, 2]):
+            cv2.circle(img, (int(p[0] * _ONE), int(p[1] * _ONE)), 3 * _ONE, GREY, -1, cv2.LINE_AA, _SHIFT)
+    for p in to_px(pts[:, 0], pts[:, 2]):
+        cv2.circle(img, (int(p[0] * _ONE), int(p[1] * _ONE)), int(1.5 * _ONE), GREEN, -1, cv2.LINE_AA, _SHIFT)
+    cv2.drawMarker(img, (int(ox), int(oy)), WHITE, cv2.MARKER_TRIANGLE_UP, 14, 2)
+    if laser_origin is not None:
+        lp = to_px(np.array(laser_origin[0]), np.array(laser_origin[2]))
+        cv2.drawMarker(img, (int(lp[0]) + 12, int(lp[1])), (255, 80, 80), cv2.MARKER_DIAMOND, 10, 2)
+    y = 20
+    for text, colour in [("top-down, camera at bottom", WHITE), ("measured", GREEN),
+                         ("truth" if truth_points is not None else "", GREY)] + [(t, WHITE) for t in (lines or [])]:
+        if text:
+            cv2.putText(img, text, (10, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+            y += 20
+    return img
+
+
+def save_png(path: Path | str, rgb: np.ndarray) -> None:
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputFileError(f"cannot create {path.parent}: {e.strerror or e}") from None
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
+        raise InputFileError(f"cannot write {path}")
