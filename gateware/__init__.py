@@ -14,6 +14,7 @@ from .layouts import (
     ResultLayout,
 )
 from .pipeline import LaserLinePipeline
+from .results import ResultsBuffer
 from .stages import (
     ColumnCentroid,
     Divider,
@@ -27,6 +28,7 @@ from .stages import (
 
 __all__ = [
     "LaserLinePipeline",
+    "ResultsBuffer",
     "PixelLayout",
     "ConfigLayout",
     "ChannelWeightsLayout",

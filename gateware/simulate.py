@@ -182,3 +182,58 @@ def run_frame(frame: np.ndarray, cfg: model.Config, taps: int = 15, **kw: object
 
 
 _ = spec
+
+
+def run_stage(
+    dut: object,
+    inputs: list,
+    *,
+    config: dict | None = None,
+    gap: float = 0.0,
+    seed: int = 0,
+    flush: int = 64,
+) -> list:
+    """Run an always-ready stage: feed payload dicts (one per clock, random bubbles with probability ``gap``)
+    and return the payloads of every valid output beat, as Python values (``View`` fields read out)."""
+    rng = random.Random(seed)
+    out: list = []
+    done = {"fed": False}
+
+    async def feeder(ctx: object) -> None:
+        if config is not None:
+            ctx.set(dut.config if hasattr(dut, "config") else dut.weights, config)
+        for p in inputs:
+            while gap and rng.random() < gap:
+                ctx.set(dut.i.valid, 0)
+                await ctx.tick()
+            ctx.set(dut.i.payload, p)
+            ctx.set(dut.i.valid, 1)
+            await ctx.tick()
+        ctx.set(dut.i.valid, 0)
+        await ctx.tick().repeat(flush)
+        done["fed"] = True
+
+    async def collector(ctx: object) -> None:
+        while True:
+            _, _, valid, payload = await ctx.tick().sample(dut.o.valid, dut.o.payload)
+            if valid:
+                out.append(_pyval(payload))
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-8)
+    sim.add_testbench(feeder)
+    sim.add_testbench(collector, background=True)
+    sim.run()
+    return out
+
+
+def _pyval(v: object) -> object:
+    from amaranth.lib import data
+
+    if isinstance(v, data.Const):
+        layout = v.shape()
+        if isinstance(layout, data.StructLayout):
+            return {name: _pyval(v[name]) for name, _ in layout}
+        if isinstance(layout, data.ArrayLayout):
+            return [_pyval(v[i]) for i in range(layout.length)]
+    return int(v)

@@ -1,0 +1,145 @@
+"""Synthesise and place-and-route the pipeline for an ECP5 (LFE5U-85F, speed 6) with YoWASP yosys/nextpnr.
+
+The pipeline's ports (a 174-bit config among them) outnumber a package's pins, so the build wraps it in a
+small top: the config is a shift register loaded 8 bits at a time (so yosys cannot treat any of it as
+constant), pixels and results keep their stream ports.  Numbers come from nextpnr's JSON report.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from amaranth.back import rtlil
+from amaranth.hdl import Cat, Module, Signal
+from amaranth.lib import stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from plazer import spec
+
+from .layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
+from .pipeline import LaserLinePipeline
+
+__all__ = ["SynthTop", "synthesize", "DEVICE", "PACKAGE", "SPEED", "TARGET_MHZ"]
+
+DEVICE = "LFE5U-85F"
+PACKAGE = "CABGA381"
+SPEED = 6
+TARGET_MHZ = 150.0
+
+
+class SynthTop(wiring.Component):
+    """The pipeline with its config behind an 8-bit load port, for resource and timing numbers."""
+
+    def __init__(self, taps: int):
+        self.taps = taps
+        self.cfg_layout = ConfigLayout(taps)
+        super().__init__(
+            {
+                "i": In(stream.Signature(PixelLayout)),
+                "o": Out(stream.Signature(ResultLayout)),
+                "cfg_data": In(8),
+                "cfg_we": In(1),
+                "busy": Out(1),
+                "errors": Out(ErrorLayout),
+                "clear_errors": In(1),
+                "abort": In(1),
+            }
+        )
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.submodules.pipeline = p = LaserLinePipeline(taps=self.taps)
+        cfg = Signal(self.cfg_layout.size)
+        with m.If(self.cfg_we):
+            m.d.sync += cfg.eq(Cat(cfg[8:], self.cfg_data))
+        wiring.connect(m, wiring.flipped(self.i), p.i)
+        wiring.connect(m, p.o, wiring.flipped(self.o))
+        m.d.comb += [
+            p.config.as_value().eq(cfg),
+            self.busy.eq(p.busy),
+            self.errors.eq(p.errors),
+            p.clear_errors.eq(self.clear_errors),
+            p.abort.eq(self.abort),
+        ]
+        return m
+
+
+def _tool(name: str) -> list[str]:
+    exe = shutil.which(f"yowasp-{name}")
+    if not exe:
+        from plazer.errors import ConfigError
+
+        raise ConfigError(f"yowasp-{name} not found; install the build extra: pip install 'plazer[build]'")
+    return [exe]
+
+
+def synthesize(
+    taps: int = spec.MAX_TAPS,
+    *,
+    workdir: str | os.PathLike | None = None,
+    seed: int = 1,
+    progress: Callable[[str], None] = lambda s: None,
+) -> dict:
+    """Run yosys + nextpnr for a ``taps`` pipeline; returns taps, fmax_mhz, luts, ff, dsp, bram and times."""
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="plazer-synth-")
+        workdir = tmp.name
+    wd = Path(workdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    try:
+        progress("elaborate")
+        (wd / "top.il").write_text(rtlil.convert(SynthTop(taps), name="top"))
+        progress("yosys")
+        t0 = time.monotonic()
+        script = "read_rtlil top.il; synth_ecp5 -top top -abc9 -json top.json"
+        _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p", script], wd)
+        t1 = time.monotonic()
+        progress("nextpnr")
+        _run(
+            [
+                *_tool("nextpnr-ecp5"), "--85k", "--speed", str(SPEED), "--package", PACKAGE,
+                "--json", "top.json", "--freq", str(TARGET_MHZ), "--seed", str(seed),
+                "--report", "report.json", "--log", "nextpnr.log", "-q",
+            ],
+            wd,
+        )
+        t2 = time.monotonic()
+        rep = json.loads((wd / "report.json").read_text())
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    util = rep.get("utilization", {})
+    fmax = rep.get("fmax", {})
+    clk = max(fmax.values(), key=lambda v: v.get("achieved", 0)) if fmax else {}
+
+    def used(kind: str) -> int:
+        return int(util.get(kind, {}).get("used", 0))
+
+    return {
+        "taps": taps,
+        "device": f"{DEVICE}-{SPEED} {PACKAGE}",
+        "fmax_mhz": round(float(clk.get("achieved", 0.0)), 1),
+        "luts": used("TRELLIS_COMB"),
+        "ff": used("TRELLIS_FF"),
+        "dsp": used("MULT18X18D"),
+        "bram": used("DP16KD"),
+        "yosys_s": round(t1 - t0, 1),
+        "nextpnr_s": round(t2 - t1, 1),
+    }
+
+
+def _run(cmd: list[str], cwd: Path) -> None:
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if r.returncode != 0:
+        from plazer.errors import PlazerError
+
+        tail = (r.stderr or r.stdout).strip().splitlines()[-5:]
+        raise PlazerError(f"{Path(cmd[0]).name} failed (exit {r.returncode}): {' | '.join(tail)}")
