@@ -89,9 +89,11 @@ module-armmp: | $(B)
 modules: module-amd64 module-armmp
 
 # ---- static analysis ------------------------------------------------------------------------------------------
+# variableScope is suppressed: the kernel coding style (which the core follows, it is built into plazer.ko)
+# declares variables at the top of a block.
 cppcheck:
 	cppcheck --error-exitcode=1 --enable=warning,style,performance,portability --std=c99 --inline-suppr \
-		--suppress=missingIncludeSystem -Iinclude -Itests -Itools -Iinclude/uapi -D__GNUC__ -UPLAZER_NO_SIM \
+		--suppress=missingIncludeSystem --suppress=variableScope -Iinclude -Itests -Itools -Iinclude/uapi -D__GNUC__ -UPLAZER_NO_SIM \
 		core tests tools
 
 clang-tidy:
@@ -99,9 +101,14 @@ clang-tidy:
 		--checks='-*,bugprone-*,cert-*,clang-analyzer-*,misc-*,portability-*,-bugprone-easily-swappable-parameters,-cert-err33-c,-misc-include-cleaner,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp' \
 		$(CORE) tests/test_core.c tests/regmodel.c $(TOOL_SRC) -- $(CSTD) -D_POSIX_C_SOURCE=200809L $(INC) $(TOOL_INC)
 
+# The driver and the uapi header get the full --strict check.  The portable core keeps the C99 fixed-width
+# types (uint32_t, not u32) on purpose, since it is also built outside the kernel, so PREFER_KERNEL_TYPES
+# is the one check ignored for it.
 checkpatch:
-	$(CHECKPATCH) --no-tree --strict --show-types -f linux/plazer_drv.c linux/plazer_core.c core/libplazer.c \
-		include/libplazer.h include/uapi/plazer.h
+	$(CHECKPATCH) --no-tree --strict --show-types -f linux/plazer_drv.c linux/plazer_core.c \
+		include/uapi/plazer.h
+	$(CHECKPATCH) --no-tree --strict --show-types --ignore PREFER_KERNEL_TYPES -f core/libplazer.c \
+		include/libplazer.h
 
 # ---- emulated ARM Linux ----------------------------------------------------------------------------------------
 qemu-test: module-armmp

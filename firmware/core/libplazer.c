@@ -2,14 +2,15 @@
 /*
  * libplazer: the portable driver core (see include/libplazer.h for the contract).
  *
- * Register semantics come from the generated plazer_regs.h (plazer/regmap.py is the source): START arms a
- * frame and expects exactly plazer_pixel_words(W, H) words at the PIXEL port, the FIFO must never be
- * written while full (FIFO_LEVEL == FIFO_DEPTH), DONE and the ERRORS bits are sticky write-1-to-clear, and
- * the IRQ line follows IRQ_EN && (DONE || ERRORS).
+ * Register semantics come from the generated plazer_regs.h (plazer/regmap.py is the source): START
+ * arms a frame and expects exactly plazer_pixel_words(W, H) words at the PIXEL port, the FIFO must
+ * never be written while full (FIFO_LEVEL == FIFO_DEPTH), DONE and the ERRORS bits are sticky
+ * write-1-to-clear, and the IRQ line follows IRQ_EN && (DONE || ERRORS).
  *
- * Interrupts: the interrupt handler (plazer_irq_ack) silences the line by clearing CTRL.IRQ_EN rather
- * than by clearing DONE/ERRORS, so the core still finds every event in the registers; the next START
- * re-enables it.  The core enables IRQ_EN only together with START, after clearing stale DONE/ERRORS.
+ * Interrupts: the interrupt handler (plazer_irq_ack) silences the line by clearing CTRL.IRQ_EN
+ * rather than by clearing DONE/ERRORS, so the core still finds every event in the registers; the
+ * next START re-enables it.  The core enables IRQ_EN only together with START, after clearing stale
+ * DONE/ERRORS.
  */
 #ifndef __KERNEL__
 #include <math.h>
@@ -27,12 +28,16 @@
 #error "plazer_regs.h allows more taps than libplazer's arrays hold"
 #endif
 
-#define PLAZER_ALL_ERRORS                                                                            \
-	(PLAZER_ERRORS_UNMAPPED_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK | PLAZER_ERRORS_START_BUSY_MASK | \
-	 PLAZER_ERRORS_BAD_CONFIG_MASK | PLAZER_ERRORS_PIXEL_IDLE_MASK |                               \
-	 PLAZER_ERRORS_FIFO_OVERFLOW_MASK | PLAZER_ERRORS_FRAMING_MASK)
+#define PLAZER_ALL_ERRORS                                                  \
+	(PLAZER_ERRORS_UNMAPPED_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK |      \
+	 PLAZER_ERRORS_START_BUSY_MASK | PLAZER_ERRORS_BAD_CONFIG_MASK |    \
+	 PLAZER_ERRORS_PIXEL_IDLE_MASK | PLAZER_ERRORS_FIFO_OVERFLOW_MASK | \
+	 PLAZER_ERRORS_FRAMING_MASK)
 
-/* Polls of a full FIFO or of STATUS between waits, before a wait hook that reports 0 us counts as 1 us. */
+/*
+ * Polls of a full FIFO or of STATUS between waits, before a wait hook that reports 0 us counts as 1
+ * us.
+ */
 #define PLAZER_POLL_SLICE_US 100u
 /* Spec limits that plazer_regs.h does not carry as constants (plazer/spec.py). */
 #define PLAZER_CHANNEL_WEIGHT_MAX 256u
@@ -52,9 +57,10 @@ static void wr(const struct plazer_dev *dev, uint32_t addr, uint32_t value)
 }
 
 /*
- * Acknowledge the sticky events that are set, by writing back exactly the bits read.  On the SoC this is
- * the same as writing all ones; it also never sets a bit on a bus that is plain memory (the emulated-ARM
- * test backs the device with RAM), and leaves bits that rise after the read for the next look.
+ * Acknowledge the sticky events that are set, by writing back exactly the bits read.  On the SoC
+ * this is the same as writing all ones; it also never sets a bit on a bus that is plain memory (the
+ * emulated-ARM test backs the device with RAM), and leaves bits that rise after the read for the
+ * next look.
  */
 static void plazer_ack_events(const struct plazer_dev *dev)
 {
@@ -98,10 +104,11 @@ const char *plazer_strerror(int err)
 }
 
 /*
- * One wait through the hook.  *elapsed accumulates the time waited; a hook that returns without sleeping
- * still advances it by 1 us so every loop in the core terminates.
+ * One wait through the hook.  *elapsed accumulates the time waited; a hook that returns without
+ * sleeping still advances it by 1 us so every loop in the core terminates.
  */
-static int plazer_wait_once(struct plazer_dev *dev, uint32_t max_us, uint32_t *elapsed, uint32_t *events)
+static int plazer_wait_once(struct plazer_dev *dev, uint32_t max_us, uint32_t *elapsed,
+			    uint32_t *events)
 {
 	uint32_t waited = 0, ev = 0;
 	int err = 0;
@@ -144,14 +151,20 @@ int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io)
 	dev->info.max_height = plazer_caps_max_height_extract(caps);
 	dev->info.taps = plazer_caps_taps_extract(caps);
 	dev->info.fifo_depth = depth;
-	/* a capability the results windows or the kernel registers cannot hold means a broken bitstream */
+	/*
+	 * a capability the results windows or the kernel registers cannot hold means a broken
+	 * bitstream
+	 */
 	if (dev->info.max_width < 1 || dev->info.max_width > PLAZER_MAX_WIDTH ||
 	    dev->info.max_height < 1 || dev->info.max_height > PLAZER_MAX_HEIGHT ||
 	    dev->info.taps < PLAZER_MIN_TAPS || dev->info.taps > PLAZER_MAX_TAPS ||
 	    dev->info.taps % 2 == 0 || depth == 0)
 		return PLAZER_E_RANGE;
 
-	/* leave it idle: drop a frame a previous user left armed, forget stale events, interrupts off */
+	/*
+	 * leave it idle: drop a frame a previous user left armed, forget stale events, interrupts
+	 * off
+	 */
 	dev->control = rd(dev, PLAZER_CTRL_ADDR) &
 		       (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
 	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
@@ -195,7 +208,8 @@ int plazer_config_check(const struct plazer_info *info, const struct plazer_conf
 	if (!info || !cfg)
 		return PLAZER_E_INVAL;
 	if (cfg->width < 1 || cfg->height < 1 || cfg->threshold > PLAZER_THRESHOLD_VALUE_MASK ||
-	    cfg->min_weight > PLAZER_MIN_WEIGHT_VALUE_MASK || cfg->shift > PLAZER_COEF_SHIFT_VALUE_MASK ||
+	    cfg->min_weight > PLAZER_MIN_WEIGHT_VALUE_MASK ||
+	    cfg->shift > PLAZER_COEF_SHIFT_VALUE_MASK ||
 	    cfg->weight_mode > 1 || cfg->segment_mode > 1)
 		return PLAZER_E_INVAL;
 	for (i = 0; i < 3; i++)
@@ -207,7 +221,8 @@ int plazer_config_check(const struct plazer_info *info, const struct plazer_conf
 		if (cfg->coef[i] > PLAZER_COEF_MAX || cfg->coef[i] != cfg->coef[cfg->taps - 1 - i])
 			return PLAZER_E_INVAL;
 	/* valid for the spec, but does this device instance take it? */
-	if (cfg->width > info->max_width || cfg->height > info->max_height || cfg->taps > info->taps)
+	if (cfg->width > info->max_width || cfg->height > info->max_height ||
+	    cfg->taps > info->taps)
 		return PLAZER_E_RANGE;
 	return PLAZER_OK;
 }
@@ -236,7 +251,10 @@ int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
 	cw = plazer_channel_weights_b_replace(cw, cfg->channel_weights[2]);
 	wr(dev, PLAZER_CHANNEL_WEIGHTS_ADDR, cw);
 	wr(dev, PLAZER_COEF_SHIFT_ADDR, cfg->shift);
-	/* COEFd = tap at distance d from the centre; a shorter kernel is zero padded to the device's taps */
+	/*
+	 * COEFd = tap at distance d from the centre; a shorter kernel is zero padded to the
+	 * device's taps
+	 */
 	half = cfg->taps / 2;
 	for (d = 0; d < PLAZER_N_COEF; d++)
 		wr(dev, PLAZER_COEF0_ADDR + 4u * d, d <= half ? cfg->coef[half + d] : 0u);
@@ -276,7 +294,10 @@ int plazer_frame_begin(struct plazer_dev *dev)
 		return PLAZER_E_STATE;
 	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
 		return PLAZER_E_BUSY;
-	/* events of earlier frames were reported then; clear them so they cannot end or fail this one */
+	/*
+	 * events of earlier frames were reported then; clear them so they cannot end or fail this
+	 * one
+	 */
 	plazer_ack_events(dev);
 	ctrl = dev->control | PLAZER_CTRL_START_MASK;
 	if (dev->irq_enabled)
@@ -297,7 +318,10 @@ int plazer_frame_begin(struct plazer_dev *dev)
 static int plazer_push_words(struct plazer_dev *dev, const uint32_t *words, uint32_t n)
 {
 	uint32_t room = 0, elapsed = 0, level, i = 0;
-	/* a frame's words drain at one pixel per clock; 100 ms without room means the pipeline is stuck */
+	/*
+	 * a frame's words drain at one pixel per clock; 100 ms without room means the pipeline is
+	 * stuck
+	 */
 	const uint32_t stuck_us = 100000u;
 	int err;
 
@@ -356,8 +380,8 @@ int plazer_push_pixels(struct plazer_dev *dev, const uint8_t *rgb, uint32_t npix
 	/* whole words, batched so the FIFO-room check is amortised */
 	nwords = 0;
 	while (bytes - i >= 4u) {
-		batch[nwords++] = (uint32_t)rgb[i] | (uint32_t)rgb[i + 1] << 8 | (uint32_t)rgb[i + 2] << 16 |
-				  (uint32_t)rgb[i + 3] << 24;
+		batch[nwords++] = (uint32_t)rgb[i] | (uint32_t)rgb[i + 1] << 8 |
+				  (uint32_t)rgb[i + 2] << 16 | (uint32_t)rgb[i + 3] << 24;
 		i += 4u;
 		if (nwords == 16u) {
 			err = plazer_push_words(dev, batch, nwords);
@@ -391,7 +415,8 @@ int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us)
 		return PLAZER_E_STATE;
 	total = dev->cfg.width * dev->cfg.height * PLAZER_PIXEL_BYTES;
 	if (dev->pushed != total)
-		return PLAZER_E_STATE; /* the frame is incomplete: push the rest or plazer_abort() */
+		/* the frame is incomplete: push the rest or plazer_abort() */
+		return PLAZER_E_STATE;
 	if (dev->pushed % 4u) {
 		err = plazer_push_words(dev, &dev->partial, 1); /* the last word, zero padded */
 		if (err)
@@ -413,8 +438,9 @@ int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us)
 		}
 		left = timeout_us - elapsed;
 		/* with the interrupt, sleep until it comes; without, poll in slices */
-		err = plazer_wait_once(dev, dev->irq_enabled ? left : (left < PLAZER_POLL_SLICE_US ? left :
-				       PLAZER_POLL_SLICE_US), &elapsed, &events);
+		if (!dev->irq_enabled && left > PLAZER_POLL_SLICE_US)
+			left = PLAZER_POLL_SLICE_US;
+		err = plazer_wait_once(dev, left, &elapsed, &events);
 		if (err)
 			goto out;
 	}
@@ -425,11 +451,14 @@ int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us)
 	dev->in_frame = 0;
 	return err;
 out:
-	/* the frame stays armed so the caller can plazer_abort() it (or keep waiting: call again) */
+	/*
+	 * the frame stays armed so the caller can plazer_abort() it (or keep waiting: call again)
+	 */
 	return err;
 }
 
-int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len, uint32_t timeout_us)
+int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len,
+			 uint32_t timeout_us)
 {
 	int err, err2;
 
@@ -473,7 +502,9 @@ int plazer_read_results(struct plazer_dev *dev, uint16_t *cols, uint32_t n_cols,
 		return PLAZER_E_STATE;
 	if (dev->in_frame)
 		return PLAZER_E_BUSY;
-	/* the windows hold one frame of the configured size; more entries than that is a caller bug */
+	/*
+	 * the windows hold one frame of the configured size; more entries than that is a caller bug
+	 */
 	if (n_cols > dev->cfg.width || n_rows > dev->cfg.height)
 		return PLAZER_E_INVAL;
 	plazer_unpack(dev, PLAZER_COLS_ADDR, cols, n_cols);
@@ -540,7 +571,8 @@ int plazer_soft_reset(struct plazer_dev *dev)
 		return PLAZER_E_STATE;
 	wr(dev, PLAZER_CTRL_ADDR, PLAZER_CTRL_SOFT_RESET_MASK);
 	/* every register is back at its reset value: the configuration must be written again */
-	dev->control = PLAZER_CTRL_RESET & (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
+	dev->control = PLAZER_CTRL_RESET &
+		       (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
 	dev->configured = 0;
 	dev->in_frame = 0;
 	dev->pushed = 0;
@@ -566,7 +598,10 @@ uint32_t plazer_irq_ack(const struct plazer_io *io)
 #ifndef __KERNEL__
 int plazer_kernel_from_sigma(double sigma, uint32_t taps, uint32_t shift, uint32_t *coef)
 {
-	/* the same operations in the same order as plazer.model.kernel_from_sigma, so the doubles agree */
+	/*
+	 * the same operations in the same order as plazer.model.kernel_from_sigma, so the doubles
+	 * agree
+	 */
 	double g[PLAZER_MAX_TAPS_ANY / 2 + 1], sum = 0.0, total, scale;
 	int32_t side[PLAZER_MAX_TAPS_ANY / 2 + 1], centre, acc = 0;
 	uint32_t half, d, i;
@@ -589,7 +624,10 @@ int plazer_kernel_from_sigma(double sigma, uint32_t taps, uint32_t shift, uint32
 		acc += side[d];
 	}
 	centre = (int32_t)(1u << shift) - 2 * acc;
-	/* rounding a nearly flat kernel can leave the centre below its neighbours (model.py does the same) */
+	/*
+	 * rounding a nearly flat kernel can leave the centre below its neighbours (model.py does
+	 * the same)
+	 */
 	while (half && centre < side[1]) {
 		for (d = half; d >= 1; d--)
 			if (side[d] == side[1])

@@ -2,11 +2,12 @@
 /*
  * libplazer: portable C99 driver core for the PLazeR laser-line SoC peripheral.
  *
- * The core never allocates, never aborts and never touches hardware directly: every register access goes
- * through the read32/write32 callbacks of struct plazer_io, and every wait through its wait hook.  That is
- * what lets the same object code run in the Linux kernel module (readl/writel + a completion), in the
- * user-space tool (an mmap of /dev/uio* or /dev/mem), in the unit tests (a register-window model) and
- * linked against the compiled Verilator simulation of the SoC (firmware in the loop).
+ * The core never allocates, never aborts and never touches hardware directly: every register access
+ * goes through the read32/write32 callbacks of struct plazer_io, and every wait through its wait
+ * hook.  That is what lets the same object code run in the Linux kernel module (readl/writel + a
+ * completion), in the user-space tool (an mmap of /dev/uio* or /dev/mem), in the unit tests (a
+ * register-window model) and linked against the compiled Verilator simulation of the SoC (firmware
+ * in the loop).
  *
  * Every function returns PLAZER_OK (0) or a negative enum plazer_err value.
  */
@@ -30,12 +31,15 @@ enum plazer_err {
 	PLAZER_OK = 0,
 	PLAZER_E_INVAL = -1,    /* an argument is out of range or NULL */
 	PLAZER_E_NODEV = -2,    /* the ID register does not hold the PLazeR magic */
-	PLAZER_E_VERSION = -3,  /* register map major version is not the one this core was built for */
+	/* register map major version is not the one this core was built for */
+	PLAZER_E_VERSION = -3,
 	PLAZER_E_TIMEOUT = -4,  /* the device did not finish in time */
 	PLAZER_E_BUSY = -5,     /* the device is processing a frame */
-	PLAZER_E_HW = -6,       /* the device flagged an error (read them with plazer_read_errors) */
+	/* the device flagged an error (read them with plazer_read_errors) */
+	PLAZER_E_HW = -6,
 	PLAZER_E_STATE = -7,    /* call out of order: not probed, not configured, no frame begun */
-	PLAZER_E_RANGE = -8,    /* a value exceeds what this device instance supports (capabilities) */
+	/* a value exceeds what this device instance supports (capabilities) */
+	PLAZER_E_RANGE = -8,
 	PLAZER_E_INTR = -9,     /* the wait hook was interrupted (e.g. a signal) */
 	PLAZER_E_IO = -10       /* the wait hook failed */
 };
@@ -45,12 +49,13 @@ struct plazer_io {
 	uint32_t (*read32)(void *ctx, uint32_t offset);
 	void (*write32)(void *ctx, uint32_t offset, uint32_t value);
 	/*
-	 * Wait until the device interrupts or max_us microseconds have passed, whichever is first.  Store the
-	 * time actually waited in *waited_us (the core's timeouts are sums of these, so a hook that returns
-	 * early without sleeping must report 0 and the core will still reach its timeout by the polling count
-	 * below).  An interrupt handler that had to acknowledge status bits to silence the line reports them
-	 * in *events; they are merged into the status the core sees.  Return 0, or PLAZER_E_INTR/PLAZER_E_IO.
-	 * May be NULL: the core then busy-polls and counts each poll as 1 us.
+	 * Wait until the device interrupts or max_us microseconds have passed, whichever is first.
+	 * Store the time actually waited in *waited_us (the core's timeouts are sums of these, so a
+	 * hook that returns early without sleeping must report 0 and the core will still reach its
+	 * timeout by the polling count below).  An interrupt handler that had to acknowledge status
+	 * bits to silence the line reports them in *events; they are merged into the status the
+	 * core sees.  Return 0, or PLAZER_E_INTR/PLAZER_E_IO. May be NULL: the core then busy-polls
+	 * and counts each poll as 1 us.
 	 */
 	int (*wait)(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *events);
 	void *ctx;
@@ -75,7 +80,8 @@ struct plazer_config {
 	uint32_t threshold;          /* 0..255 */
 	uint32_t min_weight;         /* 0..2^18-1 */
 	uint32_t channel_weights[3]; /* r, g, b; 0..256 */
-	uint32_t taps;               /* odd, 3..device taps; the kernel is zero-padded to the device's taps */
+	/* odd, 3..device taps; the kernel is zero-padded to the device's taps */
+	uint32_t taps;
 	uint32_t coef[PLAZER_MAX_TAPS_ANY]; /* full symmetric kernel, coef[0..taps-1] */
 	uint32_t shift;              /* 0..15 */
 	uint32_t weight_mode;        /* 0 sub-pixel, 1 binary (spec.WeightMode) */
@@ -96,8 +102,10 @@ struct plazer_dev {
 	struct plazer_io io;
 	struct plazer_info info;
 	struct plazer_config cfg;
-	uint32_t control;      /* mode bits of the control register (what every CTRL write carries) */
-	uint32_t pushed;       /* bytes of the current frame pushed (including those still in partial) */
+	/* mode bits of the control register (what every CTRL write carries) */
+	uint32_t control;
+	/* bytes of the current frame pushed (including those still in partial) */
+	uint32_t pushed;
 	uint32_t partial;      /* bytes of an incomplete pixel-port word, little-endian */
 	uint8_t probed;
 	uint8_t configured;
@@ -109,22 +117,34 @@ const char *plazer_strerror(int err);
 
 /* Check ID and version, read the capabilities, leave the device idle with interrupts off. */
 int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io);
-/* Fill a default configuration for a width x height frame (spec defaults; kernel from sigma 1.5, 7 taps). */
+/*
+ * Fill a default configuration for a width x height frame (spec defaults; kernel from sigma 1.5, 7
+ * taps).
+ */
 int plazer_config_default(struct plazer_config *cfg, uint32_t width, uint32_t height);
-/* Check a configuration against the spec and a device's capabilities without touching the device. */
+/*
+ * Check a configuration against the spec and a device's capabilities without touching the device.
+ */
 int plazer_config_check(const struct plazer_info *info, const struct plazer_config *cfg);
 /* Validate against the spec and the device's capabilities, then program every register. */
 int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg);
 int plazer_set_irq(struct plazer_dev *dev, int enable);
 
-/* Frame in pieces (the kernel copies user memory in chunks): begin, push pixels, end (wait + check). */
+/*
+ * Frame in pieces (the kernel copies user memory in chunks): begin, push pixels, end (wait +
+ * check).
+ */
 int plazer_frame_begin(struct plazer_dev *dev);
 int plazer_push_pixels(struct plazer_dev *dev, const uint8_t *rgb, uint32_t npixels);
 int plazer_frame_end(struct plazer_dev *dev, uint32_t timeout_us);
 /* The whole frame in one call: rgb holds width*height RGB888 pixels, row-major. */
-int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len, uint32_t timeout_us);
+int plazer_process_frame(struct plazer_dev *dev, const uint8_t *rgb, size_t len,
+			 uint32_t timeout_us);
 
-/* Positions of the last finished frame (Q10.6, 0xFFFF = no return); n_cols/n_rows = room in the arrays. */
+/*
+ * Positions of the last finished frame (Q10.6, 0xFFFF = no return); n_cols/n_rows = room in the
+ * arrays.
+ */
 int plazer_read_results(struct plazer_dev *dev, uint16_t *cols, uint32_t n_cols, uint16_t *rows,
 			uint32_t n_rows);
 int plazer_read_status(struct plazer_dev *dev, struct plazer_status *st);
@@ -134,17 +154,17 @@ int plazer_abort(struct plazer_dev *dev);
 int plazer_soft_reset(struct plazer_dev *dev);
 
 /*
- * Interrupt handler body: read the status, acknowledge (W1C) what raised the line, return those bits
- * (0 if the device did not interrupt).  Touches no core state, so it is safe in hard-IRQ context while a
- * process-context call is waiting.
+ * Interrupt handler body: read the status, acknowledge (W1C) what raised the line, return those
+ * bits (0 if the device did not interrupt).  Touches no core state, so it is safe in hard-IRQ
+ * context while a process-context call is waiting.
  */
 uint32_t plazer_irq_ack(const struct plazer_io *io);
 
 #ifndef __KERNEL__
 /*
- * Kernel coefficients from sigma, exactly as plazer.model.kernel_from_sigma computes them (same double
- * arithmetic, same order of operations, round half up).  Floating point, so not in the kernel module:
- * the module takes coefficients, the user-space side computes them.
+ * Kernel coefficients from sigma, exactly as plazer.model.kernel_from_sigma computes them (same
+ * double arithmetic, same order of operations, round half up).  Floating point, so not in the
+ * kernel module: the module takes coefficients, the user-space side computes them.
  */
 int plazer_kernel_from_sigma(double sigma, uint32_t taps, uint32_t shift, uint32_t *coef);
 #endif

@@ -2,13 +2,13 @@
 /*
  * PLazeR laser-line processor: platform driver and /dev/plazer misc device.
  *
- * The register programming lives in the portable core (firmware/core/libplazer.c, built into this module
- * unchanged); this file only adapts it to the kernel: readl/writel accessors, an interrupt handler plus a
- * completion as the core's wait hook, and the ioctl ABI of include/uapi/plazer.h.
+ * The register programming lives in the portable core (firmware/core/libplazer.c, built into this
+ * module unchanged); this file only adapts it to the kernel: readl/writel accessors, an interrupt
+ * handler plus a completion as the core's wait hook, and the ioctl ABI of include/uapi/plazer.h.
  *
- * Lifetime: the driver data is reference counted.  Every open file holds a reference, so unbinding the
- * device while a file is open only marks it gone (under the mutex, after which no register is touched);
- * the memory is freed when the last file is closed.
+ * Lifetime: the driver data is reference counted.  Every open file holds a reference, so unbinding
+ * the device while a file is open only marks it gone (under the mutex, after which no register is
+ * touched); the memory is freed when the last file is closed.
  */
 #include <linux/completion.h>
 #include <linux/delay.h>
@@ -30,7 +30,8 @@
 #include "libplazer.h"
 #include "plazer.h"
 
-#define PLAZER_CHUNK 4096 /* bytes copied from/to user space per step; multiple of 3 and of 2 below */
+/* bytes copied from/to user space per step; multiple of 3 and of 2 below */
+#define PLAZER_CHUNK 4096
 #define PLAZER_CHUNK_PIXELS (PLAZER_CHUNK / 3)
 #define PLAZER_DEFAULT_TIMEOUT_MS 1000
 #define PLAZER_MAX_TIMEOUT_MS 60000
@@ -41,7 +42,8 @@ struct plazer_priv {
 	void __iomem *base;
 	int irq;
 	struct miscdevice misc;
-	struct mutex lock;           /* serialises every register sequence; protects everything below */
+	/* serialises every register sequence; protects everything below */
+	struct mutex lock;
 	struct plazer_dev core;
 	bool gone;                   /* unbound: registers are unmapped, refuse everything */
 	u32 last_width;              /* size of the last finished frame, 0 = none yet */
@@ -49,12 +51,14 @@ struct plazer_priv {
 	u8 *bounce;                  /* PLAZER_CHUNK bytes between user memory and the core */
 	struct completion done;      /* completed by the interrupt handler */
 	spinlock_t irq_lock;         /* protects irq_events against the handler */
-	u32 irq_events;              /* status bits the handler acknowledged, not yet seen by the core */
+	/* status bits the handler acknowledged, not yet seen by the core */
+	u32 irq_events;
 };
 
 struct plazer_file {
 	struct plazer_priv *priv;
-	struct plazer_config cfg;    /* this file's configuration, applied at the start of each frame */
+	/* this file's configuration, applied at the start of each frame */
+	struct plazer_config cfg;
 	bool configured;
 };
 
@@ -145,7 +149,10 @@ static void plazer_release_priv(struct kref *ref)
 
 static int plazer_open(struct inode *inode, struct file *file)
 {
-	/* misc_open() set private_data to our miscdevice and holds misc_mtx, so remove cannot race us */
+	/*
+	 * misc_open() set private_data to our miscdevice and holds misc_mtx, so remove cannot race
+	 * us
+	 */
 	struct plazer_priv *priv = container_of(file->private_data, struct plazer_priv, misc);
 	struct plazer_file *pf;
 
@@ -196,7 +203,8 @@ static long plazer_ioc_configure(struct plazer_file *pf, void __user *arg)
 
 	if (copy_from_user(&uc, arg, sizeof(uc)))
 		return -EFAULT;
-	if (!plazer_zero(uc.pad0, sizeof(uc.pad0)) || !plazer_zero(uc.reserved, sizeof(uc.reserved)))
+	if (!plazer_zero(uc.pad0, sizeof(uc.pad0)) ||
+	    !plazer_zero(uc.reserved, sizeof(uc.reserved)))
 		return -EINVAL;
 	if (uc.taps > PLAZER_IOC_MAX_TAPS)
 		return -EINVAL;
@@ -263,7 +271,8 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	npix = pf->cfg.width * pf->cfg.height; /* <= 640 * 480: no overflow */
 	if (fr.pixels_len != npix * 3 || !fr.pixels)
 		return -EINVAL;
-	if ((fr.columns && fr.columns_len < pf->cfg.width) || (fr.rows && fr.rows_len < pf->cfg.height))
+	if ((fr.columns && fr.columns_len < pf->cfg.width) ||
+	    (fr.rows && fr.rows_len < pf->cfg.height))
 		return -EINVAL;
 	if (fr.timeout_ms > PLAZER_MAX_TIMEOUT_MS)
 		return -EINVAL;
@@ -347,7 +356,8 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	    (rs.rows && rs.rows_len < priv->last_height))
 		goto out;
 	if (rs.columns) {
-		err = plazer_copy_results(priv, u64_to_user_ptr(rs.columns), priv->last_width, false);
+		err = plazer_copy_results(priv, u64_to_user_ptr(rs.columns), priv->last_width,
+					  false);
 		if (err)
 			goto out;
 	}
@@ -476,8 +486,8 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 	io.ctx = priv;
 	err = plazer_probe(&priv->core, &io);
 	if (err) {
-		dev_err(dev, "no PLazeR core at %pR: %s\n", platform_get_resource(pdev, IORESOURCE_MEM, 0),
-			plazer_strerror(err));
+		dev_err(dev, "no PLazeR core at %pR: %s\n",
+			platform_get_resource(pdev, IORESOURCE_MEM, 0), plazer_strerror(err));
 		err = plazer_errno(err);
 		goto err_put;
 	}
@@ -488,8 +498,8 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 		goto err_put;
 	}
 	/*
-	 * Not devm: the handler uses priv, which outlives the binding only while files are open, so the
-	 * IRQ must be gone before remove() drops its reference.
+	 * Not devm: the handler uses priv, which outlives the binding only while files are open, so
+	 * the IRQ must be gone before remove() drops its reference.
 	 */
 	err = request_irq(irq, plazer_irq, 0, dev_name(dev), priv);
 	if (err) {
@@ -510,8 +520,9 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 		goto err_irq_off;
 	platform_set_drvdata(pdev, priv);
 	dev_info(dev, "PLazeR %u.%u, %ux%u, %u taps, FIFO %u, IRQ %d\n",
-		 priv->core.info.version_major, priv->core.info.version_minor, priv->core.info.max_width,
-		 priv->core.info.max_height, priv->core.info.taps, priv->core.info.fifo_depth, irq);
+		 priv->core.info.version_major, priv->core.info.version_minor,
+		 priv->core.info.max_width, priv->core.info.max_height, priv->core.info.taps,
+		 priv->core.info.fifo_depth, irq);
 	return 0;
 
 err_irq_off:

@@ -121,7 +121,7 @@ void rm_tick(struct regmodel *m)
 
 static uint32_t rm_window(const uint16_t *pos, uint32_t word)
 {
-	return pos[2 * word] | (uint32_t)pos[2 * word + 1] << 16;
+	return pos[(size_t)2 * word] | (uint32_t)pos[(size_t)2 * word + 1] << 16;
 }
 
 uint32_t rm_read32(void *ctx, uint32_t addr)
@@ -210,7 +210,7 @@ static void rm_pixel(struct regmodel *m, uint32_t value)
 		return;
 	}
 	for (k = 0; k < 4; k++)
-		m->bytes[4u * m->received_words + k] = (uint8_t)(value >> (8 * k));
+		m->bytes[(size_t)4 * m->received_words + k] = (uint8_t)(value >> (8 * k));
 	m->received_words++;
 	m->fifo_level++;
 }

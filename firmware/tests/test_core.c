@@ -4,6 +4,7 @@
  * UBSan and cross-built for armhf (run under qemu-arm-static) by firmware/Makefile; prints one line per
  * failed check and a final "N passed, N failed" line, exit status 1 on any failure.
  */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,6 +35,9 @@ static int passed, failed;
 			       a_, b_);                                                         \
 		}                                                                               \
 	} while (0)
+
+/* a 16 x 8 frame in bytes, as a size_t so no int multiplication is ever widened */
+static const size_t FRAME_16x8 = 384;
 
 static struct regmodel M; /* big (a full frame of bytes): static, not on the stack */
 static uint8_t frame[640 * 480 * 3];
@@ -228,7 +232,7 @@ static void run_frame(uint32_t w, uint32_t h, uint32_t chunk, uint32_t fifo, int
 		CHECK_EQ(plazer_frame_begin(&dev), PLAZER_OK);
 		while (!err && sent < n) {
 			step = n - sent < chunk ? n - sent : chunk;
-			err = plazer_push_pixels(&dev, frame + 3 * sent, step);
+			err = plazer_push_pixels(&dev, frame + (size_t)3 * sent, step);
 			sent += step;
 		}
 		if (!err)
@@ -326,13 +330,13 @@ static void test_timeouts_and_errors(void)
 	io = setup(&dev);
 	plazer_config_default(&c, 16, 8);
 	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
-	fill_random(frame, 16 * 8 * 3);
+	fill_random(frame, FRAME_16x8);
 	M.never_done = 1;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 5000), PLAZER_E_TIMEOUT);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 5000), PLAZER_E_TIMEOUT);
 	CHECK(!M.busy); /* process_frame aborted it */
 	CHECK(!dev.in_frame);
 	M.never_done = 0;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_OK);
 
 	/* frame_end alone leaves the frame armed so the caller may wait longer */
 	M.done_delay_ticks = 50;
@@ -348,14 +352,14 @@ static void test_timeouts_and_errors(void)
 	M.fifo_depth = 4;
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
 	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_TIMEOUT);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_E_TIMEOUT);
 	CHECK_EQ(M.overflow_writes, 0);
 	CHECK(!M.busy);
 	M.drain_per_tick = 64;
 
 	/* the pipeline flags a framing error mid-frame: PLAZER_E_HW, the flags readable and clearable */
 	M.inject_error_at = 10;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_HW);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_E_HW);
 	CHECK_EQ(plazer_read_errors(&dev, &errs), PLAZER_OK);
 	CHECK(errs & PLAZER_ERRORS_FRAMING_MASK);
 	CHECK_EQ(plazer_read_status(&dev, &st), PLAZER_OK);
@@ -366,24 +370,24 @@ static void test_timeouts_and_errors(void)
 	CHECK_EQ(plazer_read_errors(&dev, &errs), PLAZER_OK);
 	CHECK_EQ(errs, 0);
 	M.inject_error_at = 0;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_OK);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_OK);
 
 	/* the same error with the interrupt: the handler's events end the wait */
 	M.isr = 1;
 	M.io = &io;
 	CHECK_EQ(plazer_set_irq(&dev, 1), PLAZER_OK);
 	M.inject_error_at = 10;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_HW);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_E_HW);
 	CHECK(M.last_events & PLAZER_STATUS_ERROR_MASK);
 	M.inject_error_at = 0;
 
 	/* an interrupted wait is reported as such and the frame can be aborted */
 	M.wait_ret = PLAZER_E_INTR;
 	M.never_done = 1;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_INTR);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_E_INTR);
 	CHECK(!dev.in_frame);
 	M.wait_ret = -42;
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 100000), PLAZER_E_IO);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_E_IO);
 	M.wait_ret = 0;
 	M.never_done = 0;
 
@@ -396,7 +400,7 @@ static void test_timeouts_and_errors(void)
 	io.wait = NULL;
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
 	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_OK);
-	CHECK_EQ(plazer_process_frame(&dev, frame, 16 * 8 * 3, 1000), PLAZER_E_TIMEOUT);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 1000), PLAZER_E_TIMEOUT);
 	CHECK_EQ(M.unmapped_accesses, 0);
 }
 
@@ -443,8 +447,8 @@ static void test_sigma(void)
 		CHECK_EQ(k[i], 0);
 	CHECK_EQ(plazer_kernel_from_sigma(0.0, 7, 10, k), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_kernel_from_sigma(-1.0, 7, 10, k), PLAZER_E_INVAL);
-	CHECK_EQ(plazer_kernel_from_sigma(1.0 / 0.0, 7, 10, k), PLAZER_E_INVAL);
-	CHECK_EQ(plazer_kernel_from_sigma(0.0 / 0.0, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(INFINITY, 7, 10, k), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_kernel_from_sigma(NAN, 7, 10, k), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_kernel_from_sigma(1.0, 8, 10, k), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_kernel_from_sigma(1.0, 17, 10, k), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_kernel_from_sigma(1.0, 7, 5, k), PLAZER_E_INVAL);

@@ -66,6 +66,32 @@ static int parse_u32(const char *opt, const char *s, uint32_t lo, uint32_t hi, u
 	return 0;
 }
 
+/* "A<sep>B<sep>C": n unsigned integers each <= max, nothing else. */
+static int parse_list(const char *s, char sep, unsigned int n, uint32_t max, uint32_t *out)
+{
+	unsigned int k;
+	unsigned long v;
+	char *end;
+
+	for (k = 0; k < n; k++) {
+		if (*s < '0' || *s > '9')
+			return -1;
+		errno = 0;
+		v = strtoul(s, &end, 10);
+		if (errno || v > max)
+			return -1;
+		out[k] = (uint32_t)v;
+		if (k + 1 < n) {
+			if (*end != sep)
+				return -1;
+			s = end + 1;
+		} else if (*end != '\0') {
+			return -1;
+		}
+	}
+	return 0;
+}
+
 static double elapsed_s(const struct timespec *a, const struct timespec *b)
 {
 	return (double)(b->tv_sec - a->tv_sec) + (double)(b->tv_nsec - a->tv_nsec) / 1e9;
@@ -133,7 +159,13 @@ int main(int argc, char **argv)
 			} else if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
 				output = v;
 			} else if (!strcmp(a, "--raw")) {
-				if (sscanf(v, "%ux%u", &raw_w, &raw_h) != 2 || raw_w < 1 || raw_h < 1 ||
+				uint32_t wh[2] = { 0, 0 };
+
+				if (parse_list(v, 'x', 2, 100000, wh))
+					wh[0] = 0;
+				raw_w = wh[0];
+				raw_h = wh[1];
+				if (raw_w < 1 || raw_h < 1 ||
 				    raw_w > PLAZER_MAX_WIDTH || raw_h > PLAZER_MAX_HEIGHT) {
 					fprintf(stderr, "plazer-capture: --raw wants WxH within %ux%u, got '%s'\n",
 						(unsigned int)PLAZER_MAX_WIDTH, (unsigned int)PLAZER_MAX_HEIGHT, v);
@@ -163,8 +195,7 @@ int main(int argc, char **argv)
 					return EXIT_USAGE;
 				}
 			} else if (!strcmp(a, "--weights")) {
-				if (sscanf(v, "%u,%u,%u", &weights[0], &weights[1], &weights[2]) != 3 ||
-				    weights[0] > 256 || weights[1] > 256 || weights[2] > 256) {
+				if (parse_list(v, ',', 3, 256, weights)) {
 					fprintf(stderr, "plazer-capture: --weights wants R,G,B each 0..256, got '%s'\n",
 						v);
 					return EXIT_USAGE;
@@ -221,8 +252,8 @@ int main(int argc, char **argv)
 		const char *a = argv[i];
 
 		if (a[0] == '-' && a[1] != '\0') {
-			if (strcmp(a, "--binary") && strcmp(a, "--all-segments") && strcmp(a, "--stats") &&
-			    strcmp(a, "--columns-only"))
+			if (strcmp(a, "--binary") != 0 && strcmp(a, "--all-segments") != 0 &&
+			    strcmp(a, "--stats") != 0 && strcmp(a, "--columns-only") != 0)
 				i++;
 			continue;
 		}
@@ -231,7 +262,7 @@ int main(int argc, char **argv)
 			status = EXIT_USAGE;
 			break;
 		}
-		while ((r = image_next(&src, frame, PLAZER_MAX_WIDTH * PLAZER_MAX_HEIGHT, &w, &h, err,
+		while ((r = image_next(&src, frame, (size_t)PLAZER_MAX_WIDTH * PLAZER_MAX_HEIGHT, &w, &h, err,
 				       sizeof(err))) == 1) {
 			if (!t.have_cfg || t.cfg.width != w || t.cfg.height != h) {
 				cfg.width = w;
@@ -266,10 +297,11 @@ int main(int argc, char **argv)
 		}
 		image_close(&src);
 	}
-	if (out != stdout && fclose(out)) {
+	if (out == stdout) {
+		if (fflush(out))
+			status = status ? status : EXIT_USAGE;
+	} else if (fclose(out)) {
 		fprintf(stderr, "plazer-capture: %s: %s\n", output, strerror(errno));
-		status = status ? status : EXIT_USAGE;
-	} else if (out == stdout && fflush(out)) {
 		status = status ? status : EXIT_USAGE;
 	}
 	transport_close(&t);

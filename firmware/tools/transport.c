@@ -46,11 +46,11 @@ static int map_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *e
 {
 	struct timespec ts;
 	uint64_t t0 = now_us();
-	uint32_t us = max_us < 50u ? max_us : 50u;
+	uint32_t us = max_us == 0 ? 5u : (max_us < 50u ? max_us : 50u);
 
 	(void)ctx;
 	ts.tv_sec = 0;
-	ts.tv_nsec = (long)(us ? us : 5u) * 1000L;
+	ts.tv_nsec = (long)us * 1000L;
 	nanosleep(&ts, NULL);
 	*waited_us = (uint32_t)(now_us() - t0);
 	*events = 0;
@@ -102,15 +102,22 @@ static int open_core(struct transport *t, const struct plazer_io *io, char *err,
 
 static int open_uio(struct transport *t, const char *path, char *err, size_t errlen)
 {
-	char sys[256];
+	char sys[256], line[64];
 	unsigned long long size = 0;
+	char *end = NULL;
 	FILE *f;
 	const char *base = strrchr(path, '/');
 	struct plazer_io io;
 
 	snprintf(sys, sizeof(sys), "/sys/class/uio/%s/maps/map0/size", base ? base + 1 : path);
 	f = fopen(sys, "r");
-	if (!f || fscanf(f, "%llx", &size) != 1) {
+	if (f && fgets(line, sizeof(line), f)) {
+		errno = 0;
+		size = strtoull(line, &end, 16);
+		if (errno || end == line)
+			size = 0;
+	}
+	if (!f || size == 0) {
 		snprintf(err, errlen, "%s: cannot read the map size from %s", path, sys);
 		if (f)
 			fclose(f);

@@ -2,13 +2,14 @@
 /*
  * PLazeR laser-line processor: the /dev/plazer ioctl ABI.
  *
- * All structures have fixed-size fields, natural alignment and explicit padding, so the layout is the same
- * for 32-bit (armhf) and 64-bit user space; user pointers travel as __u64.  Reserved fields and padding
- * must be zero on input (-EINVAL otherwise) so they can gain a meaning later without a new ioctl number.
+ * All structures have fixed-size fields, natural alignment and explicit padding, so the layout is
+ * the same for 32-bit (armhf) and 64-bit user space; user pointers travel as __u64.  Reserved
+ * fields and padding must be zero on input (-EINVAL otherwise) so they can gain a meaning later
+ * without a new ioctl number.
  *
  * Every open file has its own configuration: PLAZER_IOC_CONFIGURE stores it in the file, and
- * PLAZER_IOC_PROCESS programs the device with it and runs one frame while holding the device's mutex, so
- * concurrent users never interleave frames or see each other's settings.
+ * PLAZER_IOC_PROCESS programs the device with it and runs one frame while holding the device's
+ * mutex, so concurrent users never interleave frames or see each other's settings.
  *
  * Errors (errno):
  *   EINVAL   bad field value, non-zero reserved field, wrong length, not configured
@@ -39,7 +40,8 @@ struct plazer_ioc_config {
 	__u8 pad0[3];             /* must be 0 */
 	__u32 min_weight;         /* 0..2^18-1 */
 	__u16 channel_weights[3]; /* r, g, b: 0..256 */
-	__u16 coef[PLAZER_IOC_MAX_TAPS]; /* full symmetric kernel, coef[taps..] must be 0, each 0..4095 */
+	/* full symmetric kernel, coef[taps..] must be 0, each 0..4095 */
+	__u16 coef[PLAZER_IOC_MAX_TAPS];
 	__u32 reserved[4];        /* must be 0 */
 };
 
