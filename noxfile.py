@@ -29,8 +29,9 @@ def tests(session: nox.Session) -> None:
 
 @nox.session(**PY)
 def demo(session: nox.Session) -> None:
-    """The README's main job: the demo scene through the default backend to ranges and pictures."""
-    session.run("plazer", "demo", "--out", "out/demo", *session.posargs)
+    """The README's main job: the demo scene through the default backend to ranges and pictures; ``--check``
+    fails the session unless the issue's accuracy targets (median/p95 range error, returned fraction) hold."""
+    session.run("plazer", "demo", "--out", "out/demo", "--check", *session.posargs)
 
 
 @nox.session(**PY)
