@@ -6,14 +6,14 @@ Ports, one per field (``reg_field`` in lower case, or just ``reg`` for a registe
 - RW: ``Out`` the stored value.  PULSE: ``Out(1)`` strobe in the cycle of a write with the bit set.
 - RO with a fixed reset value (ID, VERSION): a constant, no port.  Other RO: ``In`` driven by the SoC.
 - W1C: ``Out`` the sticky value, ``In`` ``*_set`` (hardware set, wins over a clear), ``*_clr`` (hardware
-  clear) and ``Out`` ``*_wclr`` (the bus cleared it this cycle, to pass the clear on to a sub-block).
+  clear) and ``Out`` ``*_wclr`` (one cycle after the bus cleared it, to pass the clear on to a sub-block).
 - WO data port: ``Out`` data and ``Out(1)`` ``*_we`` strobe.
 
 Bus timing (Wishbone B4 classic, docs/architecture.md): writes are acknowledged in the cycle they are presented,
 so back-to-back writes run at one per clock; reads return registered data one cycle later (one wait state), which
 keeps the read multiplexer out of the master's timing path.  Holes in the map terminate with ``err`` at once and
 pulse ``unmapped``.  ``busy`` locks the fields marked locked: a write that would change one is dropped for that
-field and pulses ``busy_write``.
+field and pulses ``busy_write`` (one cycle later).
 """
 
 from __future__ import annotations
@@ -42,8 +42,10 @@ def _is_const(fld: Field) -> bool:
 
 
 class CSRBank(wiring.Component):
-    def __init__(self, regmap: RegisterMap = REGMAP) -> None:
+    def __init__(self, regmap: RegisterMap = REGMAP, constants: dict[str, int] | None = None) -> None:
+        """``constants``: RO ports (by port name) whose value is fixed at elaboration, e.g. the capabilities."""
         self.regmap = regmap
+        self.constants = dict(constants or {})
         members: dict[str, object] = {
             "bus": In(BusSignature(CSR_ADDR_WIDTH)),
             "busy": In(1),
@@ -58,7 +60,8 @@ class CSRBank(wiring.Component):
                 elif f.access is Access.PULSE:
                     members[n] = Out(1)
                 elif f.access is Access.RO and not _is_const(f):
-                    members[n] = In(f.width)
+                    if n not in self.constants:
+                        members[n] = In(f.width)
                 elif f.access is Access.W1C:
                     members[n] = Out(f.width, init=f.reset)
                     members[n + "_set"] = In(f.width)
@@ -70,23 +73,25 @@ class CSRBank(wiring.Component):
         super().__init__(members)
 
     def elaborate(self, platform: object) -> Module:
+        # Only what must answer within the cycle is combinational (acknowledge, strobes, the data port); every
+        # register update and the read multiplexer are in the sync domain.  Besides keeping the read mux out
+        # of the bus timing path, this makes the bank cheap in Amaranth's simulator, which re-evaluates a
+        # module's whole combinational logic whenever any signal it reads changes.
         m = Module()
         bus = self.bus
         word = bus.adr
         req = bus.cyc & bus.stb
         ack_r = Signal()  # read acknowledge, registered
         dat_r = Signal(32)
+        regs = self.regmap.registers
 
-        hits = {}
-        for r in self.regmap.registers:
-            hit = Signal(name=f"hit_{r.name.lower()}")
-            m.d.comb += hit.eq(word == r.offset // 4)
-            hits[r.name] = hit
         mapped = Signal()
-        m.d.comb += mapped.eq(Cat(*hits.values()).any())
-
-        write = req & bus.we & mapped
+        with m.Switch(word):
+            with m.Case(*(r.offset // 4 for r in regs)):
+                m.d.comb += mapped.eq(1)
+        write = Signal()
         m.d.comb += [
+            write.eq(req & bus.we & mapped),
             bus.ack.eq(write | ack_r),
             bus.err.eq(req & ~mapped),
             bus.dat_r.eq(Mux(mapped, dat_r, UNMAPPED_VALUE)),
@@ -94,48 +99,58 @@ class CSRBank(wiring.Component):
         ]
         m.d.sync += ack_r.eq(req & ~bus.we & mapped & ~ack_r)
 
-        # Read multiplexer, sampled into dat_r when the read is accepted.
-        read_value = Signal(32)
-        with m.Switch(word):
-            for r in self.regmap.registers:
-                with m.Case(r.offset // 4):
-                    m.d.comb += read_value.eq(self._read_value(r))
-            with m.Default():
-                m.d.comb += read_value.eq(UNMAPPED_VALUE)
-        with m.If(req & ~bus.we & ~ack_r):
-            m.d.sync += dat_r.eq(read_value)
-
-        busy_write = Signal()
-        blocked = []
-        for r in self.regmap.registers:
+        # Strobes and the data port: combinational, so they act in the cycle of the write (a read right after
+        # a START already sees BUSY; a FIFO level read right after a burst already counts its last word).
+        for r in regs:
+            comb_fields = [f for f in r.fields if f.access in (Access.PULSE, Access.WO)]
+            if not comb_fields:
+                continue
             wr = Signal(name=f"wr_{r.name.lower()}")
-            m.d.comb += wr.eq(write & hits[r.name])
-            for f in r.fields:
+            m.d.comb += wr.eq(write & (word == r.offset // 4))
+            for f in comb_fields:
                 n = port_name(r, f)
-                value = bus.dat_w[f.lsb:f.lsb + f.width]
-                if f.access is Access.RW:
-                    port = getattr(self, n)
-                    if f.locked:
-                        block = Signal(name=f"block_{n}")
-                        m.d.comb += block.eq(wr & self.busy & (value != port))
-                        blocked.append(block)
-                        with m.If(wr & ~block):
-                            m.d.sync += port.eq(value)
-                    else:
-                        with m.If(wr):
-                            m.d.sync += port.eq(value)
-                elif f.access is Access.PULSE:
-                    m.d.comb += getattr(self, n).eq(wr & value[0])
-                elif f.access is Access.W1C:
-                    port = getattr(self, n)
-                    clear = Signal(f.width, name=f"w1c_{n}")
-                    m.d.comb += clear.eq(Cat(wr & value[i] for i in range(f.width)))
-                    m.d.comb += getattr(self, n + "_wclr").eq(clear)
-                    m.d.sync += port.eq((port & ~(clear | getattr(self, n + "_clr"))) | getattr(self, n + "_set"))
-                elif f.access is Access.WO:
+                if f.access is Access.PULSE:
+                    m.d.comb += getattr(self, n).eq(wr & bus.dat_w[f.lsb])
+                else:
                     m.d.comb += [getattr(self, n).eq(bus.dat_w), getattr(self, n + "_we").eq(wr)]
-        m.d.comb += busy_write.eq(Cat(*blocked).any() if blocked else 0)
-        m.d.comb += self.busy_write.eq(busy_write)
+
+        # Sticky fields: hardware set wins over any clear in the same cycle.
+        for r in regs:
+            for f in r.fields:
+                if f.access is Access.W1C:
+                    n = port_name(r, f)
+                    port = getattr(self, n)
+                    m.d.sync += [port.eq((port & ~getattr(self, n + "_clr")) | getattr(self, n + "_set")),
+                                 getattr(self, n + "_wclr").eq(0)]
+        m.d.sync += self.busy_write.eq(0)
+
+        with m.If(write):
+            with m.Switch(word):
+                for r in regs:
+                    with m.Case(r.offset // 4):
+                        for f in r.fields:
+                            n = port_name(r, f)
+                            value = bus.dat_w[f.lsb:f.lsb + f.width]
+                            if f.access is Access.RW:
+                                port = getattr(self, n)
+                                if f.locked:
+                                    with m.If(self.busy & (value != port)):
+                                        m.d.sync += self.busy_write.eq(1)
+                                    with m.Else():
+                                        m.d.sync += port.eq(value)
+                                else:
+                                    m.d.sync += port.eq(value)
+                            elif f.access is Access.W1C:
+                                port = getattr(self, n)
+                                hw_clr, hw_set = getattr(self, n + "_clr"), getattr(self, n + "_set")
+                                m.d.sync += [port.eq((port & ~(value | hw_clr)) | hw_set),
+                                             getattr(self, n + "_wclr").eq(value)]
+
+        with m.If(req & ~bus.we & ~ack_r):
+            with m.Switch(word):
+                for r in regs:
+                    with m.Case(r.offset // 4):
+                        m.d.sync += dat_r.eq(self._read_value(r))
         return m
 
     def _read_value(self, r: Register) -> object:
@@ -148,6 +163,8 @@ class CSRBank(wiring.Component):
                 parts.append(Const(0, f.width))
             elif _is_const(f):
                 parts.append(Const(f.reset, f.width))
+            elif port_name(r, f) in self.constants:
+                parts.append(Const(self.constants[port_name(r, f)], f.width))
             else:
                 parts.append(getattr(self, port_name(r, f)))
             pos = f.lsb + f.width

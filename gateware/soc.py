@@ -133,6 +133,10 @@ class _Core(wiring.Component):
         })
 
     def elaborate(self, platform: object) -> Module:
+        # The logic is split into small modules on purpose: Amaranth's simulator re-evaluates a module's whole
+        # combinational logic whenever any signal it reads changes, so keeping the per-clock logic (framer,
+        # counters) apart from the static wiring (configuration) and the bus-driven control keeps the
+        # Amaranth backend fast.  In hardware the split changes nothing.
         from .pipeline import LaserLinePipeline
         from .results import ResultsBuffer
 
@@ -145,7 +149,12 @@ class _Core(wiring.Component):
             ("rows", rows.offset // 4, rows.size // 4),
         ])
         wiring.connect(m, wiring.flipped(self.bus), dec.bus)
-        m.submodules.csr = bank = CSRBank(rm)
+        m.submodules.csr = bank = CSRBank(rm, constants={
+            "caps_max_width": self.max_width,
+            "caps_max_height": self.max_height,
+            "caps_taps": self.taps,
+            "fifo_depth": self.fifo_depth,
+        })
         wiring.connect(m, dec.csr, bank.bus)
 
         m.submodules.pipeline = pipe = LaserLinePipeline(
@@ -164,75 +173,20 @@ class _Core(wiring.Component):
             res.row_addr.eq(rwin.addr), rwin.data.eq(res.row_data),
         ]
 
-        # ---- capabilities
-        m.d.comb += [
-            bank.caps_max_width.eq(self.max_width),
-            bank.caps_max_height.eq(self.max_height),
-            bank.caps_taps.eq(self.taps),
-            bank.fifo_depth.eq(self.fifo_depth),
-        ]
-
-        # ---- control
+        # Signals shared between the small modules below (each is driven by exactly one of them).
         busy = Signal()
-        width, height = bank.frame_width, bank.frame_height
-        cfg_ok = Signal()
-        m.d.comb += cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1)
-                              & (height <= self.max_height))
         start_ok = Signal()
-        m.d.comb += start_ok.eq(bank.ctrl_start & ~busy & cfg_ok)
-        pixels = Signal(range(self.max_width * self.max_height + 1))
-        m.d.comb += pixels.eq(width * height)
-        words_left = Signal(range(regmap.pixel_words(self.max_width, self.max_height) + 1))
-        px_left = Signal.like(pixels)
         abort_frame = Signal()  # ABORT or an overflow: drop everything of the current frame
         flush = Signal()
-        m.d.comb += flush.eq(abort_frame | start_ok)
-        m.d.comb += self.soft_reset.eq(bank.ctrl_soft_reset)
-        m.d.comb += bank.busy.eq(busy)
+        pixels = Signal(range(self.max_width * self.max_height + 1))
+        px_left = Signal.like(pixels)
+        px_fire = Signal()
+        width, height = bank.frame_width, bank.frame_height
 
-        # ---- pixel path: PIXEL port -> FIFO -> unpacker -> framer -> pipeline
-        pixel_fifo = fifo.SyncFIFOBuffered(width=32, depth=self.fifo_depth)
-        unpack = PixelUnpacker()
-        m.submodules.fifo = ResetInserter(flush)(pixel_fifo)
-        m.submodules.unpack = ResetInserter(flush)(unpack)
-        m.d.comb += [
-            unpack.i.payload.eq(pixel_fifo.r_data),
-            unpack.i.valid.eq(pixel_fifo.r_rdy),
-            pixel_fifo.r_en.eq(unpack.i.ready),
-            bank.fifo_level.eq(pixel_fifo.level),
-            pixel_fifo.w_data.eq(bank.pixel_data),
-        ]
-        pix_we = bank.pixel_data_we
-        accept = Signal()
-        m.d.comb += accept.eq(pix_we & busy & (words_left != 0) & pixel_fifo.w_rdy)
-        overflow = Signal()
-        m.d.comb += [
-            overflow.eq(pix_we & busy & (words_left != 0) & ~pixel_fifo.w_rdy),
-            pixel_fifo.w_en.eq(accept),
-            abort_frame.eq(bank.ctrl_abort | overflow),
-        ]
-        with m.If(accept):
-            m.d.sync += words_left.eq(words_left - 1)
-
-        x = Signal(range(self.max_width))
-        sof = Signal()  # the next pixel is the frame's first
-        m.d.comb += [
-            pipe.i.valid.eq(unpack.o.valid & (px_left != 0)),
-            unpack.o.ready.eq(pipe.i.ready & (px_left != 0)),
-            pipe.i.payload.r.eq(unpack.o.payload[0:8]),
-            pipe.i.payload.g.eq(unpack.o.payload[8:16]),
-            pipe.i.payload.b.eq(unpack.o.payload[16:24]),
-            pipe.i.payload.first.eq(sof),
-            pipe.i.payload.last.eq(x == width - 1),
-        ]
-        px_fire = pipe.i.valid & pipe.i.ready
-        with m.If(px_fire):
-            m.d.sync += [px_left.eq(px_left - 1), sof.eq(0), x.eq(Mux(x == width - 1, 0, x + 1))]
-
-        # ---- configuration straight from the bank (locked while busy)
+        # ---- configuration straight from the bank (locked while busy): static wiring
+        m.submodules.config = cw = Module()
         cfg = pipe.config
-        n_coef = len(cfg.coef)
-        m.d.comb += [
+        cw.d.comb += [
             cfg.width.eq(width),
             cfg.height.eq(height),
             cfg.threshold.eq(bank.threshold),
@@ -243,37 +197,89 @@ class _Core(wiring.Component):
             cfg.shift.eq(bank.coef_shift),
             cfg.weight_mode.eq(bank.ctrl_weight_mode),
             cfg.segment_mode.eq(bank.ctrl_segment_mode),
+            pixels.eq(width * height),
+            bank.busy.eq(busy),
+            bank.status_busy.eq(busy),
+            self.soft_reset.eq(bank.ctrl_soft_reset),
         ]
-        for d in range(n_coef):
-            m.d.comb += cfg.coef[d].eq(getattr(bank, f"coef{d}"))
+        for d in range(len(cfg.coef)):
+            cw.d.comb += cfg.coef[d].eq(getattr(bank, f"coef{d}"))
 
-        # ---- frame state
+        # ---- pixel path: PIXEL port -> FIFO -> unpacker -> framer -> pipeline
+        pixel_fifo = fifo.SyncFIFOBuffered(width=32, depth=self.fifo_depth)
+        unpack = PixelUnpacker()
+        m.submodules.fifo = ResetInserter(flush)(pixel_fifo)
+        m.submodules.unpack = ResetInserter(flush)(unpack)
+        m.submodules.framer = fr = Module()
+        x = Signal(range(self.max_width))
+        sof = Signal()  # the next pixel is the frame's first
+        fr.d.comb += [
+            unpack.i.payload.eq(pixel_fifo.r_data),
+            unpack.i.valid.eq(pixel_fifo.r_rdy),
+            pixel_fifo.r_en.eq(unpack.i.ready),
+            pipe.i.valid.eq(unpack.o.valid & (px_left != 0)),
+            unpack.o.ready.eq(pipe.i.ready & (px_left != 0)),
+            pipe.i.payload.r.eq(unpack.o.payload[0:8]),
+            pipe.i.payload.g.eq(unpack.o.payload[8:16]),
+            pipe.i.payload.b.eq(unpack.o.payload[16:24]),
+            pipe.i.payload.first.eq(sof),
+            pipe.i.payload.last.eq(x == width - 1),
+            px_fire.eq(pipe.i.valid & pipe.i.ready),
+        ]
+        with fr.If(start_ok):
+            fr.d.sync += [sof.eq(1), x.eq(0), px_left.eq(pixels)]
+        with fr.Elif(abort_frame):
+            fr.d.sync += px_left.eq(0)
+        with fr.Elif(px_fire):
+            fr.d.sync += [px_left.eq(px_left - 1), sof.eq(0), x.eq(Mux(x == width - 1, 0, x + 1))]
+
+        # ---- counters of the current / last frame
+        m.submodules.counters = cn = Module()
         cycles = Signal(32)
         stalls = Signal(32)
-        m.d.comb += [bank.cycles.eq(cycles), bank.stall_cycles.eq(stalls), bank.frame_count.eq(res.frame_count)]
-        with m.If(busy):
-            m.d.sync += cycles.eq(cycles + 1)
-            with m.If((px_left != 0) & ~px_fire):
-                m.d.sync += stalls.eq(stalls + 1)
-        with m.If(start_ok):
-            m.d.sync += [
-                busy.eq(1), cycles.eq(0), stalls.eq(0), sof.eq(1), x.eq(0),
-                words_left.eq((pixels * regmap.PIXEL_BYTES + 3) >> 2), px_left.eq(pixels),
-            ]
-        with m.Elif(abort_frame):
-            m.d.sync += [busy.eq(0), words_left.eq(0), px_left.eq(0)]
-        with m.Elif(res.done):
-            m.d.sync += busy.eq(0)
-        m.d.comb += pipe.abort.eq(abort_frame)
+        cn.d.comb += [bank.cycles.eq(cycles), bank.stall_cycles.eq(stalls), bank.frame_count.eq(res.frame_count),
+                      bank.fifo_level.eq(pixel_fifo.level)]
+        with cn.If(start_ok):
+            cn.d.sync += [cycles.eq(0), stalls.eq(0)]
+        with cn.Elif(busy):
+            cn.d.sync += cycles.eq(cycles + 1)
+            with cn.If((px_left != 0) & ~px_fire):
+                cn.d.sync += stalls.eq(stalls + 1)
 
-        # ---- status, errors, IRQ
+        # ---- control: START / ABORT, the pixel port, errors, IRQ
+        m.submodules.control = ct = Module()
+        cfg_ok = Signal()
+        words_left = Signal(range(regmap.pixel_words(self.max_width, self.max_height) + 1))
+        pix_we = bank.pixel_data_we
+        accept = Signal()
+        overflow = Signal()
+        ct.d.comb += [
+            cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1) & (height <= self.max_height)),
+            start_ok.eq(bank.ctrl_start & ~busy & cfg_ok),
+            flush.eq(abort_frame | start_ok),
+            accept.eq(pix_we & busy & (words_left != 0) & pixel_fifo.w_rdy),
+            overflow.eq(pix_we & busy & (words_left != 0) & ~pixel_fifo.w_rdy),
+            pixel_fifo.w_data.eq(bank.pixel_data),
+            pixel_fifo.w_en.eq(accept),
+            abort_frame.eq(bank.ctrl_abort | overflow),
+            pipe.abort.eq(abort_frame),
+        ]
+        with ct.If(start_ok):
+            ct.d.sync += [busy.eq(1), words_left.eq((pixels * regmap.PIXEL_BYTES + 3) >> 2)]
+        with ct.Elif(abort_frame):
+            ct.d.sync += [busy.eq(0), words_left.eq(0)]
+        with ct.Else():
+            with ct.If(accept):
+                ct.d.sync += words_left.eq(words_left - 1)
+            with ct.If(res.done):
+                ct.d.sync += busy.eq(0)
+
         pipe_err = Signal(16)
         pipe_any, pipe_any_q = Signal(), Signal()
-        pe = pipe.errors.as_value() if hasattr(pipe.errors, "as_value") else pipe.errors
-        m.d.comb += [pipe_err.eq(pe), pipe_any.eq(pe.any()), bank.pipe_errors.eq(pipe_err)]
-        m.d.sync += pipe_any_q.eq(pipe_any)
-        m.d.comb += [
-            bank.status_busy.eq(busy),
+        pe = pipe.errors.as_value()
+        ct.d.comb += [pipe_err.eq(pe), pipe_any.eq(pe.any()), bank.pipe_errors.eq(pipe_err)]
+        ct.d.sync += pipe_any_q.eq(pipe_any)
+        ct.d.comb += [
             bank.status_done_set.eq(res.done),
             bank.status_done_clr.eq(start_ok),
             bank.errors_unmapped_set.eq(dec.unmapped | bank.unmapped | cwin.unmapped | rwin.unmapped),
@@ -286,12 +292,12 @@ class _Core(wiring.Component):
             pipe.clear_errors.eq(bank.errors_framing_wclr),
         ]
         err_any = Signal()
-        m.d.comb += err_any.eq(Cat(
+        ct.d.comb += err_any.eq(Cat(
             bank.errors_unmapped, bank.errors_busy_write, bank.errors_start_busy, bank.errors_bad_config,
             bank.errors_pixel_idle, bank.errors_fifo_overflow, bank.errors_framing).any())
         irq = Signal()
-        m.d.sync += irq.eq(bank.ctrl_irq_en & (bank.status_done | err_any))
-        m.d.comb += [bank.status_error.eq(err_any), bank.status_irq.eq(irq), self.irq.eq(irq)]
+        ct.d.sync += irq.eq(bank.ctrl_irq_en & (bank.status_done | err_any))
+        ct.d.comb += [bank.status_error.eq(err_any), bank.status_irq.eq(irq), self.irq.eq(irq)]
         return m
 
 

@@ -1,6 +1,6 @@
 """Wishbone B4 classic master for Amaranth testbenches: the same transactions the C++ harness makes.
 
-Timing (docs/architecture.md): request signals are set, ``ack``/``err`` are sampled before the clock edge, the
+Timing (docs/architecture.md): request signals are set, ``ack``/``err`` are sampled at the clock edge, the
 access ends at that edge.  ``stb`` stays high across a burst, so back-to-back writes take one clock each.
 Addresses are byte addresses; the bus carries ``addr >> 2``.
 """
@@ -19,9 +19,10 @@ class BusError(Exception):
 
 
 async def _finish(ctx: object, bus: object) -> tuple[int, int]:
+    # ``tick().sample`` returns the values at the clock edge, so this works in processes (no settling after
+    # ``set``, which is what makes them fast) as well as in testbenches.
     for _ in range(MAX_WAIT):
-        ack, err, data = ctx.get(bus.ack), ctx.get(bus.err), ctx.get(bus.dat_r)
-        await ctx.tick()
+        _, _, ack, err, data = await ctx.tick().sample(bus.ack, bus.err, bus.dat_r)
         if ack or err:
             return data, err
     raise BusError("no ack/err")

@@ -158,12 +158,14 @@ def test_locked_fields_refuse_changes_while_busy() -> None:
         ctx.set(bank.bus.stb, 1)
         ctx.set(bank.bus.we, 1)
         ctx.set(bank.bus.adr, thr.offset >> 2)
-        for v in (100, 7):  # same value: no complaint; a change: refused and flagged
+        for v in (100, 7):  # same value: no complaint; a change: refused and flagged (one cycle later)
             ctx.set(bank.bus.dat_w, v)
-            flags.append(ctx.get(bank.busy_write))
             await ctx.tick()
+            flags.append(ctx.get(bank.busy_write))
         wb.idle(ctx, bank.bus)
-        assert flags == [0, 1]
+        await ctx.tick()
+        flags.append(ctx.get(bank.busy_write))
+        assert flags == [0, 1, 0]
         v, _ = await wb.read(ctx, bank.bus, thr.offset)
         assert v == 100
         # CTRL while busy: IRQ_EN and the strobes still act, the locked mode bits do not change.

@@ -1,0 +1,187 @@
+// SPDX-License-Identifier: MIT
+// Verilator harness of the PLazeR SoC: a Wishbone B4 classic master behind the C API of plazer_sim.h.
+// Per clock: inputs set, eval with clk low (combinational settle, sample ack/err/dat_r), eval with clk high.
+#include "plazer_sim.h"
+
+#include <memory>
+
+#include "Vplazer_soc.h"
+#include "verilated.h"
+#ifdef PLAZER_TRACE
+#include "verilated_vcd_c.h"
+#endif
+
+namespace {
+constexpr int kMaxWait = 64;  // clocks one access may take before the harness calls it a hang
+}
+
+struct plazer_sim {
+    std::unique_ptr<VerilatedContext> ctx;
+    std::unique_ptr<Vplazer_soc> top;
+    uint64_t cycles = 0;
+    int last_err = 0;
+#ifdef PLAZER_TRACE
+    std::unique_ptr<VerilatedVcdC> vcd;
+#endif
+};
+
+static inline void settle(plazer_sim *s) {
+    s->top->clk = 0;
+    s->top->eval();
+#ifdef PLAZER_TRACE
+    if (s->vcd) s->vcd->dump(s->cycles * 10);
+#endif
+}
+
+static inline void rise(plazer_sim *s) {
+    s->top->clk = 1;
+    s->top->eval();
+#ifdef PLAZER_TRACE
+    if (s->vcd) s->vcd->dump(s->cycles * 10 + 5);
+#endif
+    s->cycles++;
+}
+
+static inline void bus_idle(plazer_sim *s) {
+    s->top->wb_cyc = 0;
+    s->top->wb_stb = 0;
+    s->top->wb_we = 0;
+}
+
+static inline void bus_request(plazer_sim *s, uint32_t addr, int we, uint32_t data) {
+    s->top->wb_cyc = 1;
+    s->top->wb_stb = 1;
+    s->top->wb_we = we;
+    s->top->wb_sel = 0xF;
+    s->top->wb_adr = addr >> 2;
+    s->top->wb_dat_w = data;
+}
+
+// Clock until the current request terminates; returns the read data sampled with the termination.
+static inline uint32_t bus_finish(plazer_sim *s) {
+    for (int i = 0; i < kMaxWait; i++) {
+        settle(s);
+        const int ack = s->top->wb_ack, err = s->top->wb_err;
+        const uint32_t data = s->top->wb_dat_r;
+        rise(s);
+        if (ack || err) {
+            s->last_err = err ? 1 : 0;
+            return data;
+        }
+    }
+    s->last_err = -1;
+    return 0xFFFFFFFFu;
+}
+
+extern "C" {
+
+plazer_sim *plazer_sim_open(const char *vcd_path) {
+    auto *s = new plazer_sim;
+    s->ctx = std::make_unique<VerilatedContext>();
+    s->top = std::make_unique<Vplazer_soc>(s->ctx.get());
+#ifdef PLAZER_TRACE
+    if (vcd_path) {
+        s->ctx->traceEverOn(true);
+        s->vcd = std::make_unique<VerilatedVcdC>();
+        s->top->trace(s->vcd.get(), 99);
+        s->vcd->open(vcd_path);
+    }
+#else
+    (void)vcd_path;
+#endif
+    bus_idle(s);
+    s->top->rst = 1;
+    for (int i = 0; i < 4; i++) {
+        settle(s);
+        rise(s);
+    }
+    s->top->rst = 0;
+    s->cycles = 0;
+    return s;
+}
+
+void plazer_sim_close(plazer_sim *s) {
+    if (!s) return;
+#ifdef PLAZER_TRACE
+    if (s->vcd) s->vcd->close();
+#endif
+    s->top->final();
+    delete s;
+}
+
+uint32_t plazer_sim_read32(void *sim, uint32_t addr) {
+    auto *s = static_cast<plazer_sim *>(sim);
+    bus_request(s, addr, 0, 0);
+    const uint32_t v = bus_finish(s);
+    bus_idle(s);
+    return v;
+}
+
+void plazer_sim_write32(void *sim, uint32_t addr, uint32_t value) {
+    auto *s = static_cast<plazer_sim *>(sim);
+    bus_request(s, addr, 1, value);
+    bus_finish(s);
+    bus_idle(s);
+}
+
+int plazer_sim_last_err(const plazer_sim *s) { return s->last_err; }
+
+void plazer_sim_write_burst(plazer_sim *s, uint32_t addr, const uint32_t *words, size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        bus_request(s, addr, 1, words[i]);
+        bus_finish(s);
+    }
+    bus_idle(s);
+}
+
+void plazer_sim_read_block(plazer_sim *s, uint32_t addr, uint32_t *out, size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        bus_request(s, addr + 4u * static_cast<uint32_t>(i), 0, 0);
+        out[i] = bus_finish(s);
+    }
+    bus_idle(s);
+}
+
+uint64_t plazer_sim_push_fifo(plazer_sim *s, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
+                              const uint32_t *words, size_t n) {
+    uint64_t polls = 0;
+    size_t i = 0;
+    while (i < n) {
+        const uint32_t level = plazer_sim_read32(s, level_addr);
+        polls++;
+        if (level >= depth) continue;
+        size_t k = depth - level;
+        if (k > n - i) k = n - i;
+        plazer_sim_write_burst(s, data_addr, words + i, k);
+        i += k;
+    }
+    return polls;
+}
+
+int plazer_sim_irq(plazer_sim *s) {
+    settle(s);
+    return s->top->irq ? 1 : 0;
+}
+
+int plazer_sim_wait_irq(plazer_sim *s, uint64_t max_cycles) {
+    bus_idle(s);
+    for (uint64_t i = 0; i < max_cycles; i++) {
+        settle(s);
+        if (s->top->irq) return 1;
+        rise(s);
+    }
+    settle(s);
+    return s->top->irq ? 1 : 0;
+}
+
+void plazer_sim_tick(plazer_sim *s, uint64_t n) {
+    bus_idle(s);
+    for (uint64_t i = 0; i < n; i++) {
+        settle(s);
+        rise(s);
+    }
+}
+
+uint64_t plazer_sim_cycles(const plazer_sim *s) { return s->cycles; }
+
+}  // extern "C"

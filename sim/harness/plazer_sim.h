@@ -1,0 +1,59 @@
+/* SPDX-License-Identifier: MIT */
+/*
+ * plazer_sim: the compiled (Verilator) PLazeR SoC with a C bus-master API.
+ *
+ * The harness is a Wishbone B4 classic master on the SoC's one bus port (docs/architecture.md): request
+ * signals are set, ack/err are sampled before the rising edge, the access ends at that edge. Addresses are
+ * byte addresses from firmware/include/plazer_regs.h.
+ *
+ * plazer_sim_read32/plazer_sim_write32 take the simulation as a void * first argument so they plug straight
+ * into libplazer's struct plazer_io { read32, write32, wait, ctx } (firmware in the loop). Build with
+ * `python -m plazer.sim.verilator_backend --print-build` which prints the include dir and the library to link.
+ * Not thread-safe: one simulation per thread.
+ */
+#ifndef PLAZER_SIM_H
+#define PLAZER_SIM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct plazer_sim plazer_sim;
+
+/* New simulation, reset applied and released. vcd_path: VCD file to write (NULL: none; needs a trace build). */
+plazer_sim *plazer_sim_open(const char *vcd_path);
+void plazer_sim_close(plazer_sim *sim);
+
+/* One 32-bit access (sel = 0xF). */
+uint32_t plazer_sim_read32(void *sim, uint32_t addr);
+void plazer_sim_write32(void *sim, uint32_t addr, uint32_t value);
+/* Termination of the last access: 0 ack, 1 err (unmapped address), -1 no answer within 64 clocks (a hang). */
+int plazer_sim_last_err(const plazer_sim *sim);
+
+/* n back-to-back writes to one address (a FIFO port) with stb held high: one clock per word. */
+void plazer_sim_write_burst(plazer_sim *sim, uint32_t addr, const uint32_t *words, size_t n);
+/* n reads of consecutive words from addr into out. */
+void plazer_sim_read_block(plazer_sim *sim, uint32_t addr, uint32_t *out, size_t n);
+/*
+ * The firmware's paced FIFO push: repeat { free = depth - read32(level_addr); write_burst(min(free, left)) }.
+ * Returns the number of level reads made.
+ */
+uint64_t plazer_sim_push_fifo(plazer_sim *sim, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
+			      const uint32_t *words, size_t n);
+
+/* Run idle clocks until the IRQ line is high or max_cycles passed: 1 if it fired, 0 on timeout. */
+int plazer_sim_wait_irq(plazer_sim *sim, uint64_t max_cycles);
+int plazer_sim_irq(plazer_sim *sim);
+/* n idle clocks. */
+void plazer_sim_tick(plazer_sim *sim, uint64_t n);
+/* Clocks since open. */
+uint64_t plazer_sim_cycles(const plazer_sim *sim);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PLAZER_SIM_H */

@@ -1,0 +1,167 @@
+"""The reference backend: the SoC in Amaranth's own simulator, driven by the same bus transactions as firmware.
+
+The host driver (:class:`plazer.device.Device`) is ordinary synchronous code, while an Amaranth testbench is a
+coroutine.  This transport bridges the two without threads: each call queues one bus operation for a
+testbench that runs inside the simulator, then steps the simulator (``Simulator.advance``) until the operation
+is done.  The simulator only runs while an operation is pending, so the cycle count is the bus traffic and
+the hardware's own latency, exactly as on the compiled backend.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from amaranth.sim import Simulator
+
+from plazer import spec
+from plazer.device import Transport
+
+from . import busmaster as wb
+
+__all__ = ["AmaranthTransport", "CLOCK_HZ"]
+
+CLOCK_HZ = 150e6
+
+
+class _CountingContext:
+    """Testbench context that counts clock edges (the busmaster awaits ``tick()``)."""
+
+    def __init__(self, ctx: object, owner: AmaranthTransport) -> None:
+        self._ctx = ctx
+        self._owner = owner
+        self.set = ctx.set
+
+    def tick(self) -> object:
+        self._owner.cycles += 1
+        return self._ctx.tick()
+
+    def get(self, signal: object) -> int:
+        raise RuntimeError("processes must sample values with tick().sample(), not get()")
+
+
+class AmaranthTransport(Transport):
+    name = "amaranth"
+    has_irq = True
+
+    def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
+                 max_height: int = spec.MAX_HEIGHT, vcd: str | None = None,
+                 progress: Callable[[int], None] | None = None) -> None:
+        from plazer.gateware.soc import PlazerSoC
+
+        self.soc = PlazerSoC(taps=taps, max_width=max_width, max_height=max_height)
+        self.sim = Simulator(self.soc)
+        self.sim.add_clock(1 / CLOCK_HZ)
+        self.sim.add_process(self._server)  # a process: no settle after each set
+        self.cycles = 0
+        self.polls = 0
+        self.last_err = 0
+        self.progress = progress  # called with the number of pixel words pushed so far
+        self._op: Callable | None = None
+        self._result: object = None
+        self._vcd = None
+        if vcd:
+            self._vcd = self.sim.write_vcd(vcd)
+            self._vcd.__enter__()
+
+    # The testbench: waits for an operation, runs it, publishes the result.
+    async def _server(self, ctx: object) -> None:
+        cctx = _CountingContext(ctx, self)
+        bus = self.soc.bus
+        wb.idle(ctx, bus)
+        while True:
+            if self._op is None:
+                await ctx.tick()  # only runs while the host waits on an operation
+                continue
+            op, self._op = self._op, None
+            self._result = await op(cctx, bus)
+            self._done = True
+
+    def _call(self, op: Callable) -> object:
+        self._done = False
+        self._op = op
+        while not self._done:
+            self.sim.advance()
+        return self._result
+
+    def read32(self, addr: int) -> int:
+        async def op(ctx: object, bus: object) -> int:
+            data, self.last_err = await wb.read(ctx, bus, addr)
+            return data
+
+        return self._call(op)
+
+    def write32(self, addr: int, value: int) -> None:
+        async def op(ctx: object, bus: object) -> None:
+            self.last_err = await wb.write(ctx, bus, addr, value)
+
+        self._call(op)
+
+    def write_burst(self, addr: int, words: object) -> None:
+        vals = [int(w) for w in np.asarray(words, dtype=np.uint32)]
+
+        async def op(ctx: object, bus: object) -> None:
+            await wb.write_burst(ctx, bus, addr, vals)
+
+        self._call(op)
+
+    def read_block(self, addr: int, n: int) -> np.ndarray:
+        async def op(ctx: object, bus: object) -> list[int]:
+            out = []
+            for i in range(n):
+                data, _ = await wb.read(ctx, bus, addr + 4 * i, keep=True)
+                out.append(data)
+            wb.idle(ctx, bus)
+            return out
+
+        return np.array(self._call(op), dtype=np.uint32)
+
+    def push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray) -> None:
+        vals = [int(w) for w in np.asarray(words, dtype=np.uint32)]
+
+        async def op(ctx: object, bus: object) -> None:
+            # The same loop as Transport.push_fifo, in the testbench so each word costs one clock only.
+            i, n = 0, len(vals)
+            while i < n:
+                level, _ = await wb.read(ctx, bus, level_addr)
+                self.polls += 1
+                free = depth - level
+                if free > 0:
+                    k = min(free, n - i)
+                    await wb.write_burst(ctx, bus, data_addr, vals[i:i + k])
+                    i += k
+                    if self.progress:
+                        self.progress(i)
+
+        self._call(op)
+
+    def wait_irq(self, timeout_s: float) -> bool:
+        limit = int(timeout_s * CLOCK_HZ)
+
+        async def op(ctx: object, bus: object) -> bool:
+            for _ in range(limit):
+                _, _, irq = await ctx.tick().sample(self.soc.irq)
+                if irq:
+                    return True
+            return False
+
+        return self._call(op)
+
+    def irq(self) -> bool:
+        async def op(ctx: object, bus: object) -> bool:
+            _, _, irq = await ctx.tick().sample(self.soc.irq)
+            return bool(irq)
+
+        return self._call(op)
+
+    def tick(self, n: int = 1) -> None:
+        async def op(ctx: object, bus: object) -> None:
+            for _ in range(n):
+                await ctx.tick()
+
+        self._call(op)
+
+    def close(self) -> None:
+        if self._vcd is not None:
+            self._vcd.__exit__(None, None, None)
+            self._vcd = None

@@ -1,0 +1,115 @@
+"""Full-system simulation: one frame through the simulated SoC, driven as firmware drives it, checked bit-exact.
+
+:func:`run_frame` opens a backend's transport, then uses the ordinary host driver (:class:`plazer.device.Device`):
+check ID and version, configure, START, push the frame through the pixel port paced by the FIFO level, wait
+for the IRQ, read the results windows.  The positions are compared with :func:`plazer.model.process` on the
+same (device-padded) configuration.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from plazer import spec
+from plazer.device import Device, Transport
+from plazer.errors import ConfigError
+from plazer.model import Config, Positions, check_frame, process
+from plazer.regmap import pixel_words
+
+__all__ = ["BACKENDS", "open_transport", "run_frame", "SimRun", "backend_available"]
+
+BACKENDS = ("verilator", "amaranth")
+
+
+def backend_available(name: str) -> bool:
+    if name == "amaranth":
+        return True
+    if name == "verilator":
+        from .verilator_backend import available
+
+        return available()
+    return False
+
+
+def open_transport(backend: str, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
+                   max_height: int = spec.MAX_HEIGHT, vcd: str | None = None,
+                   progress: Callable[[int], None] | None = None) -> Transport:
+    if backend == "amaranth":
+        from .pysim_backend import AmaranthTransport
+
+        return AmaranthTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd, progress=progress)
+    if backend == "verilator":
+        from .verilator_backend import VerilatorTransport
+
+        return VerilatorTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd,
+                                  progress=progress is not None)
+    raise ConfigError(f"unknown simulation backend {backend!r}; choose from {', '.join(BACKENDS)}")
+
+
+@dataclass
+class SimRun:
+    positions: Positions
+    expected: Positions
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def bit_exact(self) -> bool:
+        return self.positions == self.expected
+
+
+def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str = "verilator",
+              taps: int = spec.MAX_TAPS, vcd: str | None = None,
+              progress: Callable[[int], None] | None = None, transport: Transport | None = None) -> SimRun:
+    """One frame through the simulated SoC; ``stats`` holds the JSON facts of ``plazer sim``.
+
+    ``cycles`` is the SoC's CYCLES register (START to DONE: the pixel path plus the pipeline's latency) and
+    ``stall_cycles`` the part of it the pipeline waited for the bus; ``bus_cycles`` counts every clock of the
+    whole firmware sequence (configuration, push, wait, result read-out), so ``bus_cycles - cycles`` is the bus
+    overhead around the frame.
+    """
+    frame = check_frame(frame)
+    h, w = frame.shape[:2]
+    own = transport is None
+    t_build = time.perf_counter()
+    t = transport or open_transport(backend, taps=taps, vcd=vcd, progress=progress)
+    build_s = time.perf_counter() - t_build
+    try:
+        dev = Device.open(t)
+        c0 = t.cycles
+        t0 = time.perf_counter()
+        cfg = dev.configure(config or Config())
+        pos = dev.process(frame)
+        wall = time.perf_counter() - t0
+        st = dev.status()
+        bus_cycles = t.cycles - c0
+    finally:
+        if own:
+            t.close()
+    expected = process(frame, cfg)
+    run = SimRun(pos, expected)
+    pixels = w * h
+    run.stats = {
+        "backend": t.name,
+        "bit_exact": run.bit_exact,
+        "width": w,
+        "height": h,
+        "taps": dev.info.taps,
+        "pixels": pixels,
+        "cycles": st.cycles,
+        "stall_cycles": st.stall_cycles,
+        "cycles_per_pixel": round(st.cycles / pixels, 4),
+        "bus_cycles": bus_cycles,
+        "bus_words": pixel_words(w, h),
+        "fifo_polls": getattr(t, "polls", None),
+        "frame_count": st.frame_count,
+        "wall_s": round(wall, 4),
+        "setup_s": round(build_s, 3),
+    }
+    if not run.bit_exact:
+        run.stats["mismatch_columns"] = int(np.count_nonzero(pos.columns != expected.columns))
+        run.stats["mismatch_rows"] = int(np.count_nonzero(pos.rows != expected.rows))
+    return run
