@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputFileError
+from .errors import ConfigError, InputFileError
 from .ranging import RangeScan
 
 __all__ = ["write_csv", "write_json", "write_ply", "read_ply", "scan_status", "CSV_FIELDS"]
@@ -42,7 +42,7 @@ def write_csv(path: Path | str, scan: RangeScan, extra: dict[str, np.ndarray] | 
     extra = extra or {}
     for k, v in extra.items():
         if len(v) != len(scan):
-            raise ValueError(f"extra column {k!r} has {len(v)} values for {len(scan)} columns")
+            raise ConfigError(f"extra column {k!r} has {len(v)} values for {len(scan)} columns")
     cols = [scan.columns, scan.rows, scan.points[:, 0], scan.points[:, 1], scan.points[:, 2],
             scan.range_camera, scan.range_laser, *extra.values()]
     with _open(path, "w") as f:

@@ -33,6 +33,8 @@ def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
         (["--sigma", "0"], "sigma"),
         (["--threshold", "300"], "threshold"),
         (["--min-weight", "-1"], "min_weight"),
+        (["--seed", "-1"], "seed"),
+        (["--calibration", "/nonexistent/cal.yml"], "cal.yml"),
     ],
 )
 def test_bad_options_exit_2_with_one_line(argv: list[str], needle: str, tmp_path: Path,

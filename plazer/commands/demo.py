@@ -26,6 +26,7 @@ from ..errors import ConfigError
 ACCEPT_MEDIAN = 0.001
 ACCEPT_P95 = 0.005
 ACCEPT_RETURNED = 0.95
+BINARY_MIN_WEIGHT = 2  # binary weights count pixels: 32 lit pixels in one column would never happen
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,8 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--taps", type=int, default=spec.DEFAULT_TAPS, help=f"kernel taps (default {spec.DEFAULT_TAPS})")
     p.add_argument("--threshold", type=int, default=scene.DEMO_THRESHOLD,
                    help=f"weight threshold, DN (default {scene.DEMO_THRESHOLD}: above the demo's ambient)")
-    p.add_argument("--min-weight", type=int, default=spec.DEFAULT_MIN_WEIGHT,
-                   help=f"minimum column weight for a return (default {spec.DEFAULT_MIN_WEIGHT})")
+    p.add_argument("--min-weight", type=int, default=None,
+                   help=f"minimum column weight for a return (default {spec.DEFAULT_MIN_WEIGHT}; with --binary "
+                        f"{BINARY_MIN_WEIGHT}, since a binary weight is a pixel count)")
     p.add_argument("--segment", choices=("strongest", "all"), default="strongest",
                    help="which lit pixels count per column (default strongest)")
     p.add_argument("--binary", action="store_true", help="the original binary weight (I >= threshold)")
@@ -75,10 +77,15 @@ def _clean(x: object) -> object:
 
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
     segment = spec.SegmentMode.STRONGEST if args.segment == "strongest" else spec.SegmentMode.ALL
     weight = spec.WeightMode.BINARY if args.binary else spec.WeightMode.SUBPIXEL
+    min_weight = args.min_weight
+    if min_weight is None:
+        min_weight = BINARY_MIN_WEIGHT if args.binary else spec.DEFAULT_MIN_WEIGHT
     config = scene.demo_config(sigma=args.sigma, taps=args.taps, threshold=args.threshold,
-                               min_weight=args.min_weight, segment_mode=segment, weight_mode=weight)
+                               min_weight=min_weight, segment_mode=segment, weight_mode=weight)
     backend = backends.get(args.backend)
     camera, laser = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER)
     steps = 4 if args.no_compare else 5
@@ -118,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         rendered.frame, scan.rows, truth.row, truth.reflection_row, taps=config.taps, label=label))
     summary_lines = [
         f"returned {report['columns_returned_true_surface']}/{report['columns_true_surface']} true-surface columns",
-        f"range error median {report['range_rel_err_median'] * 100:.3f} %, p95 {report['range_rel_err_p95'] * 100:.3f} %",
+        f"range error median {_pct(report['range_rel_err_median'])}, p95 {_pct(report['range_rel_err_p95'])}",
     ]
     hfov = math.degrees(2 * math.atan2(camera.width / 2, camera.fx))
     pictures.save_png(out / "scan.png", pictures.scan_plot(scan, truth.point, hfov_deg=hfov,
