@@ -18,6 +18,8 @@ mkdir -p "$B/root/bin" "$B/root/dev" "$B/root/proc" "$B/root/sys" "$B/root/tmp"
 arm-linux-gnueabihf-gcc -std=c99 -D_GNU_SOURCE -O2 -static -Wall -Wextra -Werror \
     -I"$FW/include" -I"$FW/include/uapi" "$HERE/plazer_test.c" "$FW/core/libplazer.c" -lm \
     -o "$B/root/plazer_test"
+make -s -C "$FW" build/plazer-capture.armhf
+cp "$FW/build/plazer-capture.armhf" "$B/root/bin/plazer-capture"
 cp "$BUSYBOX_ARMHF" "$B/root/bin/busybox"
 cp "$HERE/init" "$B/root/init"
 chmod +x "$B/root/init"

@@ -61,8 +61,8 @@ static int pnm_number(FILE *f, uint32_t *out)
 	return 0;
 }
 
-int image_next(struct image_src *s, uint8_t *buf, size_t max_pixels, uint32_t *width, uint32_t *height,
-	       char *err, size_t errlen)
+int image_next(struct image_src *s, uint8_t *buf, uint32_t max_width, uint32_t max_height, uint32_t *width,
+	       uint32_t *height, char *err, size_t errlen)
 {
 	uint32_t w, h, maxval;
 	size_t n, got, i;
@@ -104,9 +104,9 @@ int image_next(struct image_src *s, uint8_t *buf, size_t max_pixels, uint32_t *w
 			 (unsigned int)maxval);
 		return -1;
 	}
-	if (w == 0 || h == 0 || (size_t)w * h > max_pixels) {
-		snprintf(err, errlen, "%s: %ux%u image does not fit the device", s->name, (unsigned int)w,
-			 (unsigned int)h);
+	if (w == 0 || h == 0 || w > max_width || h > max_height) {
+		snprintf(err, errlen, "%s: %ux%u image does not fit the device (%ux%u at most)", s->name,
+			 (unsigned int)w, (unsigned int)h, (unsigned int)max_width, (unsigned int)max_height);
 		return -1;
 	}
 	n = (size_t)w * h * (grey ? 1u : 3u);

@@ -19,12 +19,12 @@ struct image_src {
 int image_open(struct image_src *s, const char *path, int raw, uint32_t width, uint32_t height, char *err,
 	       size_t errlen);
 /*
- * Next frame as RGB888 into buf (room for max_pixels pixels): 1 = a frame, 0 = end of input, -1 = error
+ * Next frame as RGB888 into buf (room for max_width x max_height pixels): 1 = a frame, 0 = end of input, -1 = error
  * (err filled).  For PNM the size comes from the header (written to width and height); grey images are replicated
  * to R=G=B.
  */
-int image_next(struct image_src *s, uint8_t *buf, size_t max_pixels, uint32_t *width, uint32_t *height,
-	       char *err, size_t errlen);
+int image_next(struct image_src *s, uint8_t *buf, uint32_t max_width, uint32_t max_height, uint32_t *width,
+	       uint32_t *height, char *err, size_t errlen);
 void image_close(struct image_src *s);
 
 #endif

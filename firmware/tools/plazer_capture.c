@@ -262,7 +262,7 @@ int main(int argc, char **argv)
 			status = EXIT_USAGE;
 			break;
 		}
-		while ((r = image_next(&src, frame, (size_t)PLAZER_MAX_WIDTH * PLAZER_MAX_HEIGHT, &w, &h, err,
+		while ((r = image_next(&src, frame, PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, &w, &h, err,
 				       sizeof(err))) == 1) {
 			if (!t.have_cfg || t.cfg.width != w || t.cfg.height != h) {
 				cfg.width = w;

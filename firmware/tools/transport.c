@@ -57,6 +57,7 @@ static int map_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *e
 	return 0;
 }
 
+#ifndef PLAZER_NO_SIM
 /* ---- the simulation: time is simulated clocks ---- */
 static uint32_t sim_read32(void *ctx, uint32_t off)
 {
@@ -87,6 +88,7 @@ static int sim_wait(void *ctx, uint32_t max_us, uint32_t *waited_us, uint32_t *e
 	*events = 0;
 	return 0;
 }
+#endif
 
 static int open_core(struct transport *t, const struct plazer_io *io, char *err, size_t errlen)
 {
