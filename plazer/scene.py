@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from .camera import DEMO_CAMERA, DEMO_LASER, Camera, LaserPlane
-from .errors import ConfigError
+from .errors import ConfigError, FrameError
 
 __all__ = [
     "Pose",
@@ -583,13 +583,22 @@ def _column_crossings(
 
 def render(
     scene: Scene, camera: Camera = DEMO_CAMERA, laser: LaserPlane = DEMO_LASER,
-    settings: RenderSettings | None = None,
+    settings: RenderSettings | None = None, ambient_image: np.ndarray | None = None,
 ) -> Rendered:
-    """Render ``scene`` as ``camera`` sees it with ``laser`` on; returns the RGB uint8 frame and its truth."""
+    """Render ``scene`` as ``camera`` sees it with ``laser`` on; returns the RGB uint8 frame and its truth.
+
+    ``ambient_image`` (height, width, 3; DN, e.g. a real laser-off photo) replaces the procedural ambient
+    light; the laser, speckle, saturation and noise are added on top of it as usual.
+    """
     settings = settings or RenderSettings()
     if not isinstance(camera, Camera) or not isinstance(laser, LaserPlane):
         raise ConfigError("render needs a plazer.camera.Camera and a plazer.camera.LaserPlane")
     w, h = camera.width, camera.height
+    if ambient_image is not None:
+        ambient_image = np.asarray(ambient_image)
+        if ambient_image.shape != (h, w, 3) or not np.issubdtype(ambient_image.dtype, np.number):
+            raise FrameError(f"ambient_image must be a numeric ({h}, {w}, 3) array, got "
+                             f"{ambient_image.shape} {ambient_image.dtype}")
     rng = np.random.default_rng(settings.seed)
     sources = _sources(scene, laser)
 
@@ -601,7 +610,9 @@ def render(
 
     # Ambient image (optionally supersampled, for sharp calibration targets).
     sa = settings.ambient_supersample
-    if sa == 1:
+    if ambient_image is not None:
+        ambient = ambient_image.astype(np.float64).reshape(h * w, 3)
+    elif sa == 1:
         ambient = _shade(scene, camera, settings, grid, cast=(rays, t, idx))
     else:
         offs = (np.arange(sa) + 0.5) / sa - 0.5

@@ -13,7 +13,7 @@ import pytest
 
 from plazer import model, scene
 from plazer.camera import Camera, LaserPlane
-from plazer.errors import ConfigError
+from plazer.errors import ConfigError, FrameError
 
 CAM = Camera(160, 120, 150.0, 150.0, 79.5, 59.5)
 LASER = LaserPlane.through((0.0, 0.1, 0.0), (0.0, 1.0, 0.0))
@@ -149,6 +149,15 @@ def test_render_target_chessboard_and_laser() -> None:
     np.testing.assert_allclose(truth.laser.point[lit] @ laser.n, laser.offset, atol=1e-9)
     dark, _ = scene.render_target(cam, laser, pose, (7, 5, 0.025), laser_on=False)
     assert int(img[..., 0].astype(int).sum()) > int(dark[..., 0].astype(int).sum())
+
+
+def test_ambient_image_replaces_the_procedural_ambient() -> None:
+    amb = np.zeros((120, 160, 3))
+    amb[:, :80] = 50.0
+    r = scene.render(scene.Scene((wall_at(1.0),)), CAM, LASER, replace(CLEAN, laser_power=0.0), ambient_image=amb)
+    assert np.all(r.frame[:, :80] == 50) and np.all(r.frame[:, 80:] == 0)
+    with pytest.raises(FrameError):
+        scene.render(scene.Scene(()), CAM, LASER, ambient_image=np.zeros((10, 10, 3)))
 
 
 def test_demo_scene_has_required_features() -> None:
