@@ -83,12 +83,16 @@ def run_sigma_table(cmd: list[str], cases: list[tuple[float, int, int]]) -> list
     return ["error" if line.startswith("error") else line for line in r.stdout.splitlines()]
 
 
+def cases_and_expected() -> tuple[list[tuple[float, int, int]], list[str]]:
+    cases = sigma_cases()
+    return cases, expected_kernels(cases)
+
+
 def test_kernel_from_sigma_matches_python_native() -> None:
     need("gcc", "make")
     make("sigma-native")
-    cases = sigma_cases()
+    cases, want = cases_and_expected()
     got = run_sigma_table([str(BUILD / "sigma_table")], cases)
-    want = expected_kernels(cases)
     bad = [(c, g, w) for c, g, w in zip(cases, got, want, strict=True) if g != w]
     assert not bad, bad[:5]
     assert sum(w != "error" for w in want) > 300  # the sweep is mostly valid kernels, not just errors
