@@ -1,10 +1,11 @@
 """Camera intrinsics and distortion from chessboard views (OpenCV's calibration, with honest bookkeeping).
 
 The numbers OpenCV's own calibration sample publishes for its ``left*.jpg`` set are reproduced exactly when the
-corner refinement uses the sample's settings (an 11 px half-window, 30 iterations or 0.1 px), which is what
-``subpix_window=11`` gives.  A half-window that large spans neighbouring corners when the board is small in
-the image (``left02.jpg`` is the sample's outlier at 1.18 px for that reason, and 14 px squares get biased by
-millimetres), so the default ``"auto"`` sizes the window from each view's corner spacing instead.
+corner refinement uses the sample's settings (an 11 px half-window, 30 iterations or a step below 0.1 px), which
+is what ``subpix_window=11, subpix_eps=0.1`` gives.  The defaults differ on purpose: refinement runs to 0.001 px,
+and the window is sized from each view's corner spacing (``"auto"``), because an 11 px half-window spans
+neighbouring corners when the board is small in the image (``left02.jpg`` is the sample's outlier at 1.18 px for
+that reason, and 10-14 px squares get their poses biased by millimetres).
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ __all__ = [
 
 MIN_VIEWS = 3  # fewer views cannot separate focal length, principal point and distortion with any confidence
 SAMPLE_SUBPIX_WINDOW = 11
-_SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)
-_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
+SAMPLE_SUBPIX_EPS = 0.1  # the sample stops refining once a step is below 0.1 px: accurate to ~0.1 px only
+SUBPIX_EPS = 0.001
+SUBPIX_ITERATIONS = 30
+_FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 
 
 def parse_pattern(text: str) -> tuple[int, int]:
@@ -104,17 +107,22 @@ def _auto_window(corners: np.ndarray, pattern: tuple[int, int]) -> int:
 
 
 def find_board(image: np.ndarray, pattern: tuple[int, int], name: str = "",
-               subpix_window: int | str = "auto") -> BoardView:
+               subpix_window: int | str = "auto", subpix_eps: float = SUBPIX_EPS) -> BoardView:
     """Detect and refine the chessboard corners of one image."""
     g = _grey(np.asarray(image))
     if g.dtype != np.uint8:
         raise InputFileError(f"{name or 'image'}: chessboard images must be 8-bit, got {g.dtype}")
     size = (int(g.shape[1]), int(g.shape[0]))
-    ok, corners = cv2.findChessboardCorners(g, pattern, flags=_FIND_FLAGS)
+    # FAST_CHECK rejects most board-less images quickly but also misses small boards (~10 px squares), so a
+    # miss is retried without it.
+    ok, corners = cv2.findChessboardCorners(g, pattern, flags=_FIND_FLAGS | cv2.CALIB_CB_FAST_CHECK)
+    if not ok:
+        ok, corners = cv2.findChessboardCorners(g, pattern, flags=_FIND_FLAGS)
     if not ok:
         return BoardView(name, size, None, f"no {pattern[0]}x{pattern[1]} chessboard found")
     win = _auto_window(corners.reshape(-1, 2), pattern) if subpix_window == "auto" else int(subpix_window)
-    corners = cv2.cornerSubPix(g, corners, (win, win), (-1, -1), _SUBPIX_CRITERIA)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, SUBPIX_ITERATIONS, float(subpix_eps))
+    corners = cv2.cornerSubPix(g, corners, (win, win), (-1, -1), criteria)
     return BoardView(name, size, corners.reshape(-1, 2).astype(np.float32))
 
 
@@ -157,6 +165,7 @@ def calibrate_camera(
     names: Sequence[str] | None = None,
     fix_aspect: bool = False,
     subpix_window: int | str = "auto",
+    subpix_eps: float = SUBPIX_EPS,
     min_views: int = MIN_VIEWS,
     progress: Callable | None = None,
 ) -> CameraCalibration:
@@ -174,7 +183,7 @@ def calibrate_camera(
     it = zip(images, names)
     for im, name in (progress(it, total=len(names)) if progress else it):
         arr = read_image(im, cv2.IMREAD_GRAYSCALE) if isinstance(im, (str, Path)) else np.asarray(im)
-        views.append(find_board(arr, pattern, name, subpix_window))
+        views.append(find_board(arr, pattern, name, subpix_window, subpix_eps))
     sizes = {v.image_size for v in views}
     if len(sizes) > 1:
         raise InputFileError(f"calibration images differ in size: {sorted(sizes)}; one camera mode per calibration")

@@ -2,7 +2,7 @@
 
 Used to prove the calibration against exact ground truth (and by the end-to-end demo test).  The target is
 an unbounded white plane with the board printed on it, so a laser line can fall on white beside the board;
-pixels are supersampled (``ss`` x ``ss``) so board edges and the laser's Gaussian profile are area-averaged
+pixels are supersampled (``ss`` x ``ss``), blurred by a Gaussian lens PSF at that resolution and area-averaged
 like a real sensor's, and sensor noise is added after that.
 """
 
@@ -15,13 +15,13 @@ import numpy as np
 
 from ..camera import Camera, LaserPlane
 
-__all__ = ["TargetRenderer", "pose_looking_at"]
+__all__ = ["TargetRenderer", "target_rotation", "board_view_poses", "laser_target_pose"]
 
 WHITE = 210.0
 BLACK = 25.0
 
 
-def pose_looking_at(centre: np.ndarray, tilt_x_deg: float = 0.0, tilt_y_deg: float = 0.0,
+def target_rotation(tilt_x_deg: float = 0.0, tilt_y_deg: float = 0.0,
                     roll_deg: float = 0.0) -> np.ndarray:
     """Rotation of a target facing the camera (board z away from the camera), tilted about its x and y axes."""
     def rot(axis: int, deg: float) -> np.ndarray:
@@ -37,43 +37,55 @@ class TargetRenderer:
 
     camera: Camera
     ss: int = 3
+    psf_sigma_px: float = 0.6  # lens blur; also what keeps the supersampled edges from stair-stepping
 
     def __post_init__(self) -> None:
         w, h, s = self.camera.width, self.camera.height, self.ss
         off = (np.arange(s) + 0.5) / s - 0.5
-        u = (np.arange(w)[None, :, None] + off[None, None, :]).repeat(h, 0)  # (h, w, s)
-        v = (np.arange(h)[:, None, None] + off[None, None, :]).repeat(w, 1)
-        uu = np.repeat(u[:, :, None, :], s, axis=2)  # (h, w, s, s): [.., j, i] -> column offset i
-        vv = np.repeat(v[:, :, :, None], s, axis=3)  # row offset j
-        px = np.stack([uu.ravel(), vv.ravel()], axis=1)
-        self._rays = self.camera.rays(px).astype(np.float64)
+        # Subsample order: (row, column, row offset, column offset), so a reshape to (h, w, s*s) averages pixels.
+        v = (np.arange(h)[:, None, None, None] + off[None, None, :, None]) + np.zeros((1, w, 1, s))
+        u = (np.arange(w)[None, :, None, None] + off[None, None, None, :]) + np.zeros((h, 1, s, 1))
+        rays = self.camera.rays(np.stack([u.ravel(), v.ravel()], axis=1))
+        # float32 normalised coordinates: half the memory traffic, and 1e-7 relative is nm at these ranges.
+        self._x = rays[:, 0].astype(np.float32)
+        self._y = rays[:, 1].astype(np.float32)
 
-    def _hits(self, r: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _hits(self, r: np.ndarray, t: np.ndarray) -> tuple[tuple, tuple, np.ndarray]:
+        """Camera-frame points (X, Y, Z) and board coordinates (bx, by) of every subsample on the target plane."""
         n = r[:, 2]
         d = float(n @ t)
+        den = n[0] * self._x + n[1] * self._y + np.float32(n[2])
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = d / (self._rays @ n)
-        ok = np.isfinite(s) & (s > 0)
-        pts = self._rays * np.where(ok, s, 0.0)[:, None]
-        board = (pts - t) @ r
-        return pts, board, ok
+            z = np.float32(d) / den
+        ok = np.isfinite(z) & (z > 0)
+        z = np.where(ok, z, np.float32(0.0))
+        x, y = self._x * z, self._y * z
+        dx, dy, dz = x - np.float32(t[0]), y - np.float32(t[1]), z - np.float32(t[2])
+        bx = r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz
+        by = r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz
+        return (x, y, z), (bx, by), ok
 
     def _finish(self, sub: np.ndarray, rng: np.random.Generator, noise: float) -> np.ndarray:
         h, w, s = self.camera.height, self.camera.width, self.ss
-        img = sub.reshape(h, w, s * s).mean(axis=2)
+        if self.psf_sigma_px > 0:
+            big = np.ascontiguousarray(sub.reshape(h, w, s, s).transpose(0, 2, 1, 3).reshape(h * s, w * s),
+                                       dtype=np.float32)
+            big = cv2.GaussianBlur(big, (0, 0), self.psf_sigma_px * s, borderType=cv2.BORDER_REPLICATE)
+            sub = big.reshape(h, s, w, s).transpose(0, 2, 1, 3)
+        img = sub.reshape(h, w, s * s).mean(axis=2, dtype=np.float64)
         if noise > 0:
             img = img + rng.normal(0.0, noise, img.shape)
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
     def albedo(self, r: np.ndarray, t: np.ndarray, pattern: tuple[int, int], square_m: float) -> np.ndarray:
         """Per-subpixel reflectance of the target (0 where the ray misses it)."""
-        _, b, ok = self._hits(np.asarray(r, float), np.asarray(t, float).reshape(3))
+        _, (bx, by), ok = self._hits(np.asarray(r, float), np.asarray(t, float).reshape(3))
         cols, rows = pattern
-        i = np.floor(b[:, 0] / square_m)
-        j = np.floor(b[:, 1] / square_m)
+        i = np.floor(bx / np.float32(square_m))
+        j = np.floor(by / np.float32(square_m))
         inside = (i >= -1) & (i <= cols - 1) & (j >= -1) & (j <= rows - 1)
         black = inside & ((i + j) % 2 == 0)
-        return np.where(ok, np.where(black, BLACK, WHITE), 0.0) / 255.0
+        return np.where(ok, np.where(black, np.float32(BLACK / 255), np.float32(WHITE / 255)), np.float32(0))
 
     def board(self, r: np.ndarray, t: np.ndarray, pattern: tuple[int, int], square_m: float, *,
               ambient: float = 255.0, noise: float = 2.0, seed: int = 0) -> np.ndarray:
@@ -82,7 +94,7 @@ class TargetRenderer:
         return self._finish(ambient * self.albedo(r, t, pattern, square_m), rng, noise)
 
     def laser(self, r: np.ndarray, t: np.ndarray, pattern: tuple[int, int], square_m: float,
-              laser: LaserPlane, *, ambient: float = 60.0, peak: float = 320.0, sheet_sigma_m: float = 0.0005,
+              laser: LaserPlane, *, ambient: float = 60.0, peak: float = 450.0, sheet_sigma_m: float = 0.0005,
               divergence_rad: float = 0.001,
               noise: float = 2.0, seed: int = 0, laser_on: bool = True) -> np.ndarray:
         """RGB (H, W, 3) uint8 frame of the target under dim ambient light, with the laser line if ``laser_on``.
@@ -94,12 +106,55 @@ class TargetRenderer:
         r = np.asarray(r, float)
         t = np.asarray(t, float).reshape(3)
         a = self.albedo(r, t, pattern, square_m)
-        pts, _, ok = self._hits(r, t)
-        base = ambient * a
-        red = base.copy()
+        (x, y, z), _, ok = self._hits(r, t)
+        base = np.float32(ambient) * a
+        red = base
         if laser_on:
-            dist = pts @ laser.n - laser.offset
-            sigma = sheet_sigma_m + divergence_rad * np.linalg.norm(pts - np.asarray(laser.origin), axis=1)
-            red = red + np.where(ok, peak * a * np.exp(-0.5 * (dist / sigma) ** 2), 0.0)
+            nx, ny, nz = (np.float32(c) for c in laser.n)
+            dist = nx * x + ny * y + nz * z - np.float32(laser.offset)
+            ox, oy, oz = (np.float32(c) for c in laser.origin)
+            rng_m = np.sqrt((x - ox) ** 2 + (y - oy) ** 2 + (z - oz) ** 2)
+            sigma = np.float32(sheet_sigma_m) + np.float32(divergence_rad) * rng_m
+            red = base + np.where(ok, np.float32(peak) * a * np.exp(np.float32(-0.5) * (dist / sigma) ** 2), 0)
         chans = [self._finish(red, rng, noise), self._finish(base, rng, noise), self._finish(base, rng, noise)]
         return np.stack(chans, axis=2)
+
+
+def board_view_poses(camera: Camera, n: int, pattern: tuple[int, int], square_m: float, seed: int = 0,
+                     max_tilt_deg: float = 35.0, fill: float = 0.55) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` chessboard poses (R, t) as calibration guides ask for: the board visits the 3x3 image regions, tilted
+    towards the image centre (edges and corners pin the distortion, tilt separates focal length from distance),
+    then frame-filling views tilted each way.  ``seed`` jitters each pose by a few degrees and percent."""
+    rng = np.random.default_rng(seed)
+    cols, rows = pattern
+    centre = np.array([(cols - 1) / 2 * square_m, (rows - 1) / 2 * square_m, 0.0])
+    width_m = (cols + 1) * square_m
+    grid = [(gx, gy) for gy in (-1, 0, 1) for gx in (-1, 0, 1)]
+    extra = [(0, 0, max_tilt_deg, 0.0), (0, 0, 0.0, max_tilt_deg), (0, 0, -max_tilt_deg, -max_tilt_deg * 0.7),
+             (0, 0, max_tilt_deg * 0.7, -max_tilt_deg)]
+    plan = [(gx, gy, -max_tilt_deg * gy if gy else max_tilt_deg * 0.5, max_tilt_deg * gx if gx else
+             -max_tilt_deg * 0.5) for gx, gy in grid] + extra
+    poses = []
+    for k in range(n):
+        gx, gy, tx, ty = plan[k % len(plan)]
+        frac = (fill if k < len(grid) else 0.8) * rng.uniform(0.93, 1.07)
+        z = camera.fx * width_m / (frac * camera.width)
+        r = target_rotation(tx + rng.uniform(-5, 5), ty + rng.uniform(-5, 5), rng.uniform(-10, 10))
+        room = np.array([(1 - frac) * camera.width / 2 / camera.fx, (1 - frac) * camera.height / 2 / camera.fy])
+        cen = np.r_[np.array([gx, gy]) * 0.75 * room * z, z]
+        poses.append((r, cen - r @ centre))
+    return poses
+
+
+def laser_target_pose(laser: LaserPlane, z: float, pattern: tuple[int, int], square_m: float,
+                      tilt_x_deg: float = 0.0, tilt_y_deg: float = 0.0, gap_squares: float = 1.5
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """A target pose whose laser line falls on white target ``gap_squares`` below the printed board."""
+    n = laser.n
+    r = target_rotation(tilt_x_deg, tilt_y_deg, 0.0)
+    # Point of the laser plane at x = 0, depth z: where the line crosses the target's centre.
+    y = (laser.offset - n[2] * z) / n[1]
+    c = np.array([0.0, y, z])
+    cols, rows = pattern
+    t = c - ((rows - 1) * square_m + (1 + gap_squares) * square_m) * r[:, 1] - (cols - 1) / 2 * square_m * r[:, 0]
+    return r, t

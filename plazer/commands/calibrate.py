@@ -84,6 +84,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--fix-aspect", action="store_true", help="square pixels (OpenCV CALIB_FIX_ASPECT_RATIO)")
     c.add_argument("--subpix-window", type=_window, default="auto", metavar="auto|N",
                    help="corner refinement half-window; 'auto' fits it to the corner spacing, 11 is OpenCV's sample")
+    c.add_argument("--subpix-eps", type=float, default=ccam.SUBPIX_EPS, metavar="PX",
+                   help="stop refining corners below this step (default %(default)s; OpenCV's sample uses 0.1)")
     c.add_argument("--min-views", type=int, default=ccam.MIN_VIEWS, help="minimum usable views (default %(default)s)")
     _common(c)
     c.set_defaults(func=run_camera)
@@ -152,10 +154,12 @@ def run_camera(args: argparse.Namespace) -> int:
     names = [str(p) for p in args.images]
     cal = ccam.calibrate_camera(args.images, args.pattern, args.square / 1e3, names=names,
                                 fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
-                                min_views=args.min_views, progress=_progress(args, "chessboards"))
+                                subpix_eps=args.subpix_eps, min_views=args.min_views,
+                                progress=_progress(args, "chessboards"))
     c = cal.camera
     prov = calfile.stamp(images=names, pattern=f"{args.pattern[0]}x{args.pattern[1]}", square_mm=args.square,
-                         fix_aspect=args.fix_aspect, subpix_window=args.subpix_window, rms_px=cal.rms,
+                         fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
+                         subpix_eps=args.subpix_eps, rms_px=cal.rms,
                          views_used=len(cal.views_used), views_rejected=cal.views_rejected)
     _, notes = calfile.update(args.out, (c.width, c.height), camera=c, provenance={"camera": prov})
     if args.plots:
