@@ -16,6 +16,7 @@ from amaranth.sim import Simulator
 
 from plazer import spec
 from plazer.device import Transport
+from plazer.regmap import FIFO_DEPTH
 
 from . import busmaster as wb
 
@@ -45,11 +46,11 @@ class AmaranthTransport(Transport):
     has_irq = True
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
-                 max_height: int = spec.MAX_HEIGHT, vcd: str | None = None,
+                 max_height: int = spec.MAX_HEIGHT, fifo_depth: int = FIFO_DEPTH, vcd: str | None = None,
                  progress: Callable[[int], None] | None = None) -> None:
         from plazer.gateware.soc import PlazerSoC
 
-        self.soc = PlazerSoC(taps=taps, max_width=max_width, max_height=max_height)
+        self.soc = PlazerSoC(taps=taps, max_width=max_width, max_height=max_height, fifo_depth=fifo_depth)
         self.sim = Simulator(self.soc)
         self.sim.add_clock(1 / CLOCK_HZ)
         self.sim.add_process(self._server)  # a process: no settle after each set

@@ -80,10 +80,10 @@ def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str =
     try:
         dev = Device.open(t)
         c0 = t.cycles
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         cfg = dev.configure(config or Config())
         pos = dev.process(frame)
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         st = dev.status()
         bus_cycles = t.cycles - c0
     finally:
@@ -107,6 +107,7 @@ def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str =
         "fifo_polls": getattr(t, "polls", None),
         "frame_count": st.frame_count,
         "wall_s": round(wall, 4),
+        "cpu_s": round(cpu, 4),  # this process's CPU time for the frame: what wall_s is on an idle machine
         "setup_s": round(build_s, 3),
     }
     if not run.bit_exact:

@@ -36,6 +36,8 @@ HARNESS = HERE / "harness"
 REPO = HERE.parent
 CLOCK_HZ = 150e6  # nominal pipeline clock: turns driver timeouts (seconds) into simulated cycles
 TOP = "plazer_soc"
+# Optimisation of the verilated model's hot code; the cache is per machine, so tuning for the host is safe.
+OPT_FAST = os.environ.get("PLAZER_VERILATOR_OPT", "-O3 -march=native")
 
 
 class BuildError(PlazerError):
@@ -103,7 +105,7 @@ def _rtl_key(params: dict, trace: bool) -> str:
             h.update(p.read_bytes())
     import amaranth
 
-    h.update(json.dumps({**params, "trace": trace, "amaranth": amaranth.__version__,
+    h.update(json.dumps({**params, "trace": trace, "amaranth": amaranth.__version__, "opt": OPT_FAST,
                          "verilator": str(verilator_root())}, sort_keys=True).encode())
     return h.hexdigest()[:20]
 
@@ -165,7 +167,7 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH, max_hei
            "-O3", "--x-assign", "fast", "--x-initial", "fast", "--noassert", "-Wno-fatal", "-Wno-lint",
            "-Wno-style", "--build", "-j", "2", "-CFLAGS", cflags,
            # The wheel's verilated.mk leaves the precompiled-header include flag empty; g++ needs -include.
-           "-MAKEFLAGS", "CFG_CXXFLAGS_PCH_I=-include OPT_FAST=-O2"]
+           "-MAKEFLAGS", f"CFG_CXXFLAGS_PCH_I=-include OPT_FAST='{OPT_FAST}'"]
     if trace:
         cmd.append("--trace")
     _run(cmd, tmp, env)
