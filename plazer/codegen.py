@@ -126,6 +126,11 @@ def _reset_text(r: Register) -> str:
     return f"0x{r.reset:08x}"
 
 
+def _md(text: str) -> str:
+    """Text for a Markdown table cell (a bare ``|`` would end the cell)."""
+    return text.replace("|", "\\|")
+
+
 def markdown(rm: RegisterMap = REGMAP) -> str:
     out: list[str] = []
     w = out.append
@@ -148,10 +153,10 @@ def markdown(rm: RegisterMap = REGMAP) -> str:
     w("| Address | Register | Access | Reset | Description |")
     w("|---|---|---|---|---|")
     for r in rm.registers:
-        w(f"| 0x{r.offset:04X} | [{r.name}](#{r.name.lower()}) | {r.access} | {_reset_text(r)} | {r.doc} |")
+        w(f"| 0x{r.offset:04X} | [{r.name}](#{r.name.lower()}) | {r.access} | {_reset_text(r)} | {_md(r.doc)} |")
     for win in rm.windows:
         w(f"| 0x{win.offset:04X}-0x{win.offset + win.words * 4 - 1:04X} | [{win.name}](#{win.name.lower()}) |"
-          f" RO | - | {win.doc} |")
+          f" RO | - | {_md(win.doc)} |")
     w("")
     for r in rm.registers:
         w(f"## {r.name}")
@@ -164,7 +169,7 @@ def markdown(rm: RegisterMap = REGMAP) -> str:
             bits = f"{f.lsb}" if f.width == 1 else f"{f.lsb + f.width - 1}:{f.lsb}"
             reset = "hw" if f.reset is None else (f"0x{f.reset:X}" if f.reset > 9 else str(f.reset))
             lock = " *locked*" if f.locked else ""
-            w(f"| {bits} | {f.name} | {f.access.value}{lock} | {reset} | {f.doc} |")
+            w(f"| {bits} | {f.name} | {f.access.value}{lock} | {reset} | {_md(f.doc)} |")
         w("")
     for win in rm.windows:
         w(f"## {win.name}")
