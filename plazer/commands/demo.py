@@ -106,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
     tri = ranging.Triangulator(camera, laser)
     scan = tri.scan(result.positions)
     truth = rendered.truth
-    report = ranging.evaluate(scan, truth, taps=config.taps, height=camera.height)
+    # A device elaborated for more taps runs the kernel zero-padded (Config.padded), so its dark border band is
+    # that of its own tap count: the truth columns that band hides are excluded, like the kernel's own band.
+    border_taps = max(config.taps, int(result.stats.get("taps", config.taps)))
+    report = ranging.evaluate(scan, truth, taps=border_taps, height=camera.height)
 
     refl: dict = {}
     if not args.no_compare:
@@ -115,14 +118,14 @@ def run(args: argparse.Namespace) -> int:
         other = tri.scan(backend.run(rendered.frame, config.__class__(**{**config.__dict__,
                                                                          "segment_mode": other_mode})).positions)
         pair = (scan, other) if segment is spec.SegmentMode.ALL else (other, scan)
-        refl = ranging.reflection_bias(pair[0], pair[1], truth, taps=config.taps)
+        refl = ranging.reflection_bias(pair[0], pair[1], truth, taps=border_taps)
         bar.update()
 
     bar.set_postfix_str("write")
     out: Path = args.out
     label = f"plazer demo: backend {backend.name}, seed {args.seed}"
     pictures.save_png(out / "overlay.png", pictures.overlay(
-        rendered.frame, scan.rows, truth.row, truth.reflection_row, taps=config.taps, label=label))
+        rendered.frame, scan.rows, truth.row, truth.reflection_row, taps=border_taps, label=label))
     summary_lines = [
         f"returned {report['columns_returned_true_surface']}/{report['columns_true_surface']} true-surface columns",
         f"range error median {_pct(report['range_rel_err_median'])}, p95 {_pct(report['range_rel_err_p95'])}",
@@ -144,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
         "render_s": render_s,
         "backend_s": backend_s,
         "seed": args.seed,
+        "border_taps": border_taps,
         "config": {"sigma": args.sigma, "taps": config.taps, "kernel": list(config.kernel),
                    "threshold": config.threshold, "min_weight": config.min_weight,
                    "segment_mode": config.segment_mode.name.lower(), "weight_mode": config.weight_mode.name.lower()},
