@@ -38,3 +38,70 @@ def demo(session: nox.Session) -> None:
 def bench(session: nox.Session) -> None:
     """Benchmarks; writes docs/benchmarks.md with the machine and date."""
     session.run("python", "-m", "plazer.benchmarks", "--write", "docs/benchmarks.md", *session.posargs)
+
+
+# ---- SoC and full-system simulation (issue 4) ----------------------------------------------------------------
+@nox.session(**PY)
+def codegen(session: nox.Session) -> None:
+    """Fails when firmware/include/plazer_regs.h or docs/registers.md is stale against plazer/regmap.py."""
+    session.run("python", "-m", "plazer.codegen", "--check")
+
+
+def _sim_check(session: nox.Session, backend: str, max_cpp: float) -> None:
+    import json
+    import subprocess
+
+    out = subprocess.run(["plazer", "sim", "--scene", "demo", "--backend", backend, "--json", *session.posargs],
+                         capture_output=True, text=True)
+    session.log(out.stderr.strip()[-2000:])
+    print(out.stdout, end="")
+    if out.returncode not in (0, 1) or not out.stdout.strip():
+        session.error(f"plazer sim failed (exit {out.returncode})")
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    if not s["bit_exact"]:
+        session.error(f"{backend}: not bit-exact with plazer.model")
+    if s["cycles"] / s["pixels"] > max_cpp:
+        session.error(f"{backend}: {s['cycles'] / s['pixels']:.4f} cycles/pixel > {max_cpp}")
+
+
+@nox.session(**PY)
+def soc_sim(session: nox.Session) -> None:
+    """Demo frame through the compiled (Verilator) SoC: bit-exact and <= 1.02 cycles/pixel (builds once)."""
+    _sim_check(session, "verilator", 1.02)
+
+
+@nox.session(**PY)
+def soc_fullframe(session: nox.Session) -> None:
+    """Demo frame (640x480) through the SoC in Amaranth's simulator, driven over the bus: bit-exact (minutes)."""
+    _sim_check(session, "amaranth", 1.02)
+
+
+@nox.session(**PY)
+def soc_bench(session: nox.Session) -> None:
+    """Full-system simulation benchmark; replaces the '## Full-system simulation' section of docs/benchmarks.md."""
+    session.run("python", "-m", "plazer.sim.bench", "--write", "docs/benchmarks.md", *session.posargs)
+
+
+@nox.session(**PY)
+def firmware(session: nox.Session) -> None:
+    """C firmware: installs its toolchain (firmware/scripts/setup-toolchain.sh: apt packages and Debian armhf
+    .debs, idempotent, about a second when done), then runs tests/test_firmware*.py in full - the driver
+    core's unit tests natively (ASan/UBSan) and for armhf under qemu-arm-static, plazer.ko for amd64 and armmp
+    (W=1, sparse), checkpatch/cppcheck/clang-tidy, plazer-capture, the emulated ARM Linux test and firmware in
+    the loop on the Verilator SoC - and ends with the plain line ``N passed, N failed``."""
+    import xml.etree.ElementTree as ET
+    from pathlib import Path
+
+    session.run("sh", "firmware/scripts/setup-toolchain.sh", external=True)
+    junit = Path("firmware/build/junit-firmware.xml")
+    junit.parent.mkdir(parents=True, exist_ok=True)
+    session.run("python", "-m", "pytest", "-p", "no:cacheprovider", f"--junitxml={junit}",
+                "tests/test_firmware.py", "tests/test_firmware_kernel.py", "tests/test_firmware_fil.py",
+                *session.posargs, env={"PLAZER_FIRMWARE_REQUIRED": "1"}, success_codes=[0, 1])
+    suite = ET.parse(junit).getroot()
+    suite = suite if suite.tag == "testsuite" else suite.find("testsuite")
+    total, skipped = int(suite.get("tests", 0)), int(suite.get("skipped", 0))
+    failed = int(suite.get("failures", 0)) + int(suite.get("errors", 0))
+    print(f"{total - failed - skipped} passed, {failed + skipped} failed", flush=True)
+    if failed or skipped:
+        session.error(f"{failed} firmware checks failed, {skipped} skipped (a skip counts as a failure here)")
