@@ -13,12 +13,33 @@ from collections.abc import Callable
 
 from amaranth import Module
 from amaranth.lib import wiring
+from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 
-from ..gateware.bridges.txn import TxnMemory
+from ..gateware.bridges.txn import TxnMemory, TxnSignature
 from ..gateware.bridges.uart import UARTBridge
 
-__all__ = ["SimulatedSerialPort"]
+__all__ = ["SimulatedSerialPort", "SoCTarget"]
+
+
+class SoCTarget(wiring.Component):
+    """The PLazeR SoC behind the bridge's Wishbone adapter, as on the ULX3S (minus PLL and pins)."""
+
+    def __init__(self, **soc_kwargs: object) -> None:
+        self.soc_kwargs = soc_kwargs
+        super().__init__({"bus": In(TxnSignature()), "irq": Out(1)})
+
+    def elaborate(self, platform: object) -> Module:
+        from ..gateware.bridges.adapters import TxnToWishbone
+        from ..gateware.soc import ADDR_WIDTH, PlazerSoC
+
+        m = Module()
+        m.submodules.adapter = adapter = TxnToWishbone(ADDR_WIDTH)
+        m.submodules.soc = soc = PlazerSoC(**self.soc_kwargs)
+        wiring.connect(m, wiring.flipped(self.bus), adapter.txn)
+        wiring.connect(m, adapter.bus, soc.bus)
+        m.d.comb += self.irq.eq(soc.irq)
+        return m
 
 
 class SimulatedSerialPort:

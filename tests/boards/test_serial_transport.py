@@ -1,0 +1,99 @@
+"""The serial transport against the simulated UART bridge: the bytes the host sends go bit by bit into the
+bridge gateware in Amaranth's simulator, and the bridge's transmitted bits come back as the host's input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from plazer.gateware.bridges.txn import TxnMemory
+
+from plazer import model
+from plazer.device import Device, DeviceError
+from plazer.transports import protocol as P
+from plazer.transports.serial import SerialTransport
+from plazer.transports.simserial import SimulatedSerialPort, SoCTarget
+
+
+class CorruptingPort:
+    """Flips one bit of the ``nth`` frame the host writes (counting write calls), then behaves."""
+
+    def __init__(self, port: SimulatedSerialPort, nth: int, byte: int) -> None:
+        self.port, self.nth, self.byte, self.calls = port, nth, byte, 0
+
+    def write(self, data: bytes) -> int:
+        self.calls += 1
+        if self.calls == self.nth:
+            data = bytearray(data)
+            data[self.byte] ^= 0x10
+        return self.port.write(bytes(data))
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.port, name)
+
+
+def mem_port(**kw: object) -> SimulatedSerialPort:
+    return SimulatedSerialPort(TxnMemory(1024), divisor=4, timeout=0.0004, **kw)
+
+
+def test_words_bursts_and_blocks_round_trip() -> None:
+    port = mem_port()
+    t = SerialTransport(port)
+    t.write32(0x10, 0xCAFEF00D)
+    assert t.read32(0x10) == 0xCAFEF00D
+    block = list(range(1, 262))  # more than one frame
+    t.write_block(0x100, block)
+    assert t.read_block(0x100, 261).tolist() == block
+    t.write_burst(0x40, list(range(300)))  # two WRITE_FIXED frames to one address, pipelined
+    assert t.read32(0x40) == 299
+    st = t.bridge_status()
+    assert st["protocol_version"] == P.PROTOCOL_VERSION and st["frames_rejected"] == 0
+    assert st["frames_ok"] == t.frames_sent  # every frame sent was accepted exactly once
+
+
+def test_nak_in_a_pipelined_window_is_resent_not_duplicated() -> None:
+    """The 2nd frame of a write window is corrupted: the bridge NAKs it and drops the rest of the window;
+    the transport resends from there, and the FIFO-like address sees each word exactly once."""
+    mem = TxnMemory(1024)
+    sim_port = SimulatedSerialPort(mem, divisor=4, timeout=0.0004)
+    port = CorruptingPort(sim_port, nth=2, byte=20)
+    t = SerialTransport(port)
+    words = list(range(1000, 1000 + 520))
+    t.write_block(0x000, words)  # consecutive addresses, so any duplicate or gap would show
+    assert t.nak_retries == 1
+    assert t.read_block(0x000, 520).tolist() == words
+    st = t.bridge_status()
+    assert st["frames_rejected"] == 1 and st["last_reject"] == "BAD_CRC"
+
+
+def test_retries_are_bounded() -> None:
+    class AlwaysCorrupt(CorruptingPort):
+        def write(self, data: bytes) -> int:
+            data = bytearray(data)
+            data[-1] ^= 1
+            return self.port.write(bytes(data))
+
+    t = SerialTransport(AlwaysCorrupt(mem_port(), 0, 0), retries=2)
+    with pytest.raises(DeviceError, match="rejected 3 times"):
+        t.read32(0)
+
+
+def test_device_probe_over_serial_against_the_simulated_soc() -> None:
+    """The Python driver opens the real SoC gateware through bridge + serial transport: ID, version, CAPS."""
+    port = SimulatedSerialPort(SoCTarget(taps=3, max_width=16, max_height=12), divisor=4, timeout=0.002)
+    dev = Device.open(SerialTransport(port))
+    assert (dev.info.max_width, dev.info.max_height, dev.info.taps) == (16, 12, 3)
+
+
+@pytest.mark.slow
+def test_frame_over_serial_is_bit_exact() -> None:
+    """A whole (small) frame: configure, push pixels in WRITE_FIXED bursts, poll, read the windows."""
+    port = SimulatedSerialPort(SoCTarget(taps=3, max_width=16, max_height=12), divisor=4, timeout=0.002)
+    dev = Device.open(SerialTransport(port))
+    cfg = dev.configure(threshold=40, sigma=0.8, taps=3, min_weight=1)
+    rng = np.random.default_rng(3)
+    frame = rng.integers(0, 60, size=(10, 14, 3), dtype=np.uint8)
+    frame[4, :, 0] = 250  # a bright red line on row 4
+    frame[:, 9, 0] = 230  # and a vertical one in column 9
+    got = dev.process(frame)
+    want = model.process(frame, cfg)
+    assert np.array_equal(got.columns, want.columns) and np.array_equal(got.rows, want.rows)
