@@ -105,3 +105,42 @@ def firmware(session: nox.Session) -> None:
     print(f"{total - failed - skipped} passed, {failed + skipped} failed", flush=True)
     if failed or skipped:
         session.error(f"{failed} firmware checks failed, {skipped} skipped (a skip counts as a failure here)")
+
+
+def _board_build(session: nox.Session, board: str, out: str) -> dict:
+    import json
+    import subprocess
+
+    cmd = ["plazer", "build", "--board", board, "--json", "--out", out, *session.posargs]
+    session.log(" ".join(cmd))
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    session.log(p.stderr.strip()[-3000:])
+    try:
+        result = json.loads(p.stdout)
+    except ValueError:
+        session.error(f"plazer build printed no JSON (exit {p.returncode}):\n{p.stdout[-2000:]}")
+    session.log(json.dumps({k: v for k, v in result.items() if k not in ("files", "lint_command")}, indent=1))
+    if p.returncode != 0:
+        session.error(f"plazer build --board {board} failed (exit {p.returncode})")
+    return result
+
+
+@nox.session(**PY)
+def bitstream(session: nox.Session) -> None:
+    """ULX3S-85F bitstream with the YoWASP tools (K=15 at 150 MHz); fails unless timing is met and the .bit
+    exists.  Products in build/ulx3s-85f."""
+    from pathlib import Path
+
+    r = _board_build(session, "ulx3s-85f", "build/ulx3s-85f")
+    if not (r.get("timing_met") and r.get("bitstream") and Path(r["bitstream"]).stat().st_size > 0):
+        session.error("no timing-clean bitstream")
+
+
+@nox.session(**PY)
+def de1soc(session: nox.Session) -> None:
+    """DE1-SoC Quartus project (do_build=False) + DT overlay, Verilator lint of the generated Verilog, and the
+    board tests marked slow (full-design lint, a whole frame over the simulated serial link)."""
+    r = _board_build(session, "de1-soc", "build/de1-soc")
+    if not r.get("lint_ok"):
+        session.error("Verilator lint failed")
+    session.run("python", "-m", "pytest", "-p", "no:cacheprovider", "-m", "slow", "tests/boards")

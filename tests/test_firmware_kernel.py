@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import re
 import subprocess
+from pathlib import Path
 
 import pytest
 from test_firmware import BUILD, FW, cases_and_expected, need, run_sigma_table
 
 pytestmark = pytest.mark.slow
+STAMP = Path("/opt/plazer-toolchain/.complete-v4")
 
 
 def make_out(*targets: str, timeout: float = 900) -> str:
@@ -81,3 +83,45 @@ def test_emulated_arm_linux_insmod_ioctls_rmmod() -> None:
     for phase in ("timeout", "data", "unbind"):
         assert re.search(rf"^plazer_test {phase}: \d+ passed, 0 failed$", log, re.M), phase
     assert "no per-open leak" in log and "rmmod unbind" in log
+
+
+def _board_dtb(tmp_path: Path, board: str) -> tuple[str, Path]:
+    env = dict(line.split("=", 1) for line in STAMP.read_text().split())
+    pre = subprocess.run(["cpp", "-nostdinc", "-undef", "-x", "assembler-with-cpp", "-D__DTS__",
+                          f"-I{env['KERNEL_DTS']}", f"-I{FW / 'dt'}", f"-I{env['KERNEL_DT_INCLUDE']}", board],
+                         capture_output=True, text=True, check=True).stdout
+    out = tmp_path / (Path(board).stem + ".dtb")
+    r = subprocess.run(["dtc", "-I", "dts", "-O", "dtb", "-o", str(out), "-"], input=pre, capture_output=True,
+                       text=True)
+    assert r.returncode == 0, r.stderr
+    return r.stderr, out
+
+
+def _fdtget(*args: str) -> list[str]:
+    return subprocess.run(["fdtget", *args], capture_output=True, text=True, check=True).stdout.split()
+
+
+@pytest.mark.parametrize("board", ["de1soc", "de0_nano_soc"])
+def test_cyclone5_dt_fragment_compiles(tmp_path: Path, board: str) -> None:
+    """The DE1-SoC DT (ours: Linux 6.1 has none) and, as a cross-check, Debian's DE0-Nano-SoC DT with the
+    PLazeR fragment compile without a dtc warning (the DE0-Nano-SoC: none beyond its own) and yield the node
+    the driver binds to, at the lightweight bridge's 0xFF200000, IRQ on GIC SPI 40."""
+    need("dtc", "cpp", "fdtget")
+    env = dict(line.split("=", 1) for line in STAMP.read_text().split())
+    if board == "de1soc":
+        warnings, dtb = _board_dtb(tmp_path, str(FW / "dt" / "socfpga_cyclone5_de1soc-plazer.dts"))
+        # Debian's socfpga.dtsi has warnings of its own; none may come from our files or nodes
+        ours = [w for w in warnings.splitlines() if not w.startswith(env["KERNEL_DTS"] + "/socfpga.dtsi:")]
+        assert not ours, ours
+    else:
+        upstream = f"{env['KERNEL_DTS']}/socfpga_cyclone5_de0_nano_soc.dts"
+        base, _ = _board_dtb(tmp_path, upstream)
+        src = tmp_path / "de0.dts"
+        src.write_text(f'#include "{upstream}"\n#include "socfpga_cyclone5-plazer.dtsi"\n')
+        warnings, dtb = _board_dtb(tmp_path, str(src))
+        assert warnings == base, warnings
+    node = "/soc/bridge@ff200000/plazer@0"
+    assert _fdtget(str(dtb), node, "compatible") == ["plazer,laser-line-1.0"]
+    assert _fdtget(str(dtb), "-tx", "/soc/bridge@ff200000", "ranges") == ["0", "ff200000", "200000"]
+    assert _fdtget(str(dtb), "-tx", node, "reg") == ["0", "2000"]
+    assert _fdtget(str(dtb), "-tx", node, "interrupts") == ["0", "28", "4"]  # GIC SPI 40, level high

@@ -11,7 +11,7 @@
 set -eu
 
 PREFIX=${PLAZER_TOOLCHAIN:-/opt/plazer-toolchain}
-STAMP="$PREFIX/.complete-v3"
+STAMP="$PREFIX/.complete-v4"
 
 APT_PACKAGES="build-essential bc kmod cpio device-tree-compiler gcc-arm-linux-gnueabihf libc6-dev-armhf-cross
 qemu-user-static qemu-system-arm busybox-static sparse cppcheck clang-tidy linux-headers-amd64 xz-utils"
@@ -86,15 +86,17 @@ HDR="$PREFIX/root/usr/src/linux-headers-$ABI-armmp"
 ln -sfn "$KB/scripts" "$HDR/scripts"
 ln -sfn "/usr/lib/linux-kbuild-$KVER/tools" "$HDR/tools"
 
-# checkpatch.pl: from the source tarball's scripts/ (only three files of it are needed).
+# checkpatch.pl and the DE1-SoC device tree (to compile the PLazeR node into the real board DT): from the
+# source tarball, of which only these few files are kept.
 CP="$PREFIX/checkpatch"
-if [ ! -x "$CP/scripts/checkpatch.pl" ]; then
+if [ ! -x "$CP/scripts/checkpatch.pl" ] || [ ! -f "$CP/arch/arm/boot/dts/socfpga_cyclone5_de1soc.dts" ]; then
     ls linux-source-"$KVER"_*.deb >/dev/null 2>&1 || apt-get download -q "linux-source-$KVER"
     mkdir -p "$CP/src"
     dpkg-deb --fsys-tarfile linux-source-"$KVER"_*.deb | tar -x -C "$CP/src" --wildcards '*.tar.xz'
     tar -xJf "$CP"/src/usr/src/linux-source-"$KVER".tar.xz -C "$CP" --strip-components=1 \
         "linux-source-$KVER/scripts/checkpatch.pl" "linux-source-$KVER/scripts/spelling.txt" \
-        "linux-source-$KVER/scripts/const_structs.checkpatch"
+        "linux-source-$KVER/scripts/const_structs.checkpatch" \
+        --wildcards "linux-source-$KVER/arch/arm/boot/dts/socfpga*" "linux-source-$KVER/include/dt-bindings"
     rm -rf "$CP/src" linux-source-"$KVER"_*.deb
 fi
 
@@ -107,6 +109,8 @@ fi
     echo "ARMMP_MODULES=$PREFIX/root/lib/modules/$ABI-armmp"
     echo "BUSYBOX_ARMHF=$PREFIX/root/bin/busybox"
     echo "CHECKPATCH=$CP/scripts/checkpatch.pl"
+    echo "KERNEL_DTS=$CP/arch/arm/boot/dts"
+    echo "KERNEL_DT_INCLUDE=$CP/include"
 } > "$STAMP.tmp"
 mv "$STAMP.tmp" "$STAMP"
 cat "$STAMP"

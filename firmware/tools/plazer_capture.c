@@ -123,7 +123,7 @@ int main(int argc, char **argv)
 	struct plazer_config cfg;
 	struct image_src src;
 	struct frame_stats fs;
-	struct timespec t0, t1;
+	struct timespec t0, t1, c0, c1;
 	FILE *out = stdout;
 	unsigned int fno = 0;
 	int status = 0;
@@ -274,7 +274,9 @@ int main(int argc, char **argv)
 				}
 			}
 			clock_gettime(CLOCK_MONOTONIC, &t0);
+			clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c0);
 			e = transport_process(&t, frame, cols, rows, timeout_ms, &fs, err, sizeof(err));
+			clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &c1);
 			clock_gettime(CLOCK_MONOTONIC, &t1);
 			if (e) {
 				fprintf(stderr, "plazer-capture: %s frame %u: %s\n", a, fno, err);
@@ -285,9 +287,9 @@ int main(int argc, char **argv)
 			if (!columns_only)
 				print_positions(out, fno, a, "row", rows, h);
 			if (stats)
-				fprintf(stderr, "stats frame=%u width=%u height=%u wall_s=%.6f device_cycles=%u "
-					"sim_cycles=%llu frame_count=%u\n", fno, (unsigned int)w, (unsigned int)h,
-					elapsed_s(&t0, &t1), (unsigned int)fs.cycles,
+				fprintf(stderr, "stats frame=%u width=%u height=%u wall_s=%.6f cpu_s=%.6f "
+					"device_cycles=%u sim_cycles=%llu frame_count=%u\n", fno, (unsigned int)w,
+					(unsigned int)h, elapsed_s(&t0, &t1), elapsed_s(&c0, &c1), (unsigned int)fs.cycles,
 					(unsigned long long)fs.sim_cycles, (unsigned int)fs.frame_count);
 			fno++;
 		}
