@@ -51,11 +51,12 @@ def overlay(
         band[:b], band[-b:], band[:, :b], band[:, -b:] = True, True, True, True
         img[band] = (img[band] * 0.4 + np.array(GREY) * 0.6).astype(np.uint8)
     r = max(1, scale // 2)
-    for arr, colour, rad in ((truth_rows, CYAN, r), (reflection_rows, MAGENTA, r), (rows, GREEN, r)):
+    # The reflection's truth is marked every 4th column only, so the second line itself stays visible.
+    for arr, colour, rad, step in ((truth_rows, CYAN, r, 1), (reflection_rows, MAGENTA, r, 4), (rows, GREEN, r, 1)):
         if arr is None:
             continue
         arr = np.asarray(arr, dtype=np.float64)
-        for c in np.nonzero(np.isfinite(arr))[0]:
+        for c in np.nonzero(np.isfinite(arr))[0][::step]:
             cv2.circle(img, _pt(float(c), float(arr[c]), scale), rad * _ONE // 2 + _ONE // 2, colour, -1,
                        cv2.LINE_AA, _SHIFT)
     y = 22
