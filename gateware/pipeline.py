@@ -16,12 +16,13 @@ from __future__ import annotations
 
 from amaranth.hdl import Cat, Module, Signal
 from amaranth.lib import data, fifo, stream, wiring
-from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
 from .layouts import INDEX_BITS, Axis, ConfigLayout, ErrorLayout, PixelLayout, ResultLayout, height_bits, width_bits
+from .stages._bram import BlockRAM
+from .stages._common import delay
 from .stages.column_centroid import ColumnCentroid
 from .stages.divider import Divider
 from .stages.framer import Framer
@@ -174,14 +175,13 @@ class LaserLinePipeline(wiring.Component):
         # Result banks: {bank, index} addresses; two banks of columns and two of rows.
         cbits = max(1, (self.max_width - 1).bit_length())
         rbits = max(1, (self.max_height - 1).bit_length())
-        m.submodules.col_results = col_mem = Memory(shape=spec.POS_BITS, depth=2 << cbits, init=[])
-        m.submodules.row_results = row_mem = Memory(shape=spec.POS_BITS, depth=2 << rbits, init=[])
+        m.submodules.col_results = col_mem = BlockRAM(spec.POS_BITS, 2 << cbits, "col_results")
+        m.submodules.row_results = row_mem = BlockRAM(spec.POS_BITS, 2 << rbits, "row_results")
         for mem, div, bits in ((col_mem, cd, cbits), (row_mem, rd, rbits)):
-            wr = mem.write_port()
             m.d.comb += [
-                wr.addr.eq(Cat(div.o.payload.index[:bits], div.o.payload.tag)),
-                wr.data.eq(div.o.payload.pos),
-                wr.en.eq(div.o.valid),
+                mem.waddr.eq(Cat(div.o.payload.index[:bits], div.o.payload.tag)),
+                mem.wdata.eq(div.o.payload.pos),
+                mem.we.eq(div.o.valid),
             ]
 
         # Per-bank frame size, recorded as the frame's last token leaves the framer.
@@ -193,12 +193,7 @@ class LaserLinePipeline(wiring.Component):
                     m.d.sync += [dims_w[b].eq(fc.width), dims_h[b].eq(fc.height)]
 
         # Commit: a fixed delay after the frame's last token every result of that frame is in its bank.
-        commits = [fr.o.valid & t.eof]
-        for k in range(self.commit_delay):
-            s = Signal(name=f"commit_d{k + 1}")
-            m.d.sync += s.eq(commits[-1])
-            commits.append(s)
-        commit = commits[-1]
+        commit = delay(m, fr.o.valid & t.eof, self.commit_delay, "commit")
 
         # Read-out: committed banks in order (they alternate), columns then rows, through a small FIFO so
         # the 1-clock RAM read latency never loses a beat under backpressure.
@@ -207,31 +202,29 @@ class LaserLinePipeline(wiring.Component):
         phase = Signal()  # 0: columns, 1: rows
         idx = Signal(INDEX_BITS)
         m.submodules.out_fifo = ofifo = fifo.SyncFIFO(width=ResultLayout.size, depth=4)
-        crd = col_mem.read_port()
-        rrd = row_mem.read_port()
-        rd_valid = Signal()
-        rd_meta = Signal(ResultLayout)
+        rd_valid = Signal(2)  # reads in flight: block RAM read latency 2
+        rd_meta = Signal(data.ArrayLayout(ResultLayout, 2))
         cur_w = Signal.like(dims_w[0])
         cur_h = Signal.like(dims_h[0])
         m.d.comb += [
             cur_w.eq(Mux_(sbank, dims_w[1], dims_w[0])),
             cur_h.eq(Mux_(sbank, dims_h[1], dims_h[0])),
-            crd.addr.eq(Cat(idx[:cbits], sbank)),
-            rrd.addr.eq(Cat(idx[:rbits], sbank)),
+            col_mem.raddr.eq(Cat(idx[:cbits], sbank)),
+            row_mem.raddr.eq(Cat(idx[:rbits], sbank)),
         ]
         issue = Signal()
         end_of_phase = Signal()
         m.d.comb += [
-            issue.eq((committed != 0) & (ofifo.level + rd_valid < ofifo.depth)),
+            issue.eq((committed != 0) & (ofifo.level + rd_valid[0] + rd_valid[1] < ofifo.depth)),
             end_of_phase.eq(idx == Mux_(phase, cur_h, cur_w) - 1),
         ]
         release = Signal()
-        m.d.sync += rd_valid.eq(issue)
+        m.d.sync += [rd_valid.eq(Cat(issue, rd_valid[0])), rd_meta[1].eq(rd_meta[0])]
         with m.If(issue):
             m.d.sync += [
-                rd_meta.axis.eq(Mux_(phase, Axis.ROW, Axis.COLUMN)),
-                rd_meta.index.eq(idx),
-                rd_meta.last.eq(phase & end_of_phase),
+                rd_meta[0].axis.eq(Mux_(phase, Axis.ROW, Axis.COLUMN)),
+                rd_meta[0].index.eq(idx),
+                rd_meta[0].last.eq(phase & end_of_phase),
             ]
             with m.If(end_of_phase):
                 m.d.sync += [idx.eq(0), phase.eq(~phase)]
@@ -244,9 +237,9 @@ class LaserLinePipeline(wiring.Component):
         m.d.comb += fr.release.eq(release)
         out_word = Signal(ResultLayout)
         m.d.comb += [
-            out_word.eq(rd_meta),
-            out_word.pos.eq(Mux_(rd_meta.axis, rrd.data, crd.data)),
-            ofifo.w_en.eq(rd_valid),
+            out_word.eq(rd_meta[1]),
+            out_word.pos.eq(Mux_(rd_meta[1].axis, row_mem.rdata, col_mem.rdata)),
+            ofifo.w_en.eq(rd_valid[1]),
             ofifo.w_data.eq(out_word),
             self.o.valid.eq(ofifo.r_rdy),
             self.o.payload.eq(ofifo.r_data),
@@ -260,7 +253,7 @@ class LaserLinePipeline(wiring.Component):
         with m.Elif(inflight != 0):
             m.d.sync += inflight.eq(inflight - 1)
         m.d.comb += self.busy.eq(
-            fr.open | (fr.pending != 0) | (inflight != 0) | (committed != 0) | ofifo.r_rdy | rd_valid
+            fr.open | (fr.pending != 0) | (inflight != 0) | (committed != 0) | ofifo.r_rdy | rd_valid.any()
         )
         return m
 

@@ -6,47 +6,61 @@ a bubble in the input is a bubble in the output and no stage ever needs to stall
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, Shape, Signal, Value, unsigned
+from amaranth.hdl import Cat, Module, Mux, Shape, Signal, Value, unsigned
+from amaranth.lib import data
 
 
 def delay(m: Module, sig: Value, n: int, name: str) -> Value:
-    """``sig`` delayed by ``n`` clocks (a plain shift register; ``n == 0`` returns ``sig``)."""
-    cur = sig
-    for k in range(n):
-        nxt = Signal(sig.shape(), name=f"{name}_d{k + 1}")
-        m.d.sync += nxt.eq(cur)
-        cur = nxt
-    return cur
+    """``sig`` delayed by ``n`` clocks (``n == 0`` returns ``sig``)."""
+    return delay_line(m, sig, n, name)[-1]
 
 
 def delay_line(m: Module, sig: Value, n: int, name: str) -> list[Value]:
-    """``[sig, sig delayed 1, ..., sig delayed n]``."""
-    out = [sig]
-    for k in range(n):
-        nxt = Signal(sig.shape(), name=f"{name}_d{k + 1}")
-        m.d.sync += nxt.eq(out[-1])
-        out.append(nxt)
-    return out
+    """``[sig, sig delayed 1, ..., sig delayed n]``.
+
+    The levels are slices of one wide shift register rather than ``n`` signals: the same flip-flops in
+    hardware, but Amaranth's simulator updates one signal per clock instead of ``n``, which is most of the
+    difference between a full frame in one minute and in three.
+    """
+    if n == 0:
+        return [sig]
+    layout = sig.shape() if isinstance(sig, data.View) else None
+    raw = sig.as_value() if isinstance(sig, data.View) else sig
+    w = len(raw)
+    if w == 0:
+        return [sig] * (n + 1)
+    sr = Signal(w * n, name=f"{name}_sr")
+    m.d.sync += sr.eq(Cat(raw, sr[: w * (n - 1)]) if n > 1 else raw)
+    levels = [sr[w * k : w * (k + 1)] for k in range(n)]
+    if layout is not None:
+        levels = [data.View(layout, v) for v in levels]
+    return [sig, *levels]
 
 
-def adder_tree(m: Module, terms: list[Value], name: str, width: int) -> tuple[Signal, int]:
+def adder_tree(m: Module, terms: list[Value], name: str, width: int) -> tuple[Value, int]:
     """Registered binary adder tree: one register per level, so no path holds more than one adder.
 
     Returns the sum and its latency in clocks (``ceil(log2(len(terms)))``, at least 1: a single term is
-    still registered once so every caller sees a registered result).
+    still registered once so every caller sees a registered result).  All nodes live in one signal (an
+    array), which is the same hardware and far fewer signals for the simulator to update.
     """
+    sizes = []
+    n = len(terms)
+    while n > 1 or not sizes:
+        n = (n + 1) // 2
+        sizes.append(n)
+    nodes = Signal(data.ArrayLayout(width, sum(sizes)), name=f"{name}_tree")
     level = list(terms)
-    lat = 0
-    while len(level) > 1 or lat == 0:
+    base = 0
+    for size in sizes:
         nxt = []
-        for k in range(0, len(level), 2):
-            s = Signal(width, name=f"{name}_l{lat}_{k // 2}")
-            pair = level[k : k + 2]
-            m.d.sync += s.eq(pair[0] + pair[1] if len(pair) == 2 else pair[0])
-            nxt.append(s)
+        for k in range(size):
+            pair = level[2 * k : 2 * k + 2]
+            m.d.sync += nodes[base + k].eq(pair[0] + pair[1] if len(pair) == 2 else pair[0])
+            nxt.append(nodes[base + k])
         level = nxt
-        lat += 1
-    return level[0], lat
+        base += size
+    return level[0], len(sizes)
 
 
 def lut_product_terms(a: Value, b: Value) -> list[Value]:
@@ -62,10 +76,10 @@ def lut_product_terms(a: Value, b: Value) -> list[Value]:
 class Latch:
     """Per-frame copies of a configuration value for the pipeline levels that use it.
 
-    A stage samples its config when the start-of-frame token enters (``level 1`` copy, used one level after
-    the input register); deeper levels take a chained copy when the start-of-frame token passes the level
-    before them.  So tokens of the previous frame still inside the stage keep using the previous frame's
-    values, and the config port only has to be valid in the cycle the start-of-frame token enters.
+    The copy for level ``k`` is loaded from the config port when the start-of-frame token is at level
+    ``k - 1``, so tokens of the previous frame still deeper in the stage keep the previous frame's values.
+    Contract: the config port holds the frame's value from the cycle its start-of-frame token enters the
+    stage until that token has left it (the pipeline's framer holds its frame config long enough).
     """
 
     def __init__(self, m: Module, config: Value, valid: list[Value], first: list[Value], name: str):
@@ -76,10 +90,9 @@ class Latch:
         """The copy valid for the token at ``level`` (``level >= 1``)."""
         assert level >= 1
         if level not in self._copies:
-            src = self._cfg if level == 1 else self.at(level - 1)
             reg = Signal(self._cfg.shape(), name=f"{self._name}_cfg{level}")
             with self._m.If(self._valid[level - 1] & self._first[level - 1]):
-                self._m.d.sync += reg.eq(src)
+                self._m.d.sync += reg.eq(self._cfg)
             self._copies[level] = reg
         return self._copies[level]
 

@@ -4,6 +4,7 @@ registered adder tree, round-half-up normalisation shift and clamp (``docs/fixed
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal, Value
+from amaranth.lib import data
 
 from plazer import spec
 
@@ -29,19 +30,15 @@ def symmetric_fir(
     taps = len(window)
     h = taps // 2
     # Level base -> base+1: pre-add the mirror taps (9 bits), so h+1 multipliers do the work of taps.
-    pre = []
+    pre = Signal(data.ArrayLayout(spec.PIXEL_BITS + 1, h + 1), name=f"{name}_pre")
     for d in range(h + 1):
-        p = Signal(spec.PIXEL_BITS + 1, name=f"{name}_pre{d}")
-        m.d.sync += p.eq(window[h] if d == 0 else window[h - d] + window[h + d])
-        pre.append(p)
+        m.d.sync += pre[d].eq(window[h] if d == 0 else window[h - d] + window[h + d])
     # base+1 -> base+2: one multiplier per distance (a MULT18X18D each), output registered.
     cfg = latch.at(base + 1)
-    prods = []
+    prods = Signal(data.ArrayLayout(spec.PIXEL_BITS + 1 + spec.COEF_BITS, h + 1), name=f"{name}_prod")
     for d in range(h + 1):
-        pr = Signal(spec.PIXEL_BITS + 1 + spec.COEF_BITS, name=f"{name}_prod{d}")
-        m.d.sync += pr.eq(pre[d] * cfg.coef[d])
-        prods.append(pr)
-    acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
+        m.d.sync += prods[d].eq(pre[d] * cfg.coef[d])
+    acc, tree = adder_tree(m, [prods[d] for d in range(h + 1)], f"{name}_sum", ACC_BITS)
     lvl = base + 2 + tree
     # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
     shift = latch.at(lvl).shift

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from amaranth.hdl import Module, ShapeLike, Signal
-from amaranth.lib import stream, wiring
-from amaranth.lib.memory import Memory
+from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
 from ..layouts import height_bits
+from ._bram import BlockRAM
 from ._centroid import centroid_config_layout, centroid_in_layout, finals_output, pick, state_layout, update
 from ._common import Latch, adder_tree, delay_line, lut_product_terms
 from .divider import DivisionLayout
@@ -66,13 +66,9 @@ class ColumnCentroid(wiring.Component):
         wi5 = Signal.like(wi, name="cc_wi5")
         m.d.sync += wi5.eq(wi)
 
-        mem = Memory(shape=self.state, depth=self.max_width, init=[])
-        m.submodules.state_ram = mem
-        rd = mem.read_port()
-        wr = mem.write_port()
-        m.d.comb += rd.addr.eq(tok[self.READ_LEVEL].line)
-        old = Signal(self.state, name="cc_old")
-        m.d.sync += old.eq(rd.data)  # level 5: RAM output registered in fabric
+        m.submodules.state_ram = ram = BlockRAM(self.state.size, self.max_width, "cc_state")
+        m.d.comb += ram.raddr.eq(tok[self.READ_LEVEL].line)
+        old = data.View(self.state, ram.rdata)  # level 5: the block RAM's output register
 
         t5 = tok[5]
         strongest = latch.at(5).segment_mode == spec.SegmentMode.STRONGEST
@@ -80,7 +76,7 @@ class ColumnCentroid(wiring.Component):
         new = Signal(self.state, name="cc_new")  # level 6
         m.d.sync += [getattr(new, k).eq(v) for k, v in nxt.items()]
         t6 = tok[6]
-        m.d.comb += [wr.addr.eq(t6.line), wr.data.eq(new), wr.en.eq(valid[6] & t6.interior)]
+        m.d.comb += [ram.waddr.eq(t6.line), ram.wdata.eq(new), ram.we.eq(valid[6] & t6.interior)]
 
         s0, s1 = pick(new)
         f_s0 = Signal(spec.S0_COL_BITS, name="cc_f_s0")  # level 7

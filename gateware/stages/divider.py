@@ -52,6 +52,13 @@ class Divider(wiring.Component):
         n = self.STAGES
         valid = delay_line(m, self.i.valid, self.LATENCY, "div_valid")
         den = delay_line(m, self.i.payload.den, n, "div_den")
+        # The divider works only a few hundred clocks per frame: holding its registers while it is empty costs
+        # one clock enable in hardware and saves most of its simulation time.
+        active = Signal(name="div_active")
+        m.d.comb += active.eq(Cat(*valid[: self.LATENCY]).any())
+        sync = []
+        rems = Signal(data.ArrayLayout(NUM_BITS, n), name="div_rem")
+        quots = Signal(data.ArrayLayout(n, n), name="div_q")
         rem = self.i.payload.num
         quot = Signal(0)
         for k, bit in enumerate(range(n - 1, -1, -1)):
@@ -59,16 +66,18 @@ class Divider(wiring.Component):
             hi = rem[bit : bit + DEN_BITS + 1]
             diff = hi - den[k]
             ge = ~diff[-1]
-            nrem = Signal(NUM_BITS, name=f"div_rem{k}")
-            nq = Signal(k + 1, name=f"div_q{k}")
-            m.d.sync += [
+            nrem = rems[k]
+            nq = quots[k][: k + 1]
+            sync += [
                 nrem.eq(Mux(ge, Cat(rem[:bit], diff[: DEN_BITS + 1]), rem)),
                 nq.eq(Cat(ge, quot)),
             ]
             rem, quot = nrem, nq
         nr = delay(m, self.i.payload.no_return, n, "div_nr")
         pos = Signal(spec.POS_BITS, name="div_pos")
-        m.d.sync += pos.eq(Mux(nr, spec.POS_NO_RETURN, quot))
+        sync.append(pos.eq(Mux(nr, spec.POS_NO_RETURN, quot)))
+        with m.If(active):
+            m.d.sync += sync
         m.d.comb += [
             self.o.valid.eq(valid[self.LATENCY]),
             self.o.payload.pos.eq(pos),

@@ -44,7 +44,8 @@ class HorizontalBlur(wiring.Component):
         lat = self.latency
         valid = delay_line(m, self.i.valid, lat, "hb_valid")
         first = delay_line(m, self.i.payload.first, lat, "hb_first")
-        window = [Signal(spec.INTENSITY_BITS, name=f"hb_tap{i}") for i in range(self.taps)]
+        taps = Signal(data.ArrayLayout(spec.INTENSITY_BITS, self.taps), name="hb_taps")
+        window = [taps[i] for i in range(self.taps)]
         with m.If(self.i.valid):
             m.d.sync += window[0].eq(self.i.payload.value)
             m.d.sync += [window[i].eq(window[i - 1]) for i in range(1, self.taps)]

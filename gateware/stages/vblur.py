@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, ShapeLike, Signal
+from amaranth.hdl import Cat, Module, ShapeLike
 from amaranth.lib import data, stream, wiring
-from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
 from ..layouts import width_bits
+from ._bram import BlockRAM
 from ._common import Latch, delay, delay_line
 from ._fir import fir_latency, symmetric_fir
 
@@ -41,7 +41,7 @@ class VerticalBlur(wiring.Component):
     Latency :attr:`latency`; DSP: ``taps // 2 + 1``.
     """
 
-    RAM_LATENCY = 2  # synchronous read + fabric output register
+    RAM_LATENCY = BlockRAM.READ_LATENCY  # address register + the block RAM's output register
 
     def __init__(self, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH, tag_shape: ShapeLike = 1):
         assert taps % 2 == 1 and spec.MIN_TAPS <= taps <= spec.MAX_TAPS
@@ -67,25 +67,20 @@ class VerticalBlur(wiring.Component):
         first = delay_line(m, self.i.payload.first, lat, "vb_first")
         value = delay_line(m, self.i.payload.value, self.RAM_LATENCY, "vb_px")
         col = delay_line(m, self.i.payload.col, self.RAM_LATENCY, "vb_col")
-        lines: list = []  # lines[j] = pixel j+1 rows above, at level RAM_LATENCY
-        new_words = []
-        for j in range((k - 1) // 2):
-            mem = Memory(shape=2 * spec.INTENSITY_BITS, depth=self.max_width, init=[])
-            m.submodules[f"line_ram{j}"] = mem
-            rd = mem.read_port()
-            wr = mem.write_port()
-            q = Signal(2 * spec.INTENSITY_BITS, name=f"vb_q{j}")
-            m.d.comb += rd.addr.eq(self.i.payload.col)
-            m.d.sync += q.eq(rd.data)
-            lines += [q[:8], q[8:]]
-            new_words.append((wr, j))
+        # One RAM word holds the column's K-1 previous pixels: in hardware it splits into (K-1)/2 DP16KD of
+        # 1024x18, two lines each; for the simulator it is one memory instead of seven.
+        nlines = k - 1
+        m.submodules.line_ram = ram = BlockRAM(nlines * spec.INTENSITY_BITS, self.max_width, "vb_line")
+        assert ram.READ_LATENCY == self.RAM_LATENCY
+        q = ram.rdata  # level RAM_LATENCY: the block RAM's output register
+        m.d.comb += ram.raddr.eq(self.i.payload.col)
+        lines = [q[8 * j : 8 * j + 8] for j in range(nlines)]  # lines[j] = pixel j+1 rows above
         window_new = [value[self.RAM_LATENCY]] + lines  # window_new[i] = pixel i rows above the newest
-        for wr, j in new_words:
-            m.d.comb += [
-                wr.addr.eq(col[self.RAM_LATENCY]),
-                wr.en.eq(valid[self.RAM_LATENCY]),
-                wr.data.eq(Cat(window_new[2 * j], window_new[2 * j + 1])),
-            ]
+        m.d.comb += [
+            ram.waddr.eq(col[self.RAM_LATENCY]),
+            ram.we.eq(valid[self.RAM_LATENCY]),
+            ram.wdata.eq(Cat(*window_new[:nlines])),
+        ]
         latch = Latch(m, self.config, valid, first, "vb")
         out = symmetric_fir(m, window_new, self.RAM_LATENCY, latch, "vb")
         m.d.comb += [

@@ -1,0 +1,218 @@
+"""A full frame through the pipeline in Amaranth's simulator, fast: pixels come from inside the design.
+
+A per-pixel Python testbench costs more simulator time than the pipeline itself, so :class:`FrameHarness`
+holds the frame in a ROM and streams it with its own counters (1 pixel per clock, honouring ``i.ready``),
+and results land in a :class:`~plazer.gateware.results.ResultsBuffer`.  Python only wakes up every few
+thousand clocks for the progress bar, then reads the results through the buffer's host ports.
+
+``python -m plazer.gateware.fullframe [--taps K] [--seed N]`` (the ``fullframe`` nox session) prints one
+JSON line: bit_exact, cycles, pixels, latency, wall_s, frame ("demo" or "synthetic").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+from amaranth.hdl import Module, Signal
+from amaranth.lib import wiring
+from amaranth.lib.memory import Memory
+from amaranth.lib.wiring import Out
+from amaranth.sim import Simulator
+
+from plazer import model, spec
+
+from .layouts import ConfigLayout
+from .pipeline import LaserLinePipeline
+from .results import ResultsBuffer
+from .simulate import config_value
+
+__all__ = ["FrameHarness", "run_fullframe", "demo_frame", "main"]
+
+PERIOD = 1e-8
+
+
+class FrameHarness(wiring.Component):
+    """ROM-fed pipeline + results buffer, with the cycle stamps of the first pixel and the last result."""
+
+    def __init__(self, frame: np.ndarray, cfg: model.Config, taps: int):
+        self.frame, self.cfg, self.taps = frame, cfg, taps
+        h, w = frame.shape[:2]
+        self.pipeline = LaserLinePipeline(taps=taps, max_width=max(w, 8), max_height=max(h, 8))
+        self.results = ResultsBuffer(max(w, 8), max(h, 8))
+        super().__init__(
+            {
+                "done": Out(1),
+                "cycle": Out(32),
+                "first_in": Out(32),
+                "last_out": Out(32),
+                "pixels_in": Out(32),
+            }
+        )
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        h, w = self.frame.shape[:2]
+        n = h * w
+        m.submodules.pipeline = p = self.pipeline
+        m.submodules.results = rb = self.results
+        flat = self.frame.reshape(-1, 3).astype(np.uint32)
+        words = (flat[:, 0] | (flat[:, 1] << 8) | (flat[:, 2] << 16)).tolist()
+        m.submodules.rom = rom = Memory(shape=24, depth=n, init=words)
+        rd = rom.read_port()
+        layout = ConfigLayout(self.taps, p.max_width, p.max_height)
+        m.d.comb += p.config.eq(layout.const(config_value(self.cfg, w, h, self.taps)))
+
+        idx = Signal(range(n + 1))
+        col = Signal(range(w))
+        fire = p.i.valid & p.i.ready
+        nxt = Signal.like(idx)
+        m.d.comb += [
+            nxt.eq(idx + fire),
+            rd.addr.eq(nxt),  # sync read: next clock's data is pixel `nxt`, i.e. the new `idx`
+            p.i.valid.eq(idx < n),
+            p.i.payload.r.eq(rd.data[0:8]),
+            p.i.payload.g.eq(rd.data[8:16]),
+            p.i.payload.b.eq(rd.data[16:24]),
+            p.i.payload.first.eq(idx == 0),
+            p.i.payload.last.eq(col == w - 1),
+        ]
+        m.d.sync += idx.eq(nxt)
+        with m.If(fire):
+            m.d.sync += col.eq(0 if w == 1 else (col + 1) % w)
+            with m.If(col == w - 1):
+                m.d.sync += col.eq(0)
+            m.d.sync += self.pixels_in.eq(self.pixels_in + 1)
+            with m.If(idx == 0):
+                m.d.sync += self.first_in.eq(self.cycle)
+
+        wiring.connect(m, p.o, rb.i)
+        m.d.sync += self.cycle.eq(self.cycle + 1)
+        with m.If(rb.done):
+            m.d.sync += self.done.eq(1)
+        with m.If(p.o.valid & p.o.ready & p.o.payload.last):
+            m.d.sync += self.last_out.eq(self.cycle)
+        return m
+
+
+def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progress: bool = True) -> dict:
+    """Simulate one frame; returns the positions and the measurements (cycles, latency, wall time)."""
+    h, w = frame.shape[:2]
+    t0 = time.monotonic()
+    top = FrameHarness(frame, cfg, taps)
+    sim = Simulator(top)
+    sim.add_clock(PERIOD)
+    out: dict = {}
+    expect_cycles = h * w + w + h + 200
+
+    async def bench(ctx: object) -> None:
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=h * w, unit="px", unit_scale=True, desc=f"pipeline K={taps}", file=sys.stderr)
+        done_px = 0
+        chunk = min(4096, expect_cycles)
+        while not ctx.get(top.done):
+            await ctx.delay(PERIOD * chunk)
+            if bar is not None:
+                px = ctx.get(top.pixels_in)
+                bar.update(px - done_px)
+                done_px = px
+            if not ctx.get(top.done) and ctx.get(top.cycle) > 4 * expect_cycles + chunk:
+                raise RuntimeError("pipeline did not finish the frame")
+        if bar is not None:
+            bar.close()
+        rb = top.results
+        cols, rows = [], []
+        for axis, addr, data, count in ((0, rb.col_addr, rb.col_data, w), (1, rb.row_addr, rb.row_data, h)):
+            vals = cols if axis == 0 else rows
+            for i in range(count):
+                ctx.set(addr, i)
+                await ctx.tick()
+                vals.append(ctx.get(data))
+        out.update(
+            columns=np.array(cols, dtype=np.uint16),
+            rows=np.array(rows, dtype=np.uint16),
+            cycles=ctx.get(top.last_out) - ctx.get(top.first_in) + 1,
+            columns_reported=ctx.get(rb.columns),
+            rows_reported=ctx.get(rb.rows),
+        )
+
+    t_sim = time.monotonic()
+    sim.add_testbench(bench)
+    sim.run()
+    t1 = time.monotonic()
+    pos = model.Positions(columns=out["columns"], rows=out["rows"])
+    pixels = h * w
+    return {
+        "positions": pos,
+        "cycles": int(out["cycles"]),
+        "pixels": pixels,
+        # cycles beyond one per pixel and one per result: the pipeline's fixed latency
+        "latency": int(out["cycles"]) - pixels - (w + h),
+        "elaborate_s": round(t_sim - t0, 2),
+        "wall_s": round(t1 - t0, 2),
+        "sim_cycles_per_s": round(out["cycles"] / max(t1 - t_sim, 1e-9)),
+        "sizes_ok": out["columns_reported"] == w and out["rows_reported"] == h,
+    }
+
+
+def demo_frame(seed: int = 0) -> tuple[np.ndarray, model.Config, str]:
+    """The demo scene's frame and config if :mod:`plazer.scene` is there, else a synthetic laser-line frame."""
+    try:
+        from plazer import scene
+    except ImportError:
+        scene = None
+    if scene is not None and hasattr(scene, "render_demo"):
+        cfg = scene.demo_config() if hasattr(scene, "demo_config") else model.Config()
+        return scene.render_demo(seed).frame, cfg, "demo"
+    rng = np.random.default_rng(seed)
+    h, w = spec.MAX_HEIGHT, spec.MAX_WIDTH
+    f = rng.integers(0, 60, (h, w, 3), dtype=np.uint8)
+    rows = np.arange(h)[:, None]
+    centre = 240 + 120 * np.sin(np.arange(w) / 90.0)
+    line = 250 * np.exp(-((rows - centre) ** 2) / 4.0) + 110 * np.exp(-((rows - centre + 40) ** 2) / 3.0)
+    f[:, :, 0] = np.clip(f[:, :, 0] + line, 0, 255).astype(np.uint8)
+    return f, model.Config(threshold=80), "synthetic"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plazer.gateware.fullframe", description=__doc__.splitlines()[0])
+    ap.add_argument("--taps", type=int, default=15, help="device taps (the demo kernel is zero-padded to it)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--synthetic", action="store_true", help="use the synthetic frame even if plazer.scene exists")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    if args.synthetic:
+        import plazer
+
+        sys.modules.setdefault("plazer.scene", None)  # type: ignore[arg-type]
+        _ = plazer
+    frame, cfg, kind = demo_frame(args.seed)
+    r = run_fullframe(frame, cfg, args.taps, progress=not args.no_progress)
+    exp = model.process(frame, cfg.padded(args.taps))
+    result = {
+        "bit_exact": bool(r["positions"] == exp),
+        "frame": kind,
+        "taps": args.taps,
+        "width": frame.shape[1],
+        "height": frame.shape[0],
+        "cycles": r["cycles"],
+        "pixels": r["pixels"],
+        "latency": r["latency"],
+        "columns_with_return": int((exp.columns != spec.POS_NO_RETURN).sum()),
+        "sizes_ok": r["sizes_ok"],
+        "elaborate_s": r["elaborate_s"],
+        "sim_cycles_per_s": r["sim_cycles_per_s"],
+        "wall_s": r["wall_s"],
+    }
+    print(json.dumps(result))
+    return 0 if result["bit_exact"] and result["sizes_ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
