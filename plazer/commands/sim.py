@@ -77,6 +77,9 @@ def run(args: argparse.Namespace) -> int:
 
         frame = load_image(args.image)
         source = args.image
+    dt = args.device_taps
+    if not (spec.MIN_TAPS <= dt <= spec.MAX_TAPS and dt % 2):
+        raise ConfigError(f"--device-taps must be odd in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {dt}")
     config = _config(args, args.scene is not None)
     if config.taps > args.device_taps:
         raise ConfigError(f"--taps {config.taps} exceeds --device-taps {args.device_taps}")
