@@ -96,7 +96,8 @@ def verilog_of(taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
 def _rtl_key(params: dict, trace: bool) -> str:
     h = hashlib.sha256()
     srcs = sorted((REPO / "gateware").rglob("*.py")) + [
-        REPO / "plazer" / "spec.py", REPO / "plazer" / "regmap.py", *sorted(HARNESS.glob("*")),
+        REPO / "plazer" / "spec.py", REPO / "plazer" / "regmap.py",
+        HARNESS / "plazer_sim.cpp", HARNESS / "plazer_sim.h",
         REPO / "firmware" / "include" / "plazer_regs.h",
     ]
     for p in srcs:
@@ -185,10 +186,11 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH, max_hei
 
 def build_bare(b: Build) -> Path:
     """The minimal C++ testbench (sim/harness/bench_bare.cpp) linked to the same verilated model."""
-    exe = b.dir / "bench_bare"
+    src = HARNESS / "bench_bare.cpp"
+    exe = b.dir / f"bench_bare-{hashlib.sha256(src.read_bytes()).hexdigest()[:8]}"
     if not exe.exists():
         root = verilator_root()
-        _run(["g++", "-std=c++17", "-O2", *(f"-I{p}" for p in b.include), str(HARNESS / "bench_bare.cpp"),
+        _run(["g++", "-std=c++17", "-O2", *(f"-I{p}" for p in b.include), str(src),
               *b.link_args(), "-o", str(exe)], b.dir, _env(root))
     return exe
 

@@ -67,7 +67,7 @@ int main(int argc, char **argv) {
     const uint32_t depth = access(PLAZER_FIFO_DEPTH_ADDR, 0, 0);
     access(PLAZER_FRAME_WIDTH_ADDR, 1, width);
     access(PLAZER_FRAME_HEIGHT_ADDR, 1, height);
-    uint32_t cols[PLAZER_COLS_WORDS];
+    uint32_t cols[PLAZER_COLS_WORDS], rows[PLAZER_ROWS_WORDS];
     double best = 1e9;
     unsigned long long frame_cycles = 0;
     for (int r = 0; r < repeat; r++) {
@@ -82,11 +82,13 @@ int main(int argc, char **argv) {
         while (!(access(PLAZER_STATUS_ADDR, 0, 0) & PLAZER_STATUS_DONE_MASK)) {
         }
         for (uint32_t k = 0; k < (width + 1) / 2; k++) cols[k] = access(PLAZER_COLS_ADDR + 4 * k, 0, 0);
+        for (uint32_t k = 0; k < (height + 1) / 2; k++) rows[k] = access(PLAZER_ROWS_ADDR + 4 * k, 0, 0);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (s < best) best = s;
         frame_cycles = cycles - c0;
     }
-    std::printf("{\"wall_s\": %.6f, \"cycles\": %llu, \"col0\": %u}\n", best, frame_cycles, cols[0] & 0xFFFF);
+    std::printf("{\"wall_s\": %.6f, \"cycles\": %llu, \"col0\": %u, \"row0\": %u}\n", best, frame_cycles,
+                cols[0] & 0xFFFF, rows[0] & 0xFFFF);
     top->final();
     delete top;
     delete ctx;
