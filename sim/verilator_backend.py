@@ -181,7 +181,23 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH, max_hei
     if d.exists():
         shutil.rmtree(d)
     tmp.rename(d)
+    _prune(d.parent, keep=d)
     return Build(d, lib, obj, inc, False, time.perf_counter() - t0)
+
+
+def _prune(parent: Path, keep: Path, n: int = 6, stale_s: float = 7200) -> None:
+    """Keep the ``n`` newest builds; drop unfinished build dirs older than ``stale_s`` (a crashed build)."""
+    import time
+
+    now = time.time()
+    done = sorted((p for p in parent.iterdir() if p.is_dir() and not p.name.startswith("build-")),
+                  key=lambda p: p.stat().st_mtime, reverse=True)
+    for p in done[n:]:
+        if p != keep:
+            shutil.rmtree(p, ignore_errors=True)
+    for p in parent.glob("build-*"):
+        if now - p.stat().st_mtime > stale_s:
+            shutil.rmtree(p, ignore_errors=True)
 
 
 def build_bare(b: Build) -> Path:
