@@ -172,9 +172,12 @@ def test_wall_cli_upstream_yml(tmp_path: Path, capsys: pytest.CaptureFixture) ->
     cal = calfile.load(out)
     assert cal.image_size == (320, 240) and cal.camera is None
     assert cal.wall.rpc == pytest.approx(res["rpc"])
-    d = cal.wall.range_m(np.array([upstream_row := 99.0]))[0]
-    assert d == pytest.approx(0.350, rel=0.03), upstream_row
+    assert cal.wall.range_m(np.array([99.0]))[0] == pytest.approx(0.350, rel=0.03)  # column 14: 350 mm
     assert (tmp_path / "wall_fit.png").is_file()
+    # The same model ranges whole scans through plazer.ranging.
+    rw = cal.wall.to_ranging(240)
+    rows = upstream_row_array = np.array([99.0, 81.0, np.nan])
+    np.testing.assert_allclose(rw.distance(rows), cal.wall.range_m(upstream_row_array), equal_nan=True)
 
 
 def test_wall_model_bad_input(tmp_path: Path) -> None:
@@ -457,3 +460,79 @@ def test_update_keeps_other_sections(tmp_path: Path) -> None:
     assert any("refit" in n for n in notes)
     cal, notes = calfile.update(p, (320, 240), wall=cwall.WallModel(0.003, 0.0, 0.02, 120.0))
     assert cal.camera is None and cal.laser is None and any("dropped" in n for n in notes)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# End to end: calibrate the demo rig from rendered views, then range the demo scene with what was calibrated
+
+
+def test_demo_ranged_with_calibrated_parameters(rig_a: Rig, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    fit = rig_a.fit()
+    cal_file = tmp_path / "demo-rig.yml"
+    calfile.save(calfile.Calibration(rig_a.cal.camera, fit.laser, None, (640, 480), {}), cal_file)
+    assert rig_a.cal.camera != DEMO_CAMERA  # the calibrated values, not the true ones
+    rc = cli.main(["demo", "--backend", "model", "--no-compare", "--calibration", str(cal_file),
+                   "--out", str(tmp_path / "demo"), "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["calibration"] == str(cal_file)
+    assert res["range_rel_err_median"] <= 0.002, res["range_rel_err_median"]
+    assert res["returned_fraction"] >= 0.95
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The same chain on views rendered by plazer.scene (the project's scene renderer, an independent implementation)
+
+
+def _scene_laser_views(camera_est: Camera, camera: Camera, laser: LaserPlane, distances: list[float],
+                       tilts: list[tuple]) -> list[claser.LaserView]:
+    from plazer import scene
+
+    views = []
+    for k, (z, tl) in enumerate(zip(distances, tilts)):
+        r, t = synth.laser_target_pose(laser, z, PATTERN, SQUARE, *tl)
+        pose, board_spec = scene.Pose(r, t), (*PATTERN, SQUARE)
+        lit = scene.RenderSettings(ambient_max=180.0, speckle_contrast=0.0, ambient_supersample=3, seed=k)
+        board, _ = scene.render_target(camera, laser, pose, board_spec, laser_on=False, margin_squares=5,
+                                       settings=lit)
+        dim = [scene.RenderSettings(ambient_max=30.0, seed=100 + 2 * k + i) for i in (0, 1)]
+        on, _ = scene.render_target(camera, laser, pose, board_spec, laser_on=True, margin_squares=5, settings=dim[0])
+        off, _ = scene.render_target(camera, laser, pose, board_spec, laser_on=False, margin_squares=5,
+                                     settings=dim[1])
+        rr, tt = ccam.board_pose(camera_est, ccam.find_board(board, PATTERN, f"scene{k}"), PATTERN, SQUARE)
+        views.append(claser.LaserView(f"scene{k}", on, claser.TargetPlane.from_board(rr, tt, PATTERN, SQUARE), off))
+    return views
+
+
+def test_laser_plane_on_scene_renderer_views(rig_a: Rig) -> None:
+    # Intrinsics calibrated in rig_a; the laser views come from plazer.scene with its speckle and beam model.
+    views = _scene_laser_views(rig_a.cal.camera, DEMO_CAMERA, DEMO_LASER, [0.45, 0.7, 1.0],
+                               [(10, 20), (-10, -20), (15, -10)])
+    fit = claser.calibrate_laser(rig_a.cal.camera, views, origin_hint=DEMO_LASER.origin)
+    angle = np.degrees(np.arccos(min(1.0, float(fit.laser.n @ DEMO_LASER.n))))
+    assert angle < 0.1 and abs(fit.laser.offset - DEMO_LASER.offset) < 0.5e-3, (angle, fit.laser.offset)
+    assert all(v["inliers"] > 100 for v in fit.per_view.values())
+
+
+@pytest.mark.slow
+def test_whole_calibration_on_scene_renderer() -> None:
+    # Intrinsics too from plazer.scene boards, for a distorted camera and a tilted laser.
+    from plazer import scene
+
+    cam = Camera(640, 480, 700.0, 702.0, 326.0, 236.0, (-0.18, 0.06, 0.0005, -0.0004, 0.0))
+    n = synth.target_rotation(-6, 0, 2) @ np.array([0.0, 1.0, 0.0])
+    laser = LaserPlane.through((0.01, 0.09, 0.0), tuple(n))
+    boards = []
+    for i, (r, t) in enumerate(synth.board_view_poses(cam, 13, CAL_PATTERN, CAL_SQUARE, seed=5)):
+        st = scene.RenderSettings(ambient_max=180.0, speckle_contrast=0.0, ambient_supersample=3, seed=i)
+        img, _ = scene.render_target(cam, laser, scene.Pose(r, t), (*CAL_PATTERN, CAL_SQUARE), laser_on=False,
+                                     margin_squares=1, settings=st)
+        boards.append(img)
+    cal = ccam.calibrate_camera(boards, CAL_PATTERN, CAL_SQUARE)
+    c = cal.camera
+    for ours, true in ((c.fx, cam.fx), (c.fy, cam.fy), (c.cx, cam.cx), (c.cy, cam.cy)):
+        assert abs(ours - true) < 0.5, (c, cam)
+    views = _scene_laser_views(c, cam, laser, [0.45, 0.7, 1.0, 1.4], [(10, 20), (-10, -20), (15, -10), (-5, 15)])
+    fit = claser.calibrate_laser(c, views, origin_hint=laser.origin)
+    angle = np.degrees(np.arccos(min(1.0, float(fit.laser.n @ laser.n))))
+    assert angle < 0.1 and abs(fit.laser.offset - laser.offset) < 0.5e-3, (angle, fit.laser.offset - laser.offset)

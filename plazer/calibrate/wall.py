@@ -61,6 +61,16 @@ class WallModel:
             d = np.where(y < np.pi / 2, d, np.nan)
         return np.where(d > 0, d, np.nan)
 
+    def to_ranging(self, height: int, camera: object = None) -> object:
+        """The same model as :class:`plazer.ranging.WallModel` (which ranges whole scans); "angle" kind only."""
+        from ..ranging import WallModel as RangingWall
+
+        if self.kind != "angle":
+            raise ConfigError(f"plazer.ranging.WallModel is the angle model; this one is {self.kind!r}")
+        if abs(self.centre_row - height / 2.0) > 0.5:
+            raise ConfigError(f"centre row {self.centre_row} is not the middle of a {height}-row image")
+        return RangingWall(rpc=self.rpc, ro=self.ro, h=self.h_m, height=int(height), camera=camera)
+
 
 def _target(kind: str, h: float, d: np.ndarray) -> np.ndarray:
     return np.arctan(h / d) if kind == "angle" else h / d
