@@ -144,3 +144,26 @@ def de1soc(session: nox.Session) -> None:
     if not r.get("lint_ok"):
         session.error("Verilator lint failed")
     session.run("python", "-m", "pytest", "-p", "no:cacheprovider", "-m", "slow", "tests/boards")
+
+
+@nox.session(**PY)
+def fullframe(session: nox.Session) -> None:
+    """The demo frame (640x480) through the 15-tap pipeline in Amaranth's simulator, bit-exact with the model;
+    prints one JSON line and records it in docs/benchmarks.md."""
+    session.run("python", "-m", "plazer.gateware.fullframe", "--taps", "15", "--write", "docs/benchmarks.md",
+                *session.posargs)
+
+
+@nox.session(**PY)
+def synth(session: nox.Session) -> None:
+    """LFE5U-85F (speed 6) synthesis + place-and-route of the pipeline for 3, 7 and 15 taps (YoWASP tools);
+    writes the "Synthesis (LFE5U-85F)" table in docs/benchmarks.md."""
+    session.run("python", "-m", "plazer.gateware.synthesis", "--taps", "3", "7", "15",
+                "--write", "docs/benchmarks.md", *session.posargs)
+
+
+@nox.session(**PY)
+def calibrate_slow(session: nox.Session) -> None:
+    """Long calibration runs: a third synthetic rig, and the whole chain (boards and laser) on plazer.scene views."""
+    session.run("python", "-m", "pytest", "-p", "no:cacheprovider", "-m", "slow", "tests/test_calibrate.py",
+                *session.posargs)
