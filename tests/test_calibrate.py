@@ -359,8 +359,8 @@ def test_wall_distance_targets(rig_b: Rig) -> None:
     # Walls facing the camera at known distances instead of a chessboard: same plane.
     views = []
     for i, z in enumerate([0.4, 0.55, 0.8]):
-        r, t = np.eye(3), np.array([-0.1, -0.05, z])
-        on = rig_b.renderer.laser(r, t, PATTERN, 1.0, rig_b.laser, seed=40 + i)  # one huge white "square"
+        r, t = np.eye(3), np.array([-2.5, -0.5, z])
+        on = rig_b.renderer.laser(r, t, PATTERN, 2.0, rig_b.laser, seed=40 + i)  # inside one huge white square
         views.append(claser.LaserView(f"wall{i}", on, claser.TargetPlane.wall(z)))
     fit = claser.calibrate_laser(rig_b.camera, views, origin_hint=rig_b.laser.origin)
     angle = np.degrees(np.arccos(min(1.0, float(fit.laser.n @ rig_b.laser.n))))
@@ -536,3 +536,28 @@ def test_whole_calibration_on_scene_renderer() -> None:
     fit = claser.calibrate_laser(c, views, origin_hint=laser.origin)
     angle = np.degrees(np.arccos(min(1.0, float(fit.laser.n @ laser.n))))
     assert angle < 0.1 and abs(fit.laser.offset - laser.offset) < 0.5e-3, (angle, fit.laser.offset - laser.offset)
+
+
+def test_wall_cli_from_wall_images(rig_b: Rig, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    # A wall facing the camera at measured distances; the laser of rig_b sits 50 mm below, pitched 4 degrees.
+    dists = [0.35, 0.5, 0.7, 1.0]
+    paths = []
+    for i, z in enumerate(dists + [0.6]):
+        on = rig_b.renderer.laser(np.eye(3), np.array([-2.5, -0.5, z]), PATTERN, 2.0, rig_b.laser, seed=70 + i)
+        paths.append(tmp_path / f"wall{i}.png")
+        cv2.imwrite(str(paths[-1]), on[:, :, ::-1])
+    out = tmp_path / "w.yml"
+    rc = cli.main(["calibrate", "wall", *map(str, paths[:4]), "--distances", *(str(d * 1e3) for d in dists),
+                   "--baseline", "50", "--out", str(out), "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["mae_mm"] < 0.01 * 1e3 * min(dists)
+    # The held-out wall at 600 mm, ranged by the fitted model from its median line row.
+    from plazer import model
+
+    rows = model.process(cv2.imread(str(paths[4]))[:, :, ::-1].copy()).column_rows()
+    d = calfile.load(out).wall.range_m(np.array([np.nanmedian(rows)]))[0]
+    assert d == pytest.approx(0.6, rel=0.01)
+    rc = cli.main(["calibrate", "wall", str(paths[0]), "--distances", "350", "600", "--baseline", "50",
+                   "--out", str(out)])
+    assert rc == 2 and "one per image" in capsys.readouterr().err
