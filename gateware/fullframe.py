@@ -67,13 +67,15 @@ class FrameHarness(wiring.Component):
         m.d.comb += p.config.eq(layout.const(config_value(self.cfg, w, h, self.taps)))
 
         idx = Signal(range(n + 1))
+        started = Signal()  # the ROM's read data is valid from the second clock on
+        m.d.sync += started.eq(1)
         col = Signal(range(w))
         fire = p.i.valid & p.i.ready
         nxt = Signal.like(idx)
         m.d.comb += [
             nxt.eq(idx + fire),
             rd.addr.eq(nxt),  # sync read: next clock's data is pixel `nxt`, i.e. the new `idx`
-            p.i.valid.eq(idx < n),
+            p.i.valid.eq(started & (idx < n)),
             p.i.payload.r.eq(rd.data[0:8]),
             p.i.payload.g.eq(rd.data[8:16]),
             p.i.payload.b.eq(rd.data[16:24]),
@@ -180,12 +182,33 @@ def demo_frame(seed: int = 0) -> tuple[np.ndarray, model.Config, str]:
     return f, model.Config(threshold=80), "synthetic"
 
 
+SECTION = "## Pipeline full frame (Amaranth simulator)"
+
+
+def _section(r: dict) -> str:
+    import datetime
+    import os
+    import platform
+
+    return (
+        f"`nox -s fullframe` ({datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
+        f"shared with other jobs): the {r['frame']} {r['width']}x{r['height']} frame through the {r['taps']}-tap "
+        "pipeline in Amaranth's Python simulator, pixels fed from a ROM inside the design, results read back "
+        "through ResultsBuffer.\n\n"
+        "| bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) | sim cycles/s | wall (s) |\n"
+        "|---|---:|---:|---:|---:|---:|\n"
+        f"| {r['bit_exact']} | {r['pixels']} | {r['cycles']} | {r['latency']} | {r['sim_cycles_per_s']} "
+        f"| {r['wall_s']} |\n"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plazer.gateware.fullframe", description=__doc__.splitlines()[0])
     ap.add_argument("--taps", type=int, default=15, help="device taps (the demo kernel is zero-padded to it)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--synthetic", action="store_true", help="use the synthetic frame even if plazer.scene exists")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--write", help="markdown file whose full-frame section to replace with this run")
     args = ap.parse_args(argv)
     if args.synthetic:
         import plazer
@@ -211,6 +234,10 @@ def main(argv: list[str] | None = None) -> int:
         "wall_s": r["wall_s"],
     }
     print(json.dumps(result))
+    if args.write:
+        from .synthesis import replace_section
+
+        replace_section(args.write, SECTION, _section(result))
     return 0 if result["bit_exact"] and result["sizes_ok"] else 1
 
 

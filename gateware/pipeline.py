@@ -23,6 +23,7 @@ from plazer import spec
 from .layouts import INDEX_BITS, Axis, ConfigLayout, ErrorLayout, PixelLayout, ResultLayout, height_bits, width_bits
 from .stages._bram import BlockRAM
 from .stages._common import delay
+from .stages._fir import fir_latency
 from .stages.column_centroid import ColumnCentroid
 from .stages.divider import Divider
 from .stages.framer import Framer
@@ -32,7 +33,7 @@ from .stages.row_centroid import RowCentroid
 from .stages.vblur import VerticalBlur
 from .stages.weight import Weight
 
-__all__ = ["LaserLinePipeline"]
+__all__ = ["LaserLinePipeline", "pipeline_timing"]
 
 
 def _tag_layout(max_width: int, max_height: int) -> data.StructLayout:
@@ -49,6 +50,22 @@ def _tag_layout(max_width: int, max_height: int) -> data.StructLayout:
             "bank": 1,
         }
     )
+
+
+def pipeline_timing(taps: int) -> dict:
+    """Fixed latencies (clocks) of a ``taps`` pipeline, without building it.
+
+    ``front``: framer token to the centroid stages; ``commit``: a frame's last token until all its results
+    are in the bank (centroid, divider, the ``taps // 2`` border lines emitted after the frame, the write);
+    ``latency``: what a frame takes beyond one clock per pixel and one per result, i.e. with no stalls the
+    last result leaves ``pixels + width + height + latency`` clocks after the first pixel is accepted
+    (1 framer register + commit + 2 block-RAM read + 1 FIFO).
+    """
+    fir = fir_latency(taps)
+    front = Intensity.LATENCY + (BlockRAM.READ_LATENCY + fir) + (1 + fir) + Weight.LATENCY
+    final = front + max(ColumnCentroid.LATENCY, RowCentroid.LATENCY) + Divider.LATENCY
+    commit = final + taps // 2 + 2
+    return {"front": front, "commit": commit, "latency": commit + 4}
 
 
 class LaserLinePipeline(wiring.Component):
@@ -81,14 +98,17 @@ class LaserLinePipeline(wiring.Component):
         self.row_centroid = RowCentroid(taps, max_width, max_height, 1)
         self.col_divider = Divider(1)
         self.row_divider = Divider(1)
-        front = self.intensity.LATENCY + self.vblur.latency + self.hblur.latency + self.weight.LATENCY
+        t = pipeline_timing(taps)
+        assert t["front"] == self.intensity.LATENCY + self.vblur.latency + self.hblur.latency + self.weight.LATENCY
         #: clocks from the framer's token to the centroid stages' inputs
-        self.front_latency = front
-        self.final_latency = front + max(ColumnCentroid.LATENCY, RowCentroid.LATENCY) + Divider.LATENCY
+        self.front_latency = t["front"]
         # Every stage has sampled the frame config once the start-of-frame token has entered the last one.
-        self.holdoff = front + 2
+        self.holdoff = t["front"] + 2
         # A frame's results are all in its bank this long after its last token (tail of border lines + write).
-        self.commit_delay = self.final_latency + taps // 2 + 2
+        self.commit_delay = t["commit"]
+        #: With no stalls, a frame's last result leaves ``pixels + width + height + latency`` clocks after its
+        #: first pixel is accepted; the tests measure it.
+        self.latency = t["latency"]
         self.framer = Framer(taps, max_width, max_height, holdoff=self.holdoff, min_line=8)
         super().__init__(
             {

@@ -22,6 +22,7 @@ from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
+from plazer.errors import PlazerError
 
 from .layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
 from .pipeline import LaserLinePipeline
@@ -105,8 +106,21 @@ def synthesize(
         (wd / "top.il").write_text(rtlil.convert(SynthTop(taps), name="top", platform=ECP5Target()))
         progress("yosys")
         t0 = time.monotonic()
-        script = "read_rtlil top.il; synth_ecp5 -top top -abc9 -json top.json"
-        _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p", script], wd)
+        script = "read_rtlil top.il; synth_ecp5 -top top -json top.json"
+        mapper = "abc9"
+        try:
+            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p", script], wd)
+        except PlazerError:
+            # yosys 0.70's abc9 can trip an internal assertion on this netlist; the classic abc LUT mapper
+            # in place of synth_ecp5's map_luts step is the documented fallback.
+            mapper = "abc"
+            progress("yosys (abc fallback)")
+            script = (
+                "read_rtlil top.il; synth_ecp5 -top top -run begin:map_luts; "
+                "techmap -map +/lattice/latches_map.v; abc -lut 4:7 -dress; clean; "
+                "synth_ecp5 -top top -run map_cells: -json top.json"
+            )
+            _run([*_tool("yosys"), "-q", "-l", "yosys-abc.log", "-p", script], wd)
         t1 = time.monotonic()
         progress("nextpnr")
         _run(
@@ -137,6 +151,7 @@ def synthesize(
         "ff": used("TRELLIS_FF"),
         "dsp": used("MULT18X18D"),
         "bram": used("DP16KD"),
+        "lut_mapper": mapper,
         "yosys_s": round(t1 - t0, 1),
         "nextpnr_s": round(t2 - t1, 1),
     }
@@ -145,8 +160,6 @@ def synthesize(
 def _run(cmd: list[str], cwd: Path) -> None:
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     if r.returncode != 0:
-        from plazer.errors import PlazerError
-
         tail = (r.stderr or r.stdout).strip().splitlines()[-5:]
         raise PlazerError(f"{Path(cmd[0]).name} failed (exit {r.returncode}): {' | '.join(tail)}")
 

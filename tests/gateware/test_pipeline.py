@@ -208,3 +208,19 @@ def test_clear_errors_and_no_lockup() -> None:
                  max_height=16)
     assert r.errors == NO_ERRORS
     assert [results_to_positions(b, 9, 8) for b in r.frames[-1:]] == [model.process(good, cfg)]
+
+
+@pytest.mark.parametrize("taps", [3, 7, 15])
+def test_cycles_are_pixels_plus_fixed_latency(taps: int) -> None:
+    """With no stalls: cycles = pixels + width + height + pipeline.latency, for any frame size."""
+    from plazer.gateware.fullframe import run_fullframe
+    from plazer.gateware.pipeline import pipeline_timing
+
+    rng = np.random.default_rng(taps)
+    lat = pipeline_timing(taps)["latency"]
+    for h, w in ((20, 24), (9, 40)):
+        frame = laser_frame(rng, h, w)
+        cfg = model.Config.from_sigma(1.0, taps=3, threshold=40)
+        r = run_fullframe(frame, cfg, taps, progress=False)
+        assert r["positions"] == model.process(frame, cfg.padded(taps))
+        assert r["cycles"] == h * w + w + h + lat
