@@ -3,7 +3,7 @@
 # targets one by one.  Toolchain paths come from scripts/setup-toolchain.sh (run it first, as root).
 
 TOOLCHAIN ?= /opt/plazer-toolchain
--include $(TOOLCHAIN)/.complete-v4
+-include $(TOOLCHAIN)/.complete-v5
 KDIR_AMD64 ?= /usr/src/linux-headers-6.1.0-58-amd64
 KDIR_ARMMP ?= $(TOOLCHAIN)/root/usr/src/linux-headers-6.1.0-58-armmp
 CHECKPATCH ?= $(TOOLCHAIN)/checkpatch/scripts/checkpatch.pl

@@ -14,7 +14,7 @@ import pytest
 from test_firmware import BUILD, FW, cases_and_expected, need, run_sigma_table
 
 pytestmark = pytest.mark.slow
-STAMP = Path("/opt/plazer-toolchain/.complete-v4")
+STAMP = Path("/opt/plazer-toolchain/.complete-v5")
 
 
 def make_out(*targets: str, timeout: float = 900) -> str:
@@ -125,3 +125,35 @@ def test_cyclone5_dt_fragment_compiles(tmp_path: Path, board: str) -> None:
     assert _fdtget(str(dtb), "-tx", "/soc/bridge@ff200000", "ranges") == ["0", "ff200000", "200000"]
     assert _fdtget(str(dtb), "-tx", node, "reg") == ["0", "2000"]
     assert _fdtget(str(dtb), "-tx", node, "interrupts") == ["0", "28", "4"]  # GIC SPI 40, level high
+
+
+def test_dt_binding_is_valid_dt_schema_and_checks_nodes(tmp_path: Path) -> None:
+    """The binding passes dt-schema's meta-schema, its example validates against it, and the validator is
+    not a rubber stamp: an example with an undocumented property is reported."""
+    need("dtc", "cpp")
+    env = dict(line.split("=", 1) for line in STAMP.read_text().split())
+    bindir = Path(env["DTSCHEMA"])
+    binding = FW / "dt" / "bindings" / "misc" / "plazer,laser-line.yaml"
+    r = subprocess.run([str(bindir / "dt-doc-validate"), str(binding)], capture_output=True, text=True)
+    assert r.returncode == 0 and not (r.stdout + r.stderr).strip(), r.stdout + r.stderr
+    schema = tmp_path / "schema.json"
+    subprocess.run([str(bindir / "dt-mk-schema"), "-j", str(FW / "dt" / "bindings"), "-o", str(schema)],
+                   check=True, capture_output=True)
+    example = subprocess.run([str(bindir / "dt-extract-example"), str(binding)], capture_output=True, text=True,
+                             check=True).stdout
+
+    def validate(dts: str) -> str:
+        pre = subprocess.run(["cpp", "-nostdinc", "-undef", "-x", "assembler-with-cpp",
+                              f"-I{env['KERNEL_DT_INCLUDE']}"], input=dts, capture_output=True, text=True,
+                             check=True).stdout
+        dtb = tmp_path / "ex.dtb"
+        subprocess.run(["dtc", "-q", "-I", "dts", "-O", "dtb", "-o", str(dtb), "-"], input=pre, check=True,
+                       capture_output=True, text=True)
+        v = subprocess.run([str(bindir / "dt-validate"), "-s", str(schema), str(dtb)], capture_output=True,
+                           text=True)
+        return (v.stdout + v.stderr).strip()
+
+    assert validate(example) == ""
+    bad = example.replace('compatible = "plazer,laser-line-1.0";', 'compatible = "plazer,laser-line-1.0"; bogus = <1>;')
+    assert "'bogus' does not match" in validate(bad)
+    assert "'reg' is a required property" in validate(example.replace("reg = <0xff200000 0x2000>;", ""))

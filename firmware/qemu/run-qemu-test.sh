@@ -8,7 +8,7 @@ HERE=$(cd "$(dirname "$0")" && pwd)
 FW=$(dirname "$HERE")
 TOOLCHAIN=${PLAZER_TOOLCHAIN:-/opt/plazer-toolchain}
 # shellcheck disable=SC1091
-. "$TOOLCHAIN/.complete-v4"
+. "$TOOLCHAIN/.complete-v5"
 B="$FW/build/qemu"
 KO="$FW/build/mod-armmp/linux/plazer.ko"
 [ -f "$KO" ] || { echo "run-qemu-test: $KO missing (make module-armmp)" >&2; exit 2; }

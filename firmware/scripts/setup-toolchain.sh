@@ -11,10 +11,11 @@
 set -eu
 
 PREFIX=${PLAZER_TOOLCHAIN:-/opt/plazer-toolchain}
-STAMP="$PREFIX/.complete-v4"
+STAMP="$PREFIX/.complete-v5"
 
 APT_PACKAGES="build-essential bc kmod cpio device-tree-compiler gcc-arm-linux-gnueabihf libc6-dev-armhf-cross
-qemu-user-static qemu-system-arm busybox-static sparse cppcheck clang-tidy linux-headers-amd64 xz-utils"
+qemu-user-static qemu-system-arm busybox-static sparse cppcheck clang-tidy linux-headers-amd64 xz-utils
+python3-venv"
 
 have_all_native() {
     for p in $APT_PACKAGES; do
@@ -100,6 +101,14 @@ if [ ! -x "$CP/scripts/checkpatch.pl" ] || [ ! -f "$CP/arch/arm/boot/dts/socfpga
     rm -rf "$CP/src" linux-source-"$KVER"_*.deb
 fi
 
+# dt-schema (PyPI dtschema) in a private venv of Debian's python3, to validate the DT binding and its example.
+DTS="$PREFIX/dtschema"
+if [ ! -x "$DTS/bin/dt-validate" ]; then
+    rm -rf "$DTS"
+    /usr/bin/python3 -m venv "$DTS"
+    "$DTS/bin/pip" install -q --disable-pip-version-check "dtschema==2026.9"
+fi
+
 {
     echo "PLAZER_TOOLCHAIN=$PREFIX"
     echo "KERNEL_ABI=$ABI"
@@ -111,6 +120,7 @@ fi
     echo "CHECKPATCH=$CP/scripts/checkpatch.pl"
     echo "KERNEL_DTS=$CP/arch/arm/boot/dts"
     echo "KERNEL_DT_INCLUDE=$CP/include"
+    echo "DTSCHEMA=$DTS/bin"
 } > "$STAMP.tmp"
 mv "$STAMP.tmp" "$STAMP"
 cat "$STAMP"
