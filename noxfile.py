@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import nox
 
-nox.options.sessions = ["lint", "tests"]
+nox.options.sessions = ["lint", "tests", "firmware"]  # firmware: issue 5 wants it in the README test command
 nox.options.reuse_existing_virtualenvs = True
 
 PY = {"venv_backend": "none"}
