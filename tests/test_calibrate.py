@@ -345,6 +345,14 @@ def test_laser_cli_from_files(rig_b: Rig, tmp_path: Path, capsys: pytest.Capture
     assert laser.offset == pytest.approx(rig_b.laser.offset, abs=0.5e-3)
     assert res["residual_rms_mm"] < 0.3 and res["offset_m"] == pytest.approx(laser.offset)
     assert (tmp_path / "laser_residuals.png").is_file()
+    # The board found in the laser images themselves, no laser-off frames: the same plane.
+    rc = cli.main(["calibrate", "laser", *lasers, "--pattern", "9x6", "--square", "25", "--calibration",
+                   str(cal_file), "--out", str(tmp_path / "self.yml"), "--json"])
+    assert rc == 0
+    capsys.readouterr()
+    laser2 = calfile.load(tmp_path / "self.yml").laser
+    assert np.degrees(np.arccos(min(1.0, float(laser2.n @ rig_b.laser.n)))) < 0.1
+    assert laser2.offset == pytest.approx(rig_b.laser.offset, abs=0.5e-3)
     # One pose only: refused with the reason, no traceback.
     rc = cli.main(["calibrate", "laser", lasers[0], "--background", offs[0], "--board", boards[0], "--pattern",
                    "9x6", "--square", "25", "--calibration", str(cal_file), "--out", str(tmp_path / "x.yml")])
