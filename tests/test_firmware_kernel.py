@@ -82,7 +82,10 @@ def test_emulated_arm_linux_insmod_ioctls_rmmod() -> None:
     # every in-VM phase ran and passed, not just the summary line
     for phase in ("timeout", "data", "unbind"):
         assert re.search(rf"^plazer_test {phase}: \d+ passed, 0 failed$", log, re.M), phase
-    assert "no per-open leak" in log and "rmmod unbind" in log
+    for check in ("no per-open leak", "rmmod unbind", "handler claimed its interrupt (IRQ_HANDLED)",
+                  "handler declined a foreign interrupt (IRQ_NONE)", "plazer-capture CSV carries the results windows",
+                  "kernel log clean"):
+        assert f"ok {check}" in log, check
 
 
 def _board_dtb(tmp_path: Path, board: str) -> tuple[str, Path]:
