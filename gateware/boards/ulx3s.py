@@ -165,6 +165,17 @@ class ULX3STop(Elaboratable):
 STAGES = ("elaborate", "yosys", "nextpnr", "ecppack")
 
 
+def ulx3s_platform() -> object:
+    """The amaranth-boards ULX3S-85F platform, marked so block RAMs use the DP16KD output register
+    (``plazer.gateware.stages._bram``): without it a block RAM read alone nearly fills a 150 MHz cycle."""
+    from amaranth_boards.ulx3s import ULX3S_85F_Platform
+
+    class PlazerULX3S85F(ULX3S_85F_Platform):
+        ecp5_dp16kd_outreg = True
+
+    return PlazerULX3S85F()
+
+
 def build(*, taps: int = 15, freq_mhz: float = DEFAULT_FREQ_MHZ, baud: int = DEFAULT_BAUD,
           build_dir: str = "build/ulx3s-85f", name: str = "plazer_ulx3s", seed: int = 1,
           progress: Callable[[str], None] | None = None) -> dict:
@@ -179,8 +190,6 @@ def build(*, taps: int = 15, freq_mhz: float = DEFAULT_FREQ_MHZ, baud: int = DEF
     import subprocess
     import time
 
-    from amaranth_boards.ulx3s import ULX3S_85F_Platform
-
     from .reports import nextpnr_summary
 
     say = progress or (lambda stage: None)
@@ -192,7 +201,7 @@ def build(*, taps: int = 15, freq_mhz: float = DEFAULT_FREQ_MHZ, baud: int = DEF
                  "OPENFPGALOADER": "true"}.items():
         env.setdefault(k, v)
     os.environ.setdefault("OPENFPGALOADER", "true")  # the platform checks for it even when not programming
-    platform = ULX3S_85F_Platform()
+    platform = ulx3s_platform()
     top = ULX3STop(taps=taps, freq_mhz=freq_mhz, baud=baud)
     report = f"{name}-report.json"
     plan = platform.build(top, name=name, build_dir=build_dir, do_build=False, do_program=False,

@@ -8,7 +8,7 @@ response is offered.  A byte address outside the SoC's window is answered with `
 
 from __future__ import annotations
 
-from amaranth import Module, Signal
+from amaranth import Module, Mux, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
@@ -25,32 +25,45 @@ class TxnToWishbone(wiring.Component):
         super().__init__({"txn": In(TxnSignature()), "bus": Out(WishboneSignature(addr_width))})
 
     def elaborate(self, platform: object) -> Module:
+        # Timing: the subordinate may answer in the same cycle (docs/architecture.md), so the read-data path
+        # runs from these registers through the SoC's decoder and read mux back into ``rdata`` within one
+        # clock.  Nothing of ours sits on it: cyc/stb/adr are flip-flops, ``rdata`` loads every cycle of the
+        # access without an enable that depends on ``ack``, and the unmapped-value mux is after ``rdata``.
         m = Module()
         req, resp, bus = self.txn.req, self.txn.resp, self.bus
+        busy = Signal()
         outside = Signal()
-        m.d.comb += outside.eq(req.payload.addr[2 + self.addr_width:] != 0)
+        rdata = Signal(32)
+        rerr = Signal()
+        m.d.comb += [bus.cyc.eq(busy), bus.stb.eq(busy)]
         with m.FSM():
             with m.State("IDLE"):
                 m.d.comb += req.ready.eq(1)
                 with m.If(req.valid):
+                    beyond = req.payload.addr[2 + self.addr_width:] != 0
                     m.d.sync += [
                         bus.adr.eq(req.payload.addr[2:2 + self.addr_width]),
                         bus.we.eq(req.payload.we),
                         bus.dat_w.eq(req.payload.data),
                         bus.sel.eq(req.payload.sel),
+                        outside.eq(beyond),
+                        busy.eq(~beyond),
                     ]
-                    with m.If(outside):
-                        m.d.sync += [resp.payload.data.eq(UNMAPPED_VALUE), resp.payload.err.eq(1)]
+                    with m.If(beyond):
                         m.next = "RESP"
                     with m.Else():
                         m.next = "BUS"
             with m.State("BUS"):
-                m.d.comb += [bus.cyc.eq(1), bus.stb.eq(1)]
+                m.d.sync += [rdata.eq(bus.dat_r), rerr.eq(bus.err)]
                 with m.If(bus.ack | bus.err):
-                    m.d.sync += [resp.payload.data.eq(bus.dat_r), resp.payload.err.eq(bus.err)]
+                    m.d.sync += busy.eq(0)
                     m.next = "RESP"
             with m.State("RESP"):
-                m.d.comb += resp.valid.eq(1)
+                m.d.comb += [
+                    resp.valid.eq(1),
+                    resp.payload.data.eq(Mux(outside, UNMAPPED_VALUE, rdata)),
+                    resp.payload.err.eq(outside | rerr),
+                ]
                 with m.If(resp.ready):
                     m.next = "IDLE"
         return m

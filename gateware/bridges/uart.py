@@ -18,7 +18,6 @@ Why it is shaped this way:
 from amaranth import Cat, Const, Module, Mux, Signal, Value
 from amaranth.lib import fifo, wiring
 from amaranth.lib.cdc import FFSynchronizer
-from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from ...transports.protocol import (
@@ -34,6 +33,7 @@ from ...transports.protocol import (
     Cmd,
     Status,
 )
+from ..stages._bram import BlockRAM
 from .txn import TxnSignature
 
 __all__ = ["UARTRx", "UARTTx", "UARTBridgeCore", "UARTBridge", "crc16_next", "divisor_for"]
@@ -197,13 +197,16 @@ class UARTBridgeCore(wiring.Component):
         m.d.comb += [rxq.w_data.eq(Cat(self.rx_data, self.rx_ferr)), rxq.w_en.eq(self.rx_valid)]
         with m.If(self.rx_valid & ~rxq.w_rdy):
             m.d.sync += overrun.eq(1)
+        # ``line_idle`` is a flip-flop (one cycle late, harmless against a timeout of thousands of cycles) so
+        # that the wide counter compare stays off the parser's next-state logic.
         idle = Signal(range(self.timeout + 1))
         line_idle = Signal()
-        m.d.comb += line_idle.eq(idle == self.timeout)
         with m.If(self.rx_valid):
-            m.d.sync += idle.eq(0)
-        with m.Elif(~line_idle):
+            m.d.sync += [idle.eq(0), line_idle.eq(0)]
+        with m.Elif(idle != self.timeout):
             m.d.sync += idle.eq(idle + 1)
+        with m.Else():
+            m.d.sync += line_idle.eq(1)
 
         byte = rxq.r_data[:8]
         ferr = rxq.r_data[8]
@@ -211,9 +214,9 @@ class UARTBridgeCore(wiring.Component):
         m.d.comb += rxq.r_en.eq(pop)
 
         # ---------------------------------------------------------------- frame buffer: 2 banks x MAX_WORDS
-        m.submodules.buf = buf = Memory(shape=32, depth=2 * MAX_WORDS, init=[])
-        bw = buf.write_port()
-        br = buf.read_port(transparent_for=())
+        # BlockRAM: on ECP5 builds the DP16KD's own output register (2-cycle read), because the unregistered
+        # block RAM clock-to-out alone nearly fills a 150 MHz cycle.
+        m.submodules.buf = buf = BlockRAM(32, 2 * MAX_WORDS, name="framebuf")
 
         # ---------------------------------------------------------------- descriptor slot parser -> executor
         d_valid = Signal()
@@ -250,7 +253,10 @@ class UARTBridgeCore(wiring.Component):
         is_write = (cmd == Cmd.WRITE) | (cmd == Cmd.WRITE_FIXED)
         known = (cmd == Cmd.READ) | is_write | ((cmd == Cmd.STATUS) & (count == 0))
 
-        m.d.comb += [bw.addr.eq(Cat(widx, bank)), bw.data.eq(Cat(word, byte))]
+        m.d.comb += [buf.waddr.eq(Cat(widx, bank)), buf.wdata.eq(Cat(word, byte))]
+        # registered ``widx == count``: widx only changes every 4th byte, so one cycle late is always in time
+        last_word = Signal()
+        m.d.sync += last_word.eq(widx == count)
         m.d.sync += [self.frame_ok.eq(0), self.frame_bad.eq(0)]
 
         def in_frame_checks() -> None:
@@ -303,9 +309,9 @@ class UARTBridgeCore(wiring.Component):
                     m.d.comb += pop.eq(1)
                     m.d.sync += [crc.eq(crc_upd), bidx.eq(bidx + 1), word.eq(Cat(word[8:], byte))]
                     with m.If(bidx == 3):
-                        m.d.comb += bw.en.eq(1)
+                        m.d.comb += buf.we.eq(1)
                         m.d.sync += widx.eq(widx + 1)
-                        with m.If(widx == count):
+                        with m.If(last_word):
                             m.next = "CRC"
             with m.State("CRC"):
                 in_frame_checks()
@@ -394,7 +400,7 @@ class UARTBridgeCore(wiring.Component):
 
         req = self.bus.req
         resp = self.bus.resp
-        m.d.comb += br.addr.eq(Cat(e_idx, e_bank))
+        m.d.comb += buf.raddr.eq(Cat(e_idx, e_bank))
         m.d.comb += exec_idle.eq(0)
         m.d.comb += take.eq(0)
         with m.FSM(name="executor"):
@@ -413,11 +419,13 @@ class UARTBridgeCore(wiring.Component):
                         m.next = "HEADER"
             # writes: the whole burst goes to the bus first, the acknowledgement follows
             with m.State("W_READ"):
-                m.next = "W_REQ"  # block RAM read latency
+                m.next = "W_READ2"  # block RAM read latency: 2 cycles
+            with m.State("W_READ2"):
+                m.next = "W_REQ"
             with m.State("W_REQ"):
                 m.d.comb += [
                     req.valid.eq(1), req.payload.addr.eq(e_addr), req.payload.we.eq(1),
-                    req.payload.data.eq(br.data), req.payload.sel.eq(0xF),
+                    req.payload.data.eq(buf.rdata), req.payload.sel.eq(0xF),
                 ]
                 with m.If(req.ready):
                     m.next = "W_RESP"

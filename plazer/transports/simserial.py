@@ -155,3 +155,28 @@ class SimulatedSerialPort:
     @property
     def sim_time(self) -> float:
         return self._now
+
+
+def measure_burst(words: int = 1024, divisor: int = 4, window: int = 4) -> dict:
+    """Simulated time of a pipelined ``write_burst`` against the ideal line time of the bytes it sent.
+
+    A ratio near 1 means the bridge gateware keeps up with the UART: the line, not the logic, is the limit.
+    """
+    from . import protocol as P
+    from .serial import SerialTransport
+
+    port = SimulatedSerialPort(TxnMemory(64), divisor=divisor, timeout=0.0005)
+    t = SerialTransport(port, window=window)
+    t0, b0 = port.sim_time, port.bytes_written
+    t.write_burst(0x0, list(range(words)))
+    elapsed = port.sim_time - t0
+    sent = port.bytes_written - b0
+    bit = divisor / port.clk_freq
+    ideal = (sent + P.response_bytes(P.Cmd.WRITE_FIXED, 1)) * 10 * bit  # + the last acknowledgement
+    return {"words": words, "divisor": divisor, "bytes_sent": sent, "sim_s": elapsed, "line_s": ideal,
+            "ratio": elapsed / ideal}
+
+
+if __name__ == "__main__":  # python -m plazer.transports.simserial
+    for div in (4, 8):
+        print(measure_burst(divisor=div))
