@@ -57,6 +57,12 @@ struct plazer_priv {
 
 struct plazer_file {
 	struct plazer_priv *priv;
+	/*
+	 * Protects cfg and configured against threads sharing this file: PROCESS works on a
+	 * snapshot, so a concurrent CONFIGURE can never make the frame disagree with the lengths it
+	 * checked.
+	 */
+	spinlock_t cfg_lock;
 	/* this file's configuration, applied at the start of each frame */
 	struct plazer_config cfg;
 	bool configured;
@@ -159,6 +165,7 @@ static int plazer_open(struct inode *inode, struct file *file)
 	pf = kzalloc(sizeof(*pf), GFP_KERNEL);
 	if (!pf)
 		return -ENOMEM;
+	spin_lock_init(&pf->cfg_lock);
 	kref_get(&priv->ref);
 	pf->priv = priv;
 	file->private_data = pf;
@@ -228,8 +235,10 @@ static long plazer_ioc_configure(struct plazer_file *pf, void __user *arg)
 	err = plazer_errno(plazer_config_check(&pf->priv->core.info, &cfg));
 	if (err)
 		return err;
+	spin_lock(&pf->cfg_lock);
 	pf->cfg = cfg;
 	pf->configured = true;
+	spin_unlock(&pf->cfg_lock);
 	return 0;
 }
 
@@ -260,33 +269,39 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	const u8 __user *src;
 	u32 npix, sent, n, timeout_ms;
 	struct plazer_status st;
+	struct plazer_config cfg;
+	bool configured;
 	int err, err2;
 
 	if (copy_from_user(&fr, arg, sizeof(fr)))
 		return -EFAULT;
 	if (!plazer_zero(fr.reserved, sizeof(fr.reserved)))
 		return -EINVAL;
-	if (!pf->configured)
+	spin_lock(&pf->cfg_lock);
+	cfg = pf->cfg;
+	configured = pf->configured;
+	spin_unlock(&pf->cfg_lock);
+	if (!configured)
 		return -EINVAL;
-	npix = pf->cfg.width * pf->cfg.height; /* <= 640 * 480: no overflow */
+	npix = cfg.width * cfg.height; /* <= 640 * 480: no overflow */
 	if (fr.pixels_len != npix * 3 || !fr.pixels)
 		return -EINVAL;
-	if ((fr.columns && fr.columns_len < pf->cfg.width) ||
-	    (fr.rows && fr.rows_len < pf->cfg.height))
+	if ((fr.columns && fr.columns_len < cfg.width) ||
+	    (fr.rows && fr.rows_len < cfg.height))
 		return -EINVAL;
 	if (fr.timeout_ms > PLAZER_MAX_TIMEOUT_MS)
 		return -EINVAL;
 	timeout_ms = fr.timeout_ms ? fr.timeout_ms : PLAZER_DEFAULT_TIMEOUT_MS;
 	src = u64_to_user_ptr(fr.pixels);
 	if (!access_ok(src, fr.pixels_len) ||
-	    (fr.columns && !access_ok(u64_to_user_ptr(fr.columns), pf->cfg.width * sizeof(u16))) ||
-	    (fr.rows && !access_ok(u64_to_user_ptr(fr.rows), pf->cfg.height * sizeof(u16))))
+	    (fr.columns && !access_ok(u64_to_user_ptr(fr.columns), cfg.width * sizeof(u16))) ||
+	    (fr.rows && !access_ok(u64_to_user_ptr(fr.rows), cfg.height * sizeof(u16))))
 		return -EFAULT;
 
 	err = plazer_lock(priv, file);
 	if (err)
 		return err;
-	err = plazer_errno(plazer_configure(&priv->core, &pf->cfg));
+	err = plazer_errno(plazer_configure(&priv->core, &cfg));
 	if (err)
 		goto out;
 	reinit_completion(&priv->done);
@@ -306,15 +321,15 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	err = plazer_errno(plazer_frame_end(&priv->core, timeout_ms * 1000));
 	if (err)
 		goto abort;
-	priv->last_width = pf->cfg.width;
-	priv->last_height = pf->cfg.height;
+	priv->last_width = cfg.width;
+	priv->last_height = cfg.height;
 	if (fr.columns) {
-		err = plazer_copy_results(priv, u64_to_user_ptr(fr.columns), pf->cfg.width, false);
+		err = plazer_copy_results(priv, u64_to_user_ptr(fr.columns), cfg.width, false);
 		if (err)
 			goto out;
 	}
 	if (fr.rows) {
-		err = plazer_copy_results(priv, u64_to_user_ptr(fr.rows), pf->cfg.height, true);
+		err = plazer_copy_results(priv, u64_to_user_ptr(fr.rows), cfg.height, true);
 		if (err)
 			goto out;
 	}

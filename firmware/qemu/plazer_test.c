@@ -12,6 +12,8 @@
  * Prints "ok <what>" / "FAIL <what>" lines and "plazer_test <phase>: N passed, N failed".
  */
 #include <errno.h>
+#include <pthread.h>
+#include <sched.h>
 #include <fcntl.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -303,6 +305,8 @@ static int phase_timeout(void)
 	return failed;
 }
 
+static void race(void);
+
 static int phase_data(void)
 {
 	struct plazer_ioc_config c;
@@ -368,6 +372,7 @@ static int phase_data(void)
 	rs.reserved[1] = 1;
 	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results non-zero reserved");
 	close(fd);
+	race();
 	/* /init checks the registers the driver wrote once the module is gone and devmem may read them */
 	out = fopen("/expect", "w");
 	if (out) {
@@ -380,6 +385,66 @@ static int phase_data(void)
 		fclose(out);
 	}
 	return failed;
+}
+
+/*
+ * Two threads share one file: one keeps reconfiguring between a 16- and a 32-wide frame while the other
+ * processes 16-wide frames into exactly 16 entries: every frame must either run at the size it checked
+ * or be refused, never write past the buffer.  On this one-CPU VM the threads interleave only at
+ * preemption points, so this is a check of the snapshot logic, not an exhaustive race test.
+ */
+static volatile int race_stop;
+static int race_fd;
+
+static void *race_configure(void *arg)
+{
+	struct plazer_ioc_config c;
+	unsigned int i = 0;
+
+	(void)arg;
+	good_config(&c);
+	while (!race_stop) {
+		c.width = (i++ & 1) ? 32 : W;
+		ioctl(race_fd, PLAZER_IOC_CONFIGURE, &c);
+		/* break the loop's fixed rhythm, or a deterministic emulator always preempts on one parity */
+		if (rand() % 3 == 0)
+			sched_yield();
+	}
+	return NULL;
+}
+
+static void race(void)
+{
+	static uint16_t guarded[W + 64];
+	struct plazer_ioc_frame f;
+	pthread_t th;
+	int i, ok = 0, refused = 0, other = 0, j, intact = 1;
+
+	race_fd = open_dev(0);
+	race_stop = 0;
+	check(pthread_create(&th, NULL, race_configure, NULL) == 0, "configure thread started");
+	for (i = 0; i < 300; i++) {
+		for (j = 0; j < W + 64; j++)
+			guarded[j] = 0xabcd;
+		good_frame(&f);
+		f.columns = (uintptr_t)guarded;
+		f.rows = 0;
+		f.rows_len = 0;
+		if (ioctl(race_fd, PLAZER_IOC_PROCESS, &f) == 0)
+			ok++;
+		else if (errno == EINVAL)
+			refused++;
+		else
+			other++;
+		for (j = W; j < W + 64; j++)
+			intact &= guarded[j] == 0xabcd;
+	}
+	race_stop = 1;
+	pthread_join(th, NULL);
+	close(race_fd);
+	printf("info race: %d frames ran, %d refused, %d other errors\n", ok, refused, other);
+	check(intact, "no frame wrote past its buffer while another thread reconfigured the file");
+	check(ok > 0 && other == 0, "racing frames either ran or were refused with EINVAL");
 }
 
 static int phase_unbind(void)

@@ -16,7 +16,7 @@ rm -rf "$B"
 mkdir -p "$B/root/bin" "$B/root/dev" "$B/root/proc" "$B/root/sys" "$B/root/tmp"
 
 arm-linux-gnueabihf-gcc -std=c99 -D_GNU_SOURCE -O2 -static -Wall -Wextra -Werror \
-    -I"$FW/include" -I"$FW/include/uapi" "$HERE/plazer_test.c" "$FW/core/libplazer.c" -lm \
+    -I"$FW/include" -I"$FW/include/uapi" "$HERE/plazer_test.c" "$FW/core/libplazer.c" -lm -pthread \
     -o "$B/root/plazer_test"
 make -s -C "$FW" build/plazer-capture.armhf
 cp "$FW/build/plazer-capture.armhf" "$B/root/bin/plazer-capture"
