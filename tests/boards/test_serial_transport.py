@@ -9,6 +9,7 @@ from plazer.gateware.bridges.txn import TxnMemory
 
 from plazer import model
 from plazer.device import Device, DeviceError
+from plazer.regmap import UNMAPPED_VALUE
 from plazer.transports import protocol as P
 from plazer.transports.serial import SerialTransport
 from plazer.transports.simserial import SimulatedSerialPort, SoCTarget
@@ -80,8 +81,12 @@ def test_retries_are_bounded() -> None:
 def test_device_probe_over_serial_against_the_simulated_soc() -> None:
     """The Python driver opens the real SoC gateware through bridge + serial transport: ID, version, CAPS."""
     port = SimulatedSerialPort(SoCTarget(taps=3, max_width=16, max_height=12), divisor=4, timeout=0.002)
-    dev = Device.open(SerialTransport(port))
+    t = SerialTransport(port)
+    dev = Device.open(t)
     assert (dev.info.max_width, dev.info.max_height, dev.info.taps) == (16, 12, 3)
+    # beyond the SoC's 8 KiB: answered by the adapter with the defined value and FLAGS.BUS_ERROR
+    r = t._run([(P.Cmd.READ, 0x4000, 1, None)])[0]
+    assert r.data == [UNMAPPED_VALUE] and r.bus_error
 
 
 @pytest.mark.slow
