@@ -104,6 +104,7 @@ def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progr
     """Simulate one frame; returns the positions and the measurements (cycles, latency, wall time)."""
     h, w = frame.shape[:2]
     t0 = time.monotonic()
+    c0 = time.process_time()
     top = FrameHarness(frame, cfg, taps)
     sim = Simulator(top)
     sim.add_clock(PERIOD)
@@ -148,6 +149,7 @@ def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progr
     sim.add_testbench(bench)
     sim.run()
     t1 = time.monotonic()
+    c1 = time.process_time()
     pos = model.Positions(columns=out["columns"], rows=out["rows"])
     pixels = h * w
     return {
@@ -158,6 +160,8 @@ def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progr
         "latency": int(out["cycles"]) - pixels - (w + h),
         "elaborate_s": round(t_sim - t0, 2),
         "wall_s": round(t1 - t0, 2),
+        # CPU time of this process: on a machine shared with other jobs wall time overstates the cost
+        "cpu_s": round(c1 - c0, 2),
         "sim_cycles_per_s": round(out["cycles"] / max(t1 - t_sim, 1e-9)),
         "sizes_ok": out["columns_reported"] == w and out["rows_reported"] == h,
     }
@@ -195,10 +199,11 @@ def _section(r: dict) -> str:
         f"shared with other jobs): the {r['frame']} {r['width']}x{r['height']} frame through the {r['taps']}-tap "
         "pipeline in Amaranth's Python simulator, pixels fed from a ROM inside the design, results read back "
         "through ResultsBuffer.\n\n"
-        "| bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) | sim cycles/s | wall (s) |\n"
-        "|---|---:|---:|---:|---:|---:|\n"
+        "| bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) | sim cycles/s (wall) "
+        "| wall (s) | CPU (s) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|\n"
         f"| {r['bit_exact']} | {r['pixels']} | {r['cycles']} | {r['latency']} | {r['sim_cycles_per_s']} "
-        f"| {r['wall_s']} |\n"
+        f"| {r['wall_s']} | {r['cpu_s']} |\n"
     )
 
 
@@ -232,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         "elaborate_s": r["elaborate_s"],
         "sim_cycles_per_s": r["sim_cycles_per_s"],
         "wall_s": r["wall_s"],
+        "cpu_s": r["cpu_s"],
     }
     print(json.dumps(result))
     if args.write:

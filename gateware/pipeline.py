@@ -210,7 +210,8 @@ class LaserLinePipeline(wiring.Component):
         with m.If(fr.o.valid & t.eof):
             for b in range(2):
                 with m.If(t.bank == b):
-                    m.d.sync += [dims_w[b].eq(fc.width), dims_h[b].eq(fc.height)]
+                    # stored minus one: the read-out compares its index against them every clock
+                    m.d.sync += [dims_w[b].eq(fc.width - 1), dims_h[b].eq(fc.height - 1)]
 
         # Commit: a fixed delay after the frame's last token every result of that frame is in its bank.
         commit = delay(m, fr.o.valid & t.eof, self.commit_delay, "commit")
@@ -234,9 +235,12 @@ class LaserLinePipeline(wiring.Component):
         ]
         issue = Signal()
         end_of_phase = Signal()
+        # FIFO places not yet promised to a read in flight: a counter, so `issue` is two gates deep.
+        credits = Signal(range(ofifo.depth + 1), init=ofifo.depth)
+        m.d.sync += credits.eq(credits - issue + (ofifo.r_en & ofifo.r_rdy))
         m.d.comb += [
-            issue.eq((committed != 0) & (ofifo.level + rd_valid[0] + rd_valid[1] < ofifo.depth)),
-            end_of_phase.eq(idx == Mux_(phase, cur_h, cur_w) - 1),
+            issue.eq((committed != 0) & (credits != 0)),
+            end_of_phase.eq(idx == Mux_(phase, cur_h, cur_w)),
         ]
         release = Signal()
         m.d.sync += [rd_valid.eq(Cat(issue, rd_valid[0])), rd_meta[1].eq(rd_meta[0])]

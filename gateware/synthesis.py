@@ -92,6 +92,7 @@ def synthesize(
     *,
     workdir: str | os.PathLike | None = None,
     seed: int = 1,
+    mapper: str = "abc",
     progress: Callable[[str], None] = lambda s: None,
 ) -> dict:
     """Run yosys + nextpnr for a ``taps`` pipeline; returns taps, fmax_mhz, luts, ff, dsp, bram and times."""
@@ -106,21 +107,17 @@ def synthesize(
         (wd / "top.il").write_text(rtlil.convert(SynthTop(taps), name="top", platform=ECP5Target()))
         progress("yosys")
         t0 = time.monotonic()
-        script = "read_rtlil top.il; synth_ecp5 -top top -json top.json"
-        mapper = "abc9"
-        try:
-            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p", script], wd)
-        except PlazerError:
-            # yosys 0.70's abc9 can trip an internal assertion on this netlist; the classic abc LUT mapper
-            # in place of synth_ecp5's map_luts step is the documented fallback.
-            mapper = "abc"
-            progress("yosys (abc fallback)")
-            script = (
-                "read_rtlil top.il; synth_ecp5 -top top -run begin:map_luts; "
-                "techmap -map +/lattice/latches_map.v; abc -lut 4:7 -dress; clean; "
-                "synth_ecp5 -top top -run map_cells: -json top.json"
-            )
-            _run([*_tool("yosys"), "-q", "-l", "yosys-abc.log", "-p", script], wd)
+        if mapper == "abc9":
+            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p",
+                  "read_rtlil top.il; synth_ecp5 -top top -json top.json"], wd)
+        else:
+            # yosys 0.70's abc9 (synth_ecp5's default LUT mapper) trips an internal assertion on this netlist
+            # (ABC_OPS_REINTEGRATE, "GetSize(conn.first) == GetSize(conn.second)"), so the default build
+            # runs synth_ecp5 with the classic abc LUT mapper in place of its map_luts step.
+            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p",
+                  "read_rtlil top.il; synth_ecp5 -top top -run begin:map_luts; "
+                  "techmap -map +/lattice/latches_map.v; abc -lut 4:7 -dress; clean; "
+                  "synth_ecp5 -top top -run map_cells: -json top.json"], wd)
         t1 = time.monotonic()
         progress("nextpnr")
         _run(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from amaranth.hdl import Module, ShapeLike, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
@@ -28,12 +28,12 @@ class ColumnCentroid(wiring.Component):
     the stage emits the border columns itself (see :func:`finals_output`); the output is the divider's
     input stream, one column per clock, in column order.
 
-    The same column must not come back within 4 clocks (read-modify-write distance); the pipeline
+    The same column must not come back within 5 clocks (read-modify-write distance); the pipeline
     guarantees it by stalling frames narrower than that.  Parameters: ``taps``, ``max_width``,
     ``max_height``, ``tag_shape``.  Latency :attr:`LATENCY` from a token to its final.
     """
 
-    READ_LEVEL = 3
+    READ_LEVEL = 2  # the address is known early; data (level 5) is re-registered in fabric
     LATENCY = 8
 
     def __init__(
@@ -68,7 +68,10 @@ class ColumnCentroid(wiring.Component):
 
         m.submodules.state_ram = ram = BlockRAM(self.state.size, self.max_width, "cc_state")
         m.d.comb += ram.raddr.eq(tok[self.READ_LEVEL].line)
-        old = data.View(self.state, ram.rdata)  # level 5: the block RAM's output register
+        # level 4: the block RAM's output register; level 5: a fabric copy, so the add/compare below does not
+        # start with the block RAM's clock-to-out and a long route out of the RAM column
+        old = Signal(self.state, name="cc_old")
+        m.d.sync += old.eq(ram.rdata)
 
         t5 = tok[5]
         strongest = latch.at(5).segment_mode == spec.SegmentMode.STRONGEST

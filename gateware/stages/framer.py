@@ -120,17 +120,18 @@ class Framer(wiring.Component):
         m.d.comb += self.i.ready.eq(have_bank & (stall == 0) & ~(between & (since_sof != self.holdoff)))
         accept = self.i.valid & self.i.ready
 
-        # The geometry this pixel is checked against: the new config on a start-of-frame, else the frame's.
-        width = Mux(px.first, self.config.width, cfg.width)
-        height = Mux(px.first, self.config.height, cfg.height)
+        # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
         cur_row = Mux(px.first, 0, row)
         cur_col = Mux(px.first, 0, col)
         bad_cfg = (
             (self.config.width == 0) | (self.config.width > self.max_width)
             | (self.config.height == 0) | (self.config.height > self.max_height)
         )
-        end_of_line = cur_col == width - 1
-        last_row = cur_row == height - 1
+        # width-1 / height-1 are latched with the frame (wm1, hm1): equality with a register, no subtractor
+        wm1 = Signal.like(cfg.width)
+        hm1 = Signal.like(cfg.height)
+        end_of_line = Mux(px.first, self.config.width == 1, col == wm1)
+        last_row = Mux(px.first, self.config.height == 1, row == hm1)
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
         line_ok = px.last == end_of_line
 
@@ -138,6 +139,11 @@ class Framer(wiring.Component):
         emit = Signal()
         eof = Signal()
         m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
+        narrow = Signal()  # frame narrower than min_line: the stall after each line, latched with the frame
+        stall_len = Signal.like(stall)
+        with m.If(accept & px.first):
+            m.d.sync += [narrow.eq(self.config.width < self.min_line),
+                         stall_len.eq(self.min_line - self.config.width)]
         m.d.sync += [
             self.o.valid.eq(emit),
             tok.r.eq(px.r),
@@ -166,7 +172,8 @@ class Framer(wiring.Component):
                     m.d.comb += new_err.bad_config.eq(1)
                     m.d.sync += open_.eq(0)
                 with m.Else():
-                    m.d.sync += [cfg.eq(self.config), open_.eq(1)]
+                    m.d.sync += [cfg.eq(self.config), open_.eq(1), wm1.eq(self.config.width - 1),
+                                 hm1.eq(self.config.height - 1)]
             with m.Elif(~in_frame):
                 m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
             with m.If(in_frame):
@@ -175,8 +182,8 @@ class Framer(wiring.Component):
                     m.d.sync += open_.eq(0)
                 with m.Elif(end_of_line):
                     m.d.sync += [col.eq(0), row.eq(cur_row + 1)]
-                    with m.If(width < self.min_line):
-                        m.d.sync += stall.eq(self.min_line - width)
+                    with m.If(narrow):
+                        m.d.sync += stall.eq(stall_len)
                     with m.If(last_row):
                         m.d.sync += [open_.eq(0), after_frame.eq(1)]
                 with m.Else():
