@@ -311,3 +311,23 @@ def test_c_program_links_against_the_harness(tmp_path: object) -> None:
                     "-o", str(exe), str(b.lib), f"-Wl,-rpath,{b.lib.parent}"], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
     assert out == [f"{ID_MAGIC:08x}", str(spec.MAX_WIDTH), str(spec.MAX_TAPS), "0", f"{UNMAPPED_VALUE:08x}", "1"]
+
+
+def test_access_right_after_soft_reset_is_held_off_not_lost(dev: Device) -> None:
+    from plazer.sim import busmaster as wb
+
+    t = dev.t
+    t.write32(addr("THRESHOLD"), 99)
+
+    async def op(ctx: object, bus: object) -> list:
+        c0 = t.cycles
+        await wb.write(ctx, bus, addr("CTRL"), bit(CTRL, "SOFT_RESET"), keep=True)
+        c1 = t.cycles
+        err = await wb.write(ctx, bus, addr("THRESHOLD"), 42, keep=True)  # presented in the reset cycle
+        c2 = t.cycles
+        v, _ = await wb.read(ctx, bus, addr("THRESHOLD"))
+        return [c1 - c0, c2 - c1, err, v]
+
+    # The write after SOFT_RESET waits one clock (2 instead of 1) and then lands in the freshly reset bank.
+    assert t._call(op) == [1, 2, 0, 42]
+    assert t.read32(addr("ID")) == ID_MAGIC
