@@ -127,12 +127,18 @@ def section(v: dict | None, a: dict | None) -> str:
                      f"read-out of {(640 + 480) // 2} result words) takes {v['bus_cycles']} bus clocks: the "
                      "bus overhead around the frame is the configuration writes and the results read-out "
                      "(3 clocks per window word); the FIFO-level polls overlap with the pipeline's work.")
-        lines.append(f"- Build: {v['build_s']:.1f} s ({'cached' if v['build_cached'] else 'verilog + verilator + g++'}"
-                     "), once per RTL change; the cache key is a hash of the gateware sources.")
+        if v["build_cached"]:
+            lines.append("- Build: reused from the cache (not re-measured in this run; run with an empty "
+                         "`PLAZER_CACHE` to time a fresh build). The cache key is a hash of the gateware sources.")
+        else:
+            lines.append(f"- Build: {v['build_s']:.1f} s wall for a fresh build (Verilog from Amaranth, then "
+                         "verilator and g++), once per RTL change; the cache key is a hash of the gateware "
+                         "sources, so later runs load the library in milliseconds.")
     if a:
-        lines.append(f"- Amaranth's simulator: {a['cycles_per_s']:.0f} clocks/s for the whole SoC, bus master "
-                     "included; almost all of it is the pipeline's own logic (the SoC glue is split into small "
-                     "modules so pysim re-evaluates little per clock).")
+        lines.append(f"- Amaranth's simulator: {a['bus_cycles'] / a['cpu_s']:.0f} clocks per CPU second "
+                     f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC, bus "
+                     "master included; the pipeline is most of the per-clock work (the SoC glue is split into "
+                     "small modules so pysim re-evaluates little of it per clock).")
     return "\n".join(lines) + "\n"
 
 
