@@ -13,7 +13,6 @@ import json
 import os
 import platform
 import re
-import resource
 import statistics
 import subprocess
 import sys
@@ -60,11 +59,10 @@ def bench_verilator(frames: int) -> dict:
     with tempfile.TemporaryDirectory() as d:
         words = Path(d) / "words.bin"
         pack_pixels(frame).astype("<u4").tofile(words)
-        r0 = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
         out = subprocess.run([str(exe), str(words), str(frame.shape[1]), str(frame.shape[0]), str(frames)],
                              check=True, capture_output=True, text=True).stdout
-        bare_cpu = (resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - r0) / frames
     bare = json.loads(out)
+    bare_cpu = bare["cpu_s"]
     return {
         "backend": "verilator",
         "bit_exact": bool(exact),
@@ -72,6 +70,7 @@ def bench_verilator(frames: int) -> dict:
         "wall_s_best": min(walls),
         "wall_s_median": statistics.median(walls),
         "cpu_s_median": statistics.median(cpus),
+        "cpu_s_best": min(cpus),
         "cycles": st.cycles,
         "stall_cycles": st.stall_cycles,
         "pixels": frame.shape[0] * frame.shape[1],
@@ -108,7 +107,7 @@ def section(v: dict | None, a: dict | None) -> str:
                      f"{v['cpu_s_median']:.3f} | {v['cycles']} | {v['cycles'] / v['pixels']:.4f} | "
                      f"{'yes' if v['bit_exact'] else 'NO'} |")
         lines.append(f"| verilator, bare C++ testbench | {1 / v['bare_wall_s_best']:.2f} | - | "
-                     f"{v['bare_cpu_s']:.3f} | - | - | - |")
+                     f"{v['bare_cpu_s']:.3f} (best) | {v['bare_cycles']} bus | - | - |")
     if a:
         lines.append(f"| amaranth (pysim) | {1 / a['wall_s']:.4f} | {a['wall_s']:.1f} | {a['cpu_s']:.1f} | "
                      f"{a['cycles']} | {a['cycles_per_pixel']:.4f} | {'yes' if a['bit_exact'] else 'NO'} |")
@@ -116,7 +115,8 @@ def section(v: dict | None, a: dict | None) -> str:
     if v:
         lines.append(f"- Harness cost: the compiled backend through `plazer.device` + ctypes takes "
                      f"{v['wall_s_best'] / v['bare_wall_s_best']:.2f}x the wall time (best of {v['frames']}) and "
-                     f"{v['cpu_s_median'] / v['bare_cpu_s']:.2f}x the CPU time of a bare Verilator main loop "
+                     f"{v['cpu_s_best'] / v['bare_cpu_s']:.2f}x the CPU time (best of each) of a bare Verilator "
+                     "main loop "
                      "(`sim/harness/bench_bare.cpp`) making the same bus transactions on the same RTL: the "
                      "paced pixel push and the waits run inside the C harness, so Python is out of the "
                      "per-cycle loop.")

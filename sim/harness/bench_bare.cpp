@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <vector>
 
 #include "Vplazer_soc.h"
@@ -68,10 +69,11 @@ int main(int argc, char **argv) {
     access(PLAZER_FRAME_WIDTH_ADDR, 1, width);
     access(PLAZER_FRAME_HEIGHT_ADDR, 1, height);
     uint32_t cols[PLAZER_COLS_WORDS], rows[PLAZER_ROWS_WORDS];
-    double best = 1e9;
+    double best = 1e9, best_cpu = 1e9;
     unsigned long long frame_cycles = 0;
     for (int r = 0; r < repeat; r++) {
         const auto t0 = std::chrono::steady_clock::now();
+        const std::clock_t cpu0 = std::clock();
         const unsigned long long c0 = cycles;
         access(PLAZER_CTRL_ADDR, 1, PLAZER_CTRL_RESET | PLAZER_CTRL_START_MASK);
         size_t i = 0;
@@ -84,10 +86,13 @@ int main(int argc, char **argv) {
         for (uint32_t k = 0; k < (width + 1) / 2; k++) cols[k] = access(PLAZER_COLS_ADDR + 4 * k, 0, 0);
         for (uint32_t k = 0; k < (height + 1) / 2; k++) rows[k] = access(PLAZER_ROWS_ADDR + 4 * k, 0, 0);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double cpu = static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
         if (s < best) best = s;
+        if (cpu < best_cpu) best_cpu = cpu;
         frame_cycles = cycles - c0;
     }
-    std::printf("{\"wall_s\": %.6f, \"cycles\": %llu, \"col0\": %u, \"row0\": %u}\n", best, frame_cycles,
+    std::printf("{\"wall_s\": %.6f, \"cpu_s\": %.6f, \"cycles\": %llu, \"col0\": %u, \"row0\": %u}\n", best,
+                best_cpu, frame_cycles,
                 cols[0] & 0xFFFF, rows[0] & 0xFFFF);
     top->final();
     delete top;
