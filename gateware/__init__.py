@@ -1,6 +1,7 @@
 """PLazeR gateware (installed as :mod:`plazer.gateware`): the streaming laser-line pipeline and its SoC.
 
-Public components (see docs/gateware.md): :class:`LaserLinePipeline`, :class:`ResultsBuffer`, the stages
+Public components (see docs/gateware.md): :class:`PlazerSoC` (the bus peripheral, docs/architecture.md),
+:class:`LaserLinePipeline`, :class:`ResultsBuffer`, the stages
 in :mod:`plazer.gateware.stages`, and the stream/register layouts in :mod:`plazer.gateware.layouts`.
 """
 
@@ -15,6 +16,7 @@ from .layouts import (
 )
 from .pipeline import LaserLinePipeline
 from .results import ResultsBuffer
+from .soc import PlazerSoC
 from .stages import (
     ColumnCentroid,
     Divider,
@@ -27,6 +29,7 @@ from .stages import (
 )
 
 __all__ = [
+    "PlazerSoC",
     "LaserLinePipeline",
     "ResultsBuffer",
     "PixelLayout",
