@@ -9,7 +9,7 @@ from plazer.sim.pysim_backend import AmaranthTransport
 from plazer.sim.system import backend_available, run_frame
 
 from plazer import spec
-from plazer.device import Device, DeviceError, addr
+from plazer.device import Device, DeviceError, Transport, addr
 from plazer.model import Config, process
 from plazer.regmap import ID_MAGIC, REGMAP, UNMAPPED_VALUE, Access, pack_pixels, pixel_words
 
@@ -331,3 +331,23 @@ def test_access_right_after_soft_reset_is_held_off_not_lost(dev: Device) -> None
     # The write after SOFT_RESET waits one clock (2 instead of 1) and then lands in the freshly reset bank.
     assert t._call(op) == [1, 2, 0, 42]
     assert t.read32(addr("ID")) == ID_MAGIC
+
+
+class _PlainTransport(Transport):
+    """Only read32/write32: every optional method falls back to the base class (what a new link starts with)."""
+
+    def __init__(self, inner: AmaranthTransport) -> None:
+        self.inner = inner
+
+    def read32(self, a: int) -> int:
+        return self.inner.read32(a)
+
+    def write32(self, a: int, v: int) -> None:
+        self.inner.write32(a, v)
+
+
+def test_default_transport_methods_drive_the_soc(dev: Device) -> None:
+    d = Device.open(_PlainTransport(dev.t))
+    assert not d.use_irq  # no IRQ: the driver polls STATUS
+    good_frame_is_exact(d, seed=21)
+    assert d.status().frame_count == 1
