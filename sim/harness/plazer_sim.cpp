@@ -18,18 +18,33 @@ constexpr int kMaxWait = 64;  // clocks one access may take before the harness c
 struct plazer_sim {
     std::unique_ptr<VerilatedContext> ctx;
     std::unique_ptr<Vplazer_soc> top;
-    uint64_t cycles = 0;
+    uint64_t cycles = 0;  // since open (reset cycles excluded)
+    uint64_t clocks = 0;  // every clock, for the waveform's time axis
     int last_err = 0;
 #ifdef PLAZER_TRACE
     std::unique_ptr<VerilatedVcdC> vcd;
+    uint64_t last_dump = 0;
+    bool dumped = false;
 #endif
 };
+
+#ifdef PLAZER_TRACE
+// 10 time units per clock: low half at 10n, rising edge at 10n+5; a second settle within one clock is not
+// dumped again (VCD time must increase).
+static inline void dump(plazer_sim *s, uint64_t t) {
+    if (s->vcd && (!s->dumped || t > s->last_dump)) {
+        s->vcd->dump(t);
+        s->last_dump = t;
+        s->dumped = true;
+    }
+}
+#endif
 
 static inline void settle(plazer_sim *s) {
     s->top->clk = 0;
     s->top->eval();
 #ifdef PLAZER_TRACE
-    if (s->vcd) s->vcd->dump(s->cycles * 10);
+    dump(s, s->clocks * 10);
 #endif
 }
 
@@ -37,9 +52,10 @@ static inline void rise(plazer_sim *s) {
     s->top->clk = 1;
     s->top->eval();
 #ifdef PLAZER_TRACE
-    if (s->vcd) s->vcd->dump(s->cycles * 10 + 5);
+    dump(s, s->clocks * 10 + 5);
 #endif
     s->cycles++;
+    s->clocks++;
 }
 
 static inline void bus_idle(plazer_sim *s) {
