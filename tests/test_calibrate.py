@@ -241,11 +241,13 @@ def _rig_b() -> Rig:  # small distorted camera, laser off-axis and tilted
                [(10, 10), (-10, -15), (5, 10)], n_boards=16, ss=4, seed=1)
 
 
-def _rig_c() -> Rig:  # longer lens, strong barrel distortion, laser 150 mm below and pitched up
+def _rig_c() -> Rig:
+    # Longer lens, strong barrel distortion, laser 150 mm below and pitched up.  The narrower field pins the
+    # principal point less: 16 views left cx 0.57 px off, 26 views (and 4x4 supersampling) 0.01 px.
     cam = Camera(640, 480, 820.0, 818.0, 331.0, 247.0, (-0.25, 0.12, 0.0, 0.0, -0.02))
-    n = synth.target_rotation(-12, 0, -5) @ np.array([0.0, 1.0, 0.0])
+    n = synth.target_rotation(8, 0, -5) @ np.array([0.0, 1.0, 0.0])
     return Rig(cam, LaserPlane.through((-0.02, 0.15, 0.01), tuple(n)), [0.6, 0.9, 1.3, 1.8],
-               [(10, 15), (-10, -15), (12, -10), (-5, 12)], n_boards=16, ss=3, seed=2)
+               [(10, 15), (-10, -15), (12, -10), (-5, 12)], n_boards=26, ss=4, seed=2)
 
 
 @pytest.fixture(scope="module")

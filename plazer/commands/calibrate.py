@@ -188,7 +188,7 @@ def _parse_xyz_mm(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
-def _load_frames(paths: list[Path], what: str) -> list[np.ndarray]:
+def _load_frames(paths: list[Path]) -> list[np.ndarray]:
     frames = []
     for p in paths:
         img = ccam.read_image(p)
@@ -203,7 +203,7 @@ def _backgrounds(args: argparse.Namespace, n: int) -> list[np.ndarray | None]:
         return [None] * n
     if len(args.background) != n:
         raise ConfigError(f"{len(args.background)} --background images for {n} laser images; give one per image")
-    return _load_frames(args.background, "background")
+    return _load_frames(args.background)
 
 
 def run_laser(args: argparse.Namespace) -> int:
@@ -212,7 +212,7 @@ def run_laser(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.calibration}: no camera section; run `plazer calibrate camera` first")
     cam = cal.camera
     out = args.out or args.calibration
-    frames = _load_frames(args.images, "laser")
+    frames = _load_frames(args.images)
     bgs = _backgrounds(args, len(frames))
     if args.wall_distance and args.pattern:
         raise ConfigError("give either --pattern/--square (board on the target) or --wall-distance, not both")
@@ -285,7 +285,7 @@ def run_wall(args: argparse.Namespace) -> int:
             raise ConfigError("wall images need --distances MM..., one per image")
         if args.baseline is None:
             raise ConfigError("wall images need --baseline MM (camera-to-laser distance)")
-        frames = _load_frames(args.images, "wall")
+        frames = _load_frames(args.images)
         bgs = _backgrounds(args, len(frames))
         cfg = _pipeline_config(args)
         rows_l = []
