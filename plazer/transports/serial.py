@@ -34,7 +34,7 @@ class SerialTransport(Transport):
     has_irq = False
 
     def __init__(self, port: str | object, *, baud: int = DEFAULT_BAUD, timeout: float = 0.5,
-                 retries: int = 3, window: int = 4) -> None:
+                 retries: int = 3, window: int = 4, frame_words: int = P.MAX_WORDS) -> None:
         if isinstance(port, str):
             import serial
 
@@ -45,6 +45,9 @@ class SerialTransport(Transport):
         self.port = port
         self.retries = retries
         self.window = max(1, window)
+        if not 1 <= frame_words <= P.MAX_WORDS:
+            raise ValueError(f"frame_words must be 1..{P.MAX_WORDS}")
+        self.frame_words = frame_words  # words per frame of a burst (smaller only to test the windowing)
         self._tag = 0
         self.frames_sent = 0
         self.nak_retries = 0
@@ -116,19 +119,19 @@ class SerialTransport(Transport):
 
     def write_burst(self, addr: int, words: Sequence[int]) -> None:
         w = [int(x) & 0xFFFFFFFF for x in words]
-        self._run([(P.Cmd.WRITE_FIXED, addr, len(w[k:k + P.MAX_WORDS]), w[k:k + P.MAX_WORDS])
-                   for k in range(0, len(w), P.MAX_WORDS)])
+        n = self.frame_words
+        self._run([(P.Cmd.WRITE_FIXED, addr, len(w[k:k + n]), w[k:k + n]) for k in range(0, len(w), n)])
 
     def write_block(self, addr: int, words: Sequence[int]) -> None:
         """Write consecutive words from ``addr`` upwards."""
         w = [int(x) & 0xFFFFFFFF for x in words]
-        self._run([(P.Cmd.WRITE, addr + 4 * k, len(w[k:k + P.MAX_WORDS]), w[k:k + P.MAX_WORDS])
-                   for k in range(0, len(w), P.MAX_WORDS)])
+        n = self.frame_words
+        self._run([(P.Cmd.WRITE, addr + 4 * k, len(w[k:k + n]), w[k:k + n]) for k in range(0, len(w), n)])
 
     def read_block(self, addr: int, n: int) -> np.ndarray:
         data: list[int] = []
-        for k in range(0, n, P.MAX_WORDS):
-            m = min(P.MAX_WORDS, n - k)
+        for k in range(0, n, self.frame_words):
+            m = min(self.frame_words, n - k)
             data += self._run([(P.Cmd.READ, addr + 4 * k, m, None)])[0].data
         return np.array(data, dtype=np.uint32)
 

@@ -38,14 +38,17 @@ def mem_port(**kw: object) -> SimulatedSerialPort:
 
 def test_words_bursts_and_blocks_round_trip() -> None:
     port = mem_port()
-    t = SerialTransport(port)
+    t = SerialTransport(port, frame_words=16)  # small frames: the same windowing, less simulation
     t.write32(0x10, 0xCAFEF00D)
     assert t.read32(0x10) == 0xCAFEF00D
-    block = list(range(1, 262))  # more than one frame
+    block = list(range(1, 41))  # three frames
     t.write_block(0x100, block)
-    assert t.read_block(0x100, 261).tolist() == block
-    t.write_burst(0x40, list(range(300)))  # two WRITE_FIXED frames to one address, pipelined
-    assert t.read32(0x40) == 299
+    assert t.read_block(0x100, 40).tolist() == block
+    t.write_burst(0x40, list(range(90)))  # six WRITE_FIXED frames to one address, 4 in flight
+    assert t.read32(0x40) == 89
+    t.frame_words = 256
+    t.write_block(0x800, list(range(257)))  # a full-size frame and one more
+    assert t.read_block(0x800 + 4 * 250, 7).tolist() == list(range(250, 257))
     st = t.bridge_status()
     assert st["protocol_version"] == P.PROTOCOL_VERSION and st["frames_rejected"] == 0
     assert st["frames_ok"] == t.frames_sent  # every frame sent was accepted exactly once
@@ -56,12 +59,12 @@ def test_nak_in_a_pipelined_window_is_resent_not_duplicated() -> None:
     the transport resends from there, and the FIFO-like address sees each word exactly once."""
     mem = TxnMemory(1024)
     sim_port = SimulatedSerialPort(mem, divisor=4, timeout=0.0004)
-    port = CorruptingPort(sim_port, nth=2, byte=20)
-    t = SerialTransport(port)
-    words = list(range(1000, 1000 + 520))
-    t.write_block(0x000, words)  # consecutive addresses, so any duplicate or gap would show
+    port = CorruptingPort(sim_port, nth=2, byte=12)
+    t = SerialTransport(port, frame_words=8)
+    words = list(range(1000, 1000 + 40))
+    t.write_block(0x000, words)  # 5 frames, consecutive addresses: any duplicate or gap would show
     assert t.nak_retries == 1
-    assert t.read_block(0x000, 520).tolist() == words
+    assert t.read_block(0x000, 40).tolist() == words
     st = t.bridge_status()
     assert st["frames_rejected"] == 1 and st["last_reject"] == "BAD_CRC"
 
