@@ -64,7 +64,11 @@ $(B)/plazer-capture.armhf: $(TOOL_SRC) tools/*.h $(CORE) include/*.h include/uap
 $(B)/fake_sim.so: tests/fake_sim.c tests/regmodel.c tests/regmodel.h $(CORE) include/*.h | $(B)
 	$(CC) $(CSTD) -O1 -g -fPIC -shared $(WARN) $(INC) tests/fake_sim.c tests/regmodel.c $(CORE) -o $@
 
-tool: $(B)/plazer-capture $(B)/fake_sim.so
+$(B)/fil_recovery: tests/fil_recovery.c tools/transport.c tools/*.h $(CORE) include/*.h | $(B)
+	$(CC) $(CSTD) -D_POSIX_C_SOURCE=200809L -O2 -g $(WARN) $(SAN) $(INC) $(TOOL_INC) tests/fil_recovery.c \
+		tools/transport.c $(CORE) -ldl -lm -o $@
+
+tool: $(B)/plazer-capture $(B)/fake_sim.so $(B)/fil_recovery
 tool-armhf: $(B)/plazer-capture.armhf
 
 # ---- kernel module (built in a copy so the amd64 and arm objects never mix) --------------------------------
@@ -94,12 +98,13 @@ modules: module-amd64 module-armmp
 cppcheck:
 	cppcheck --error-exitcode=1 --enable=warning,style,performance,portability --std=c99 --inline-suppr \
 		--suppress=missingIncludeSystem --suppress=variableScope -Iinclude -Itests -Itools -Iinclude/uapi -D__GNUC__ -UPLAZER_NO_SIM \
-		core tests tools
+		core tests tools qemu
 
 clang-tidy:
 	clang-tidy --quiet --warnings-as-errors='*' \
 		--checks='-*,bugprone-*,cert-*,clang-analyzer-*,misc-*,portability-*,-bugprone-easily-swappable-parameters,-cert-err33-c,-misc-include-cleaner,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp' \
-		$(CORE) tests/test_core.c tests/regmodel.c $(TOOL_SRC) -- $(CSTD) -D_POSIX_C_SOURCE=200809L $(INC) $(TOOL_INC)
+		$(CORE) tests/test_core.c tests/regmodel.c tests/fake_sim.c tests/sigma_table.c tests/fil_recovery.c \
+		$(TOOL_SRC) qemu/plazer_test.c -- $(CSTD) -D_GNU_SOURCE $(INC) $(TOOL_INC)
 
 # The driver and the uapi header get the full --strict check.  The portable core keeps the C99 fixed-width
 # types (uint32_t, not u32) on purpose, since it is also built outside the kernel, so PREFER_KERNEL_TYPES

@@ -179,14 +179,21 @@ static long slab_kmalloc_active(void)
 {
 	/* active objects of every kmalloc-* cache: a per-open leak shows as one object per open */
 	FILE *f = fopen("/proc/slabinfo", "r");
-	char line[512], name[64];
+	char line[512];
 	long active, total = 0;
 
 	if (!f)
 		return -1;
-	while (fgets(line, sizeof(line), f))
-		if (sscanf(line, "%63s %ld", name, &active) == 2 && strncmp(name, "kmalloc-", 8) == 0)
+	while (fgets(line, sizeof(line), f)) {
+		char *sp = strchr(line, ' ');
+		char *end;
+
+		if (strncmp(line, "kmalloc-", 8) != 0 || !sp)
+			continue;
+		active = strtol(sp, &end, 10);
+		if (end != sp)
 			total += active;
+	}
 	fclose(f);
 	return total;
 }
@@ -228,7 +235,7 @@ static int phase_timeout(void)
 	clock_gettime(CLOCK_MONOTONIC, &t0);
 	check_errno(fd, PLAZER_IOC_PROCESS, &f, ETIMEDOUT, "process on a device that never finishes");
 	clock_gettime(CLOCK_MONOTONIC, &t1);
-	ms = (t1.tv_sec - t0.tv_sec) * 1e3 + (t1.tv_nsec - t0.tv_nsec) / 1e6;
+	ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6;
 	printf("info timeout took %.0f ms for timeout_ms=200\n", ms);
 	check(ms >= 190 && ms < 5000, "timeout honoured");
 	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results after a failed frame");
@@ -267,7 +274,7 @@ static int phase_timeout(void)
 	clock_gettime(CLOCK_MONOTONIC, &t0);
 	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "blocking status waits for the running frame");
 	clock_gettime(CLOCK_MONOTONIC, &t1);
-	ms = (t1.tv_sec - t0.tv_sec) * 1e3 + (t1.tv_nsec - t0.tv_nsec) / 1e6;
+	ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6;
 	printf("info blocking status waited %.0f ms\n", ms);
 	check(ms > 500, "blocking status was serialised behind the frame");
 	check(waitpid(pid, &status, 0) == pid && WIFEXITED(status) && WEXITSTATUS(status) == 0,
@@ -312,7 +319,8 @@ static int phase_data(void)
 	struct plazer_ioc_config c;
 	struct plazer_ioc_frame f;
 	struct plazer_ioc_results rs;
-	unsigned int i, ok;
+	unsigned int i;
+	int ok;
 	FILE *out;
 	int fd;
 
@@ -399,16 +407,17 @@ static int race_fd;
 static void *race_configure(void *arg)
 {
 	struct plazer_ioc_config c;
-	unsigned int i = 0;
+	unsigned int i = 0, lcg = 1;
 
 	(void)arg;
 	good_config(&c);
 	while (!race_stop) {
-		c.width = (i++ & 1) ? 32 : W;
+		/* a pseudo-random width each time: a deterministic emulator would see a fixed rhythm otherwise */
+		lcg = lcg * 1103515245u + 12345u;
+		c.width = ((lcg >> 16) & 1u) ? 32 : W;
 		ioctl(race_fd, PLAZER_IOC_CONFIGURE, &c);
-		/* break the loop's fixed rhythm, or a deterministic emulator always preempts on one parity */
-		if (rand() % 3 == 0)
-			sched_yield();
+		i++;
+		sched_yield();
 	}
 	return NULL;
 }

@@ -18,7 +18,22 @@ int main(void)
 	int err;
 
 	while (fgets(line, sizeof(line), stdin)) {
-		if (sscanf(line, "%lf %u %u", &sigma, &taps, &shift) != 3) {
+		char *p = line, *end;
+
+		sigma = strtod(p, &end);
+		if (end == p) {
+			printf("parse\n");
+			continue;
+		}
+		p = end;
+		taps = (unsigned int)strtoul(p, &end, 10);
+		if (end == p) {
+			printf("parse\n");
+			continue;
+		}
+		p = end;
+		shift = (unsigned int)strtoul(p, &end, 10);
+		if (end == p) {
 			printf("parse\n");
 			continue;
 		}
