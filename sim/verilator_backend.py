@@ -178,9 +178,14 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH, max_hei
            str(tmp / "obj" / f"V{TOP}__ALL.a"), str(tmp / "obj" / "libverilated.a"), "-pthread",
            "-o", str(tmp / "libplazer_sim.so")]
     _run(cxx, tmp, env)
-    if d.exists():
-        shutil.rmtree(d)
-    tmp.rename(d)
+    # Another process may have finished the same build meanwhile: the first complete one wins.
+    try:
+        tmp.rename(d)
+    except OSError:
+        if not lib.exists():
+            raise
+        shutil.rmtree(tmp, ignore_errors=True)
+        return Build(d, lib, obj, inc, True, time.perf_counter() - t0)
     _prune(d.parent, keep=d)
     return Build(d, lib, obj, inc, False, time.perf_counter() - t0)
 
