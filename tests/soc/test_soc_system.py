@@ -351,3 +351,14 @@ def test_default_transport_methods_drive_the_soc(dev: Device) -> None:
     assert not d.use_irq  # no IRQ: the driver polls STATUS
     good_frame_is_exact(d, seed=21)
     assert d.status().frame_count == 1
+
+
+@pytest.mark.parametrize("h,w", [(1, 1), (1, W), (H, 1), (3, 5), (7, 9), (H, W - 1), (2, 3)])
+def test_every_padding_and_odd_sizes_bit_exact(dev: Device, h: int, w: int) -> None:
+    """Frame sizes covering each padding of the last pixel word (3*W*H mod 4 = 0..3) and 1-pixel edges."""
+    rng = np.random.default_rng(h * 100 + w)
+    f = rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8)
+    cfg = dev.configure(Config.from_sigma(1.0, 3, threshold=int(rng.integers(0, 200)), min_weight=1,
+                                          channel_weights=(77, 150, 29)))
+    assert dev.process(f) == process(f, cfg)
+    assert dev.errors() == set()
