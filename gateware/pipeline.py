@@ -59,13 +59,13 @@ def pipeline_timing(taps: int) -> dict:
     are in the bank (centroid, divider, the ``taps // 2`` border lines emitted after the frame, the write);
     ``latency``: what a frame takes beyond one clock per pixel and one per result, i.e. with no stalls the
     last result leaves ``pixels + width + height + latency`` clocks after the first pixel is accepted
-    (1 framer register + commit + 2 block-RAM read + 1 FIFO).
+    (1 framer register + commit + 1 read-out start + 2 block-RAM read + 1 FIFO).
     """
     fir = fir_latency(taps)
     front = Intensity.LATENCY + (BlockRAM.READ_LATENCY + fir) + (1 + fir) + Weight.LATENCY
     final = front + max(ColumnCentroid.LATENCY, RowCentroid.LATENCY) + Divider.LATENCY
     commit = final + taps // 2 + 2
-    return {"front": front, "commit": commit, "latency": commit + 4}
+    return {"front": front, "commit": commit, "latency": commit + 5}
 
 
 class LaserLinePipeline(wiring.Component):
@@ -237,11 +237,16 @@ class LaserLinePipeline(wiring.Component):
         end_of_phase = Signal()
         # FIFO places not yet promised to a read in flight: a counter, so `issue` is two gates deep.
         credits = Signal(range(ofifo.depth + 1), init=ofifo.depth)
+        # beats left in this phase after the current one: a zero test instead of an index compare
+        remaining = Signal(INDEX_BITS)
+        started = Signal()  # `remaining` holds this bank's column count
         m.d.sync += credits.eq(credits - issue + (ofifo.r_en & ofifo.r_rdy))
         m.d.comb += [
-            issue.eq((committed != 0) & (credits != 0)),
-            end_of_phase.eq(idx == Mux_(phase, cur_h, cur_w)),
+            issue.eq(started & (committed != 0) & (credits != 0)),
+            end_of_phase.eq(remaining == 0),
         ]
+        with m.If(~started & (committed != 0)):
+            m.d.sync += [started.eq(1), remaining.eq(cur_w)]
         release = Signal()
         m.d.sync += [rd_valid.eq(Cat(issue, rd_valid[0])), rd_meta[1].eq(rd_meta[0])]
         with m.If(issue):
@@ -251,14 +256,16 @@ class LaserLinePipeline(wiring.Component):
                 rd_meta[0].last.eq(phase & end_of_phase),
             ]
             with m.If(end_of_phase):
-                m.d.sync += [idx.eq(0), phase.eq(~phase)]
+                m.d.sync += [idx.eq(0), phase.eq(~phase), remaining.eq(cur_h)]
                 with m.If(phase):
                     m.d.comb += release.eq(1)
-                    m.d.sync += sbank.eq(~sbank)
+                    m.d.sync += [sbank.eq(~sbank), started.eq(0)]
             with m.Else():
-                m.d.sync += idx.eq(idx + 1)
+                m.d.sync += [idx.eq(idx + 1), remaining.eq(remaining - 1)]
         m.d.sync += committed.eq(committed + commit - release)
-        m.d.comb += fr.release.eq(release)
+        release_d = Signal()  # registered: the framer's bank logic must not wait on the read-out's decision
+        m.d.sync += release_d.eq(release)
+        m.d.comb += fr.release.eq(release_d)
         out_word = Signal(ResultLayout)
         m.d.comb += [
             out_word.eq(rd_meta[1]),

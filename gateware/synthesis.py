@@ -206,19 +206,29 @@ def table(results: list[dict]) -> str:
     return head + "\n" + "\n".join(rows) + "\n"
 
 
+def _build_logged(taps: int) -> dict:
+    import sys
+
+    r = synthesize(taps, progress=lambda s: print(f"[synth K={taps}] {s}", file=sys.stderr, flush=True))
+    print(json.dumps(r), flush=True)
+    return r
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
-    import sys
 
     ap = argparse.ArgumentParser(prog="python -m plazer.gateware.synthesis")
     ap.add_argument("--taps", type=int, nargs="+", default=[3, 7, 15])
     ap.add_argument("--write", help="markdown file whose synthesis section to replace")
+    ap.add_argument("--jobs", type=int, default=1, help="builds to run at once (each uses one core)")
     args = ap.parse_args(argv)
-    results = []
-    for k in args.taps:
-        r = synthesize(k, progress=lambda s, k=k: print(f"[synth K={k}] {s}", file=sys.stderr, flush=True))
-        print(json.dumps(r), flush=True)
-        results.append(r)
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(args.jobs) as pool:
+            results = list(pool.map(_build_logged, args.taps))
+    else:
+        results = [_build_logged(k) for k in args.taps]
     if args.write:
         replace_section(args.write, SECTION, table(results))
     return 0

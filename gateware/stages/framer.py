@@ -111,13 +111,18 @@ class Framer(wiring.Component):
         stall = Signal(range(self.min_line + 1))
         m.d.comb += [self.open.eq(open_), self.pending.eq(pending)]
 
+        # `holding` / `stalling` are registered flags (not counter compares) to keep `i.ready` shallow.
+        holding = Signal()
+        stalling = Signal()
         with m.If(since_sof != self.holdoff):
             m.d.sync += since_sof.eq(since_sof + 1)
+        m.d.sync += holding.eq((since_sof != self.holdoff) & (since_sof != self.holdoff - 1))
         with m.If(stall != 0):
             m.d.sync += stall.eq(stall - 1)
+        m.d.sync += stalling.eq((stall != 0) & (stall != 1))
 
         between = ~open_ | self.abort
-        m.d.comb += self.i.ready.eq(have_bank & (stall == 0) & ~(between & (since_sof != self.holdoff)))
+        m.d.comb += self.i.ready.eq(have_bank & ~stalling & ~(between & holding))
         accept = self.i.valid & self.i.ready
 
         # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
@@ -128,10 +133,15 @@ class Framer(wiring.Component):
             | (self.config.height == 0) | (self.config.height > self.max_height)
         )
         # width-1 / height-1 are latched with the frame (wm1, hm1): equality with a register, no subtractor
+        # Registered "this pixel ends its line / is in the last row" flags, updated as the counters move
+        # (compares against width-2 / height-2 of the frame), so the per-pixel decision is one mux deep.
         wm1 = Signal.like(cfg.width)
-        hm1 = Signal.like(cfg.height)
-        end_of_line = Mux(px.first, self.config.width == 1, col == wm1)
-        last_row = Mux(px.first, self.config.height == 1, row == hm1)
+        wm2 = Signal.like(cfg.width)
+        hm2 = Signal.like(cfg.height)
+        at_eol = Signal()
+        at_last_row = Signal()
+        end_of_line = Mux(px.first, self.config.width == 1, at_eol)
+        last_row = Mux(px.first, self.config.height == 1, at_last_row)
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
         line_ok = px.last == end_of_line
 
@@ -173,7 +183,7 @@ class Framer(wiring.Component):
                     m.d.sync += open_.eq(0)
                 with m.Else():
                     m.d.sync += [cfg.eq(self.config), open_.eq(1), wm1.eq(self.config.width - 1),
-                                 hm1.eq(self.config.height - 1)]
+                                 wm2.eq(self.config.width - 2), hm2.eq(self.config.height - 2)]
             with m.Elif(~in_frame):
                 m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
             with m.If(in_frame):
@@ -181,13 +191,23 @@ class Framer(wiring.Component):
                     m.d.comb += [new_err.short_line.eq(px.last), new_err.long_line.eq(~px.last)]
                     m.d.sync += open_.eq(0)
                 with m.Elif(end_of_line):
-                    m.d.sync += [col.eq(0), row.eq(cur_row + 1)]
+                    m.d.sync += [
+                        col.eq(0),
+                        row.eq(cur_row + 1),
+                        at_eol.eq(Mux(px.first, self.config.width == 1, wm1 == 0)),
+                        at_last_row.eq(Mux(px.first, self.config.height == 2, row == hm2)),
+                    ]
                     with m.If(narrow):
                         m.d.sync += stall.eq(stall_len)
                     with m.If(last_row):
                         m.d.sync += [open_.eq(0), after_frame.eq(1)]
                 with m.Else():
-                    m.d.sync += [col.eq(cur_col + 1), row.eq(cur_row)]
+                    m.d.sync += [
+                        col.eq(cur_col + 1),
+                        row.eq(cur_row),
+                        at_eol.eq(Mux(px.first, self.config.width == 2, col == wm2)),
+                        at_last_row.eq(Mux(px.first, self.config.height == 1, at_last_row)),
+                    ]
 
         # Result banks: the framer writes one, the read-out drains the other.  A good frame hands its bank
         # over; the next frame takes the other bank at once if it is free, else input waits for `release`.
