@@ -425,6 +425,7 @@ static void *race_configure(void *arg)
 static void race(void)
 {
 	static uint16_t guarded[W + 64];
+	struct plazer_ioc_config mine;
 	struct plazer_ioc_frame f;
 	pthread_t th;
 	int i, ok = 0, refused = 0, other = 0, j, intact = 1;
@@ -432,9 +433,12 @@ static void race(void)
 	race_fd = open_dev(0);
 	race_stop = 0;
 	check(pthread_create(&th, NULL, race_configure, NULL) == 0, "configure thread started");
+	good_config(&mine);
 	for (i = 0; i < 300; i++) {
 		for (j = 0; j < W + 64; j++)
 			guarded[j] = 0xabcd;
+		/* set our width each time, so that most frames run and some race the other thread */
+		ioctl(race_fd, PLAZER_IOC_CONFIGURE, &mine);
 		good_frame(&f);
 		f.columns = (uintptr_t)guarded;
 		f.rows = 0;
