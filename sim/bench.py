@@ -135,6 +135,9 @@ def section(v: dict | None, a: dict | None) -> str:
                          "verilator and g++), once per RTL change; the cache key is a hash of the gateware "
                          "sources, so later runs load the library in milliseconds.")
     if a:
+        if a.get("from_file"):
+            lines.append("- The Amaranth row is a separate `plazer sim --scene demo --backend amaranth --json` run "
+                         "(`nox -s soc_fullframe` does the same) on the same code, fed in with `--amaranth-json`.")
         lines.append(f"- Amaranth's simulator: {a['bus_cycles'] / a['cpu_s']:.0f} clocks per CPU second "
                      f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC, bus "
                      "master included; the pipeline is most of the per-clock work (the SoC glue is split into "
@@ -165,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.amaranth_json:
         a = json.loads(args.amaranth_json.read_text())
         a["cycles_per_s"] = a["bus_cycles"] / a["wall_s"]
+        a["from_file"] = True
     else:
         a = None if args.no_amaranth else bench_amaranth()
     print(json.dumps({"verilator": v, "amaranth": a}))
