@@ -4,11 +4,11 @@ registered adder tree, round-half-up normalisation shift and clamp (``docs/fixed
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal, Value
-from amaranth.lib import data
 
 from plazer import spec
 
 from ._common import Latch, adder_tree
+from ._dsp import registered_multiply
 
 ACC_BITS = 25  # 15 taps x 4095 x 255 < 2**24, plus the rounding constant
 
@@ -20,7 +20,7 @@ def fir_latency(taps: int) -> int:
 
 
 def symmetric_fir(
-    m: Module, window: list[Value], base: int, latch: Latch, name: str
+    m: Module, window: list[Value], base: int, latch: Latch, name: str, platform: object = None
 ) -> Signal:
     """Build the FIR on a ``taps`` long window that is valid at pipeline level ``base``.
 
@@ -29,16 +29,16 @@ def symmetric_fir(
     """
     taps = len(window)
     h = taps // 2
-    # Level base -> base+1: pre-add the mirror taps (9 bits), so h+1 multipliers do the work of taps.
-    pre = Signal(data.ArrayLayout(spec.PIXEL_BITS + 1, h + 1), name=f"{name}_pre")
+    # Level base: pre-add the mirror taps (9 bits), so h+1 multipliers do the work of taps; the sums and the
+    # coefficients go into the multiplier's input registers (base+1), the product leaves its output
+    # register (base+2): one MULT18X18D per distance, both its registers used.
+    cfg = latch.at(base)
+    prods = []
     for d in range(h + 1):
-        m.d.sync += pre[d].eq(window[h] if d == 0 else window[h - d] + window[h + d])
-    # base+1 -> base+2: one multiplier per distance (a MULT18X18D each), output registered.
-    cfg = latch.at(base + 1)
-    prods = Signal(data.ArrayLayout(spec.PIXEL_BITS + 1 + spec.COEF_BITS, h + 1), name=f"{name}_prod")
-    for d in range(h + 1):
-        m.d.sync += prods[d].eq(pre[d] * cfg.coef[d])
-    acc, tree = adder_tree(m, [prods[d] for d in range(h + 1)], f"{name}_sum", ACC_BITS)
+        pre = window[h] if d == 0 else window[h - d] + window[h + d]
+        prods.append(registered_multiply(m, pre, cfg.coef[d], spec.PIXEL_BITS + 1 + spec.COEF_BITS,
+                                         f"{name}_mul{d}", platform))
+    acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
     lvl = base + 2 + tree
     # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
     shift = latch.at(lvl).shift

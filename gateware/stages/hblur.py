@@ -50,7 +50,7 @@ class HorizontalBlur(wiring.Component):
             m.d.sync += window[0].eq(self.i.payload.value)
             m.d.sync += [window[i].eq(window[i - 1]) for i in range(1, self.taps)]
         latch = Latch(m, self.config, valid, first, "hb")
-        out = symmetric_fir(m, window, 1, latch, "hb")
+        out = symmetric_fir(m, window, 1, latch, "hb", platform)
         m.d.comb += [
             self.o.valid.eq(valid[lat]),
             self.o.payload.value.eq(out),

@@ -82,7 +82,7 @@ class VerticalBlur(wiring.Component):
             ram.wdata.eq(Cat(*window_new[:nlines])),
         ]
         latch = Latch(m, self.config, valid, first, "vb")
-        out = symmetric_fir(m, window_new, self.RAM_LATENCY, latch, "vb")
+        out = symmetric_fir(m, window_new, self.RAM_LATENCY, latch, "vb", platform)
         m.d.comb += [
             self.o.valid.eq(valid[lat]),
             self.o.payload.value.eq(out),
