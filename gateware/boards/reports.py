@@ -5,19 +5,19 @@ from __future__ import annotations
 import json
 
 
-def nextpnr_summary(path: str, clock: str = "sync") -> dict:
-    """fmax of the clock whose net name contains ``clock`` and the cell counts that matter for PLazeR.
+def nextpnr_summary(path: str) -> dict:
+    """fmax of the pipeline clock and the cell counts that matter for PLazeR.
 
-    ``luts`` counts LUT4s (``TRELLIS_COMB``), ``dsp`` 18x18 multipliers, ``bram`` 18 kbit block RAMs.
+    The pipeline clock is the constrained clock with the highest target (nextpnr names it after whatever net
+    it merged the PLL output into; the 25 MHz oscillator is the other one).  ``luts`` counts LUT4s
+    (``TRELLIS_COMB``), ``dsp`` 18x18 multipliers, ``bram`` 18 kbit block RAMs.
     """
     with open(path) as f:
         rep = json.load(f)
     fmax = rep.get("fmax", {})
-    pick = [k for k in fmax if clock in k] or list(fmax)
-    if not pick:
+    if not fmax:
         raise ValueError(f"{path}: no clock in the timing report")
-    # the pipeline clock is the constrained one with the highest target (the 25 MHz input is the other)
-    key = max(pick, key=lambda k: fmax[k].get("constraint", 0))
+    key = max(fmax, key=lambda k: fmax[k].get("constraint", 0))
     util = rep.get("utilization", {})
 
     def used(cell: str) -> int:

@@ -106,3 +106,25 @@ def test_build_cli_rejects_bad_options(capsys: pytest.CaptureFixture) -> None:
     assert main(["build", "--board", "de1-soc", "--freq", "100"]) == 2
     assert main(["build", "--board", "ulx3s-85f", "--freq", "900"]) == 2
     assert main(["build", "--board", "ulx3s-85f", "--baud", "7000000"]) == 2
+
+
+def test_nextpnr_report_summary(tmp_path: Path) -> None:
+    import json
+
+    from plazer.gateware.boards.reports import nextpnr_summary
+
+    rep = {
+        "fmax": {"$glbnet$clk25": {"achieved": 300.0, "constraint": 25.0},
+                 "$glbnet$adapter.clk": {"achieved": 149.9, "constraint": 150.01}},
+        "utilization": {"TRELLIS_COMB": {"used": 7000, "available": 83640},
+                        "MULT18X18D": {"used": 18, "available": 156}, "DP16KD": {"used": 21, "available": 208},
+                        "TRELLIS_FF": {"used": 7100, "available": 83640}},
+    }
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(rep))
+    s = nextpnr_summary(str(path))
+    assert (s["fmax_mhz"], s["target_mhz"], s["timing_met"]) == (149.9, 150.01, False)
+    assert (s["luts"], s["ffs"], s["dsp"], s["bram"]) == (7000, 7100, 18, 21)
+    rep["fmax"]["$glbnet$adapter.clk"]["achieved"] = 152.1
+    path.write_text(json.dumps(rep))
+    assert nextpnr_summary(str(path))["timing_met"]
