@@ -228,7 +228,6 @@ class UARTBridgeCore(wiring.Component):
         d_addr = Signal(32)
         d_bank = Signal()
         exec_idle = Signal()
-        take = Signal()
 
         # ---------------------------------------------------------------- counters for the STATUS reply
         frames_ok = Signal(32)
@@ -402,7 +401,6 @@ class UARTBridgeCore(wiring.Component):
         resp = self.bus.resp
         m.d.comb += buf.raddr.eq(Cat(e_idx, e_bank))
         m.d.comb += exec_idle.eq(0)
-        m.d.comb += take.eq(0)
         with m.FSM(name="executor"):
             with m.State("IDLE"):
                 m.d.comb += exec_idle.eq(~d_valid)
