@@ -57,7 +57,8 @@ cd "$PREFIX/debs"
 for pkg in "linux-headers-$ABI-armmp:armhf" "linux-image-$ABI-armmp:armhf" "busybox-static:armhf" \
            "linux-kbuild-$KVER:armhf"; do
     name=${pkg%%:*}
-    ls "${name}"_*_armhf.deb >/dev/null 2>&1 || apt-get download -q "$pkg"
+    # (the sandbox user _apt may not write into $PREFIX; downloading as root is what we want here)
+    ls "${name}"_*_armhf.deb >/dev/null 2>&1 || apt-get download -q -o APT::Sandbox::User=root "$pkg"
 done
 for deb in ./*.deb; do
     marker="$PREFIX/root/.x-$(basename "$deb")"
@@ -91,7 +92,7 @@ ln -sfn "/usr/lib/linux-kbuild-$KVER/tools" "$HDR/tools"
 # source tarball, of which only these few files are kept.
 CP="$PREFIX/checkpatch"
 if [ ! -x "$CP/scripts/checkpatch.pl" ] || [ ! -f "$CP/arch/arm/boot/dts/socfpga_cyclone5_de1soc.dts" ]; then
-    ls linux-source-"$KVER"_*.deb >/dev/null 2>&1 || apt-get download -q "linux-source-$KVER"
+    ls linux-source-"$KVER"_*.deb >/dev/null 2>&1 || apt-get download -q -o APT::Sandbox::User=root "linux-source-$KVER"
     mkdir -p "$CP/src"
     dpkg-deb --fsys-tarfile linux-source-"$KVER"_*.deb | tar -x -C "$CP/src" --wildcards '*.tar.xz'
     tar -xJf "$CP"/src/usr/src/linux-source-"$KVER".tar.xz -C "$CP" --strip-components=1 \
