@@ -137,7 +137,8 @@ def section(v: dict | None, a: dict | None) -> str:
     if a:
         if a.get("from_file"):
             lines.append("- The Amaranth row is a separate `plazer sim --scene demo --backend amaranth --json` run "
-                         "(`nox -s soc_fullframe` does the same) on the same code, fed in with `--amaranth-json`.")
+                         "(`nox -s soc_fullframe` does the same), fed in with `--amaranth-json`. Its CYCLES is one "
+                         "higher because that transport starts the pixel push one idle clock after START.")
         lines.append(f"- Amaranth's simulator: {a['bus_cycles'] / a['cpu_s']:.0f} clocks per CPU second "
                      f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC, bus "
                      "master included; the pipeline is most of the per-clock work (the SoC glue is split into "
