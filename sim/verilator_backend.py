@@ -33,7 +33,7 @@ __all__ = ["available", "build", "Build", "VerilatorTransport", "verilog_of", "C
 
 HERE = Path(__file__).resolve().parent
 HARNESS = HERE / "harness"
-REPO = HERE.parent
+REPO = HERE.parent  # the source tree when run from a checkout (firmware/include lives there)
 CLOCK_HZ = 150e6  # nominal pipeline clock: turns driver timeouts (seconds) into simulated cycles
 TOP = "plazer_soc"
 # Optimisation of the verilated model's hot code; the cache is per machine, so tuning for the host is safe.
@@ -95,14 +95,19 @@ def verilog_of(taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
 
 def _rtl_key(params: dict, trace: bool) -> str:
     h = hashlib.sha256()
-    srcs = sorted((REPO / "gateware").rglob("*.py")) + [
-        REPO / "plazer" / "spec.py", REPO / "plazer" / "regmap.py",
-        HARNESS / "plazer_sim.cpp", HARNESS / "plazer_sim.h",
-        REPO / "firmware" / "include" / "plazer_regs.h",
+    import plazer.gateware
+
+    import plazer
+
+    gw = Path(plazer.gateware.__file__).resolve().parent
+    pkg = Path(plazer.__file__).resolve().parent
+    # Located through the packages, so an installed wheel hashes the same sources as a checkout.
+    srcs = sorted(gw.rglob("*.py")) + [
+        pkg / "spec.py", pkg / "regmap.py", HARNESS / "plazer_sim.cpp", HARNESS / "plazer_sim.h",
     ]
     for p in srcs:
         if p.is_file():
-            h.update(str(p.relative_to(REPO)).encode())
+            h.update(str(p.relative_to(gw) if p.is_relative_to(gw) else p.name).encode())
             h.update(p.read_bytes())
     import amaranth
 
