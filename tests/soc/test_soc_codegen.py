@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -17,7 +18,7 @@ HEADER = ROOT / "firmware" / "include" / "plazer_regs.h"
 
 def test_generated_files_are_not_stale() -> None:
     assert codegen.stale() == [], "run: python -m plazer.codegen"
-    assert subprocess.run(["python", "-m", "plazer.codegen", "--check"], cwd=ROOT).returncode == 0
+    assert subprocess.run([sys.executable, "-m", "plazer.codegen", "--check"], cwd=ROOT).returncode == 0
 
 
 def test_check_fails_on_a_stale_file(tmp_path: Path) -> None:
