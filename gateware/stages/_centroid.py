@@ -76,6 +76,25 @@ def pick(state: Value) -> tuple[Value, Value]:
     return Mux(take, state.cur_s0, state.best_s0), Mux(take, state.cur_s1, state.best_s1)
 
 
+def pick_registered(m: Module, state: Value, interior: Value, name: str) -> tuple[Signal, Signal]:
+    """:func:`pick` over two register stages (compare, then select), zero when not ``interior``.
+
+    Returns (S0, S1) registers valid two clocks after ``state``: the 18-bit compare and the 44-bit select
+    with its fanout do not fit one 150 MHz cycle together.
+    """
+    take = Signal(name=f"{name}_take")
+    snap = Signal(state.shape(), name=f"{name}_snap")
+    keep = Signal(name=f"{name}_keep")
+    m.d.sync += [take.eq(state.cur_s0 > state.best_s0), snap.eq(state), keep.eq(interior)]
+    s0 = Signal(len(state.cur_s0), name=f"{name}_f_s0")
+    s1 = Signal(len(state.cur_s1), name=f"{name}_f_s1")
+    m.d.sync += [
+        s0.eq(Mux(take, snap.cur_s0, snap.best_s0) & keep.replicate(len(s0))),
+        s1.eq(Mux(take, snap.cur_s1, snap.best_s1) & keep.replicate(len(s1))),
+    ]
+    return s0, s1
+
+
 FinalLayout = data.StructLayout({"num": NUM_BITS, "den": DEN_BITS, "no_return": 1})
 
 
@@ -109,22 +128,30 @@ def finals_output(
         tok.den.eq(Mux(cfg.all_lit, 1, s0)),
         tok.no_return.eq(Mux(cfg.all_lit, too_small_len, (s0 < mw) | (s0 == 0))),
     ]
+    # one more register: the sums -> (num, den, no_return) arithmetic gets a clock of its own
+    tok_r = Signal(FinalLayout, name=f"{name}_tok_r")
+    v_r = Signal(name=f"{name}_v_r")
+    line_r = Signal.like(line, name=f"{name}_line_r")
+    tag_r = Signal.like(tag, name=f"{name}_tag_r")
+    m.d.sync += [tok_r.eq(tok), v_r.eq(level_valid), line_r.eq(line), tag_r.eq(tag)]
+    tail_hold = Signal(name=f"{name}_tail_hold")  # the frame's last token final is in tok_r this clock
+    m.d.sync += tail_hold.eq(eof_valid)
     tail_left = Signal(range(h + 1), name=f"{name}_tail_left")
     tail_line = Signal(INDEX_BITS, name=f"{name}_tail_line")
     tail_tag = Signal(tag.shape(), name=f"{name}_tail_tag")
     tail_val = Signal(FinalLayout, name=f"{name}_tail_val")
     o = out
     m.d.sync += o.valid.eq(0)
-    with m.If(level_valid):
+    with m.If(v_r):
         m.d.sync += [
             o.valid.eq(1),
-            o.payload.num.eq(tok.num),
-            o.payload.den.eq(tok.den),
-            o.payload.no_return.eq(tok.no_return),
-            o.payload.index.eq(line),
-            o.payload.tag.eq(tag),
+            o.payload.num.eq(tok_r.num),
+            o.payload.den.eq(tok_r.den),
+            o.payload.no_return.eq(tok_r.no_return),
+            o.payload.index.eq(line_r),
+            o.payload.tag.eq(tag_r),
         ]
-    with m.Elif(tail_left != 0):
+    with m.Elif((tail_left != 0) & ~tail_hold):
         m.d.sync += [
             o.valid.eq(1),
             o.payload.num.eq(tail_val.num),

@@ -10,7 +10,14 @@ from plazer import spec
 
 from ..layouts import height_bits
 from ._bram import BlockRAM
-from ._centroid import centroid_config_layout, centroid_in_layout, finals_output, pick, state_layout, update
+from ._centroid import (
+    centroid_config_layout,
+    centroid_in_layout,
+    finals_output,
+    pick_registered,
+    state_layout,
+    update,
+)
 from ._common import Latch, adder_tree, delay_line, lut_product_terms
 from .divider import DivisionLayout
 
@@ -34,7 +41,7 @@ class ColumnCentroid(wiring.Component):
     """
 
     READ_LEVEL = 2  # the address is known early; data (level 5) is re-registered in fabric
-    LATENCY = 8
+    LATENCY = 10
 
     def __init__(
         self,
@@ -57,9 +64,9 @@ class ColumnCentroid(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         p = self.i.payload
-        valid = delay_line(m, self.i.valid, 7, "cc_valid")
-        first = delay_line(m, p.first, 7, "cc_first")
-        tok = delay_line(m, p, 7, "cc_tok")  # tok[k] = the token at level k
+        valid = delay_line(m, self.i.valid, 8, "cc_valid")
+        first = delay_line(m, p.first, 8, "cc_first")
+        tok = delay_line(m, p, 8, "cc_tok")  # tok[k] = the token at level k
         latch = Latch(m, self.config, valid, first, "cc")
         wi, tree = adder_tree(m, lut_product_terms(tok[1].index, tok[1].weight), "cc_wi", spec.S1_COL_BITS)
         assert tree == 3
@@ -81,23 +88,14 @@ class ColumnCentroid(wiring.Component):
         t6 = tok[6]
         m.d.comb += [ram.waddr.eq(t6.line), ram.wdata.eq(new), ram.we.eq(valid[6] & t6.interior)]
 
-        s0, s1 = pick(new)
-        f_s0 = Signal(spec.S0_COL_BITS, name="cc_f_s0")  # level 7
-        f_s1 = Signal(spec.S1_COL_BITS, name="cc_f_s1")
+        # levels 7-8: compare, then select (pick_registered)
+        f_s0, f_s1 = pick_registered(m, new, t6.interior, "cc")
+        t8 = tok[8]
         f_valid = Signal(name="cc_f_valid")
         f_eof = Signal(name="cc_f_eof")
-        f_line = Signal.like(t6.line, name="cc_f_line")
-        f_tag = Signal.like(t6.tag, name="cc_f_tag")
-        m.d.sync += [
-            f_s0.eq(s0 & t6.interior.replicate(len(f_s0))),
-            f_s1.eq(s1 & t6.interior.replicate(len(f_s1))),
-            f_valid.eq(valid[6] & t6.final),
-            f_eof.eq(valid[6] & t6.eof),
-            f_line.eq(t6.line),
-            f_tag.eq(t6.tag),
-        ]
+        m.d.comb += [f_valid.eq(valid[8] & t8.final), f_eof.eq(valid[8] & t8.eof)]
         finals_output(
-            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=f_line, eof_valid=f_eof, tag=f_tag,
-            cfg=latch.at(7), taps=self.taps, out=self.o, name="cc",
+            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=t8.line, eof_valid=f_eof, tag=t8.tag,
+            cfg=latch.at(8), taps=self.taps, out=self.o, name="cc",
         )
         return m

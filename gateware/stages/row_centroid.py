@@ -9,7 +9,14 @@ from amaranth.lib.wiring import In, Out
 from plazer import spec
 
 from ..layouts import width_bits
-from ._centroid import centroid_config_layout, centroid_in_layout, finals_output, pick, state_layout, update
+from ._centroid import (
+    centroid_config_layout,
+    centroid_in_layout,
+    finals_output,
+    pick_registered,
+    state_layout,
+    update,
+)
 from ._common import Latch, adder_tree, delay_line, lut_product_terms
 from .divider import DivisionLayout
 
@@ -26,7 +33,7 @@ class RowCentroid(wiring.Component):
     :class:`~plazer.gateware.stages.column_centroid.ColumnCentroid`; latency :attr:`LATENCY`.
     """
 
-    LATENCY = 7
+    LATENCY = 9
 
     def __init__(
         self,
@@ -49,9 +56,9 @@ class RowCentroid(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         p = self.i.payload
-        valid = delay_line(m, self.i.valid, 5, "rc_valid")
-        first = delay_line(m, p.first, 5, "rc_first")
-        tok = delay_line(m, p, 5, "rc_tok")
+        valid = delay_line(m, self.i.valid, 7, "rc_valid")
+        first = delay_line(m, p.first, 7, "rc_first")
+        tok = delay_line(m, p, 7, "rc_tok")
         latch = Latch(m, self.config, valid, first, "rc")
         wi, tree = adder_tree(m, lut_product_terms(tok[1].index, tok[1].weight), "rc_wi", spec.S1_ROW_BITS)
         assert tree == 3
@@ -63,24 +70,14 @@ class RowCentroid(wiring.Component):
         with m.If(valid[4] & t4.interior):
             m.d.sync += [getattr(state, k).eq(v) for k, v in nxt.items()]
 
-        t5 = tok[5]
-        s0, s1 = pick(state)
-        f_s0 = Signal(spec.S0_ROW_BITS, name="rc_f_s0")  # level 6
-        f_s1 = Signal(spec.S1_ROW_BITS, name="rc_f_s1")
+        # level 5: state holds the level-4 token's update; levels 6-7: compare, then select (pick_registered)
+        f_s0, f_s1 = pick_registered(m, state, tok[5].interior, "rc")
+        t7 = tok[7]
         f_valid = Signal(name="rc_f_valid")
         f_eof = Signal(name="rc_f_eof")
-        f_line = Signal.like(t5.line, name="rc_f_line")
-        f_tag = Signal.like(t5.tag, name="rc_f_tag")
-        m.d.sync += [
-            f_s0.eq(s0 & t5.interior.replicate(len(f_s0))),
-            f_s1.eq(s1 & t5.interior.replicate(len(f_s1))),
-            f_valid.eq(valid[5] & t5.final),
-            f_eof.eq(valid[5] & t5.eof),
-            f_line.eq(t5.line),
-            f_tag.eq(t5.tag),
-        ]
+        m.d.comb += [f_valid.eq(valid[7] & t7.final), f_eof.eq(valid[7] & t7.eof)]
         finals_output(
-            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=f_line, eof_valid=f_eof, tag=f_tag,
-            cfg=latch.at(6), taps=self.taps, out=self.o, name="rc",
+            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=t7.line, eof_valid=f_eof, tag=t7.tag,
+            cfg=latch.at(7), taps=self.taps, out=self.o, name="rc",
         )
         return m
