@@ -158,7 +158,7 @@ def fullframe(session: nox.Session) -> None:
 def synth(session: nox.Session) -> None:
     """LFE5U-85F (speed 6) synthesis + place-and-route of the pipeline for 3, 7 and 15 taps (YoWASP tools);
     writes the "Synthesis (LFE5U-85F)" table in docs/benchmarks.md."""
-    session.run("python", "-m", "plazer.gateware.synthesis", "--taps", "3", "7", "15",
+    session.run("python", "-m", "plazer.gateware.synthesis", "--taps", "3", "7", "15", "--jobs", "3",
                 "--write", "docs/benchmarks.md", *session.posargs)
 
 
