@@ -54,7 +54,7 @@ def write_csv(path: Path | str, scan: RangeScan, extra: dict[str, np.ndarray] | 
             w.writerow(vals)
 
 
-def _json_num(x: float) -> float | None:
+def json_number(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
@@ -64,9 +64,9 @@ def write_json(path: Path | str, scan: RangeScan, meta: dict | None = None) -> N
     obj["scan"] = {
         "columns": [float(c) for c in scan.columns],
         "status": scan_status(scan),
-        "row_px": [_json_num(r) for r in scan.rows.tolist()],
-        "range_camera_m": [_json_num(r) for r in scan.range_camera.tolist()],
-        "range_laser_m": [_json_num(r) for r in scan.range_laser.tolist()],
+        "row_px": [json_number(r) for r in scan.rows.tolist()],
+        "range_camera_m": [json_number(r) for r in scan.range_camera.tolist()],
+        "range_laser_m": [json_number(r) for r in scan.range_laser.tolist()],
         "points_m": [None if not np.all(np.isfinite(p)) else [float(v) for v in p] for p in scan.points],
     }
     with _open(path, "w") as f:

@@ -441,3 +441,34 @@ def test_bad_input_through_the_real_entry_point(tmp_path: Path) -> None:
     assert proc.stderr == f"plazer detect: error: image {tmp_path / 'x.png'}: not an image OpenCV can decode " \
         "(unknown format or truncated file)\n"
     assert proc.stdout == ""
+
+
+def test_detect_ranges_with_a_calibration_file(tmp_path: Path, capfd: pytest.CaptureFixture) -> None:
+    """`--calibration` ranges a real picture: the demo frame, saved as PNG, with the demo rig written to a file."""
+    from plazer import scene
+    from plazer.calibrate import calfile
+    from plazer.camera import DEMO_CAMERA, DEMO_LASER
+
+    demo = scene.render_demo(seed=0)
+    png = tmp_path / "demo.png"
+    cv2.imwrite(str(png), cv2.cvtColor(demo.frame, cv2.COLOR_RGB2BGR))
+    cal = tmp_path / "rig.yml"
+    calfile.save(calfile.Calibration(DEMO_CAMERA, DEMO_LASER, None, (640, 480), calfile.stamp(source="test")), cal)
+    out = tmp_path / "out"
+    rc, stdout, _ = _run([
+        "detect", str(png), "--calibration", str(cal), "--threshold", str(scene.DEMO_THRESHOLD), "--json",
+        "--out", str(out),
+    ], capfd)
+    assert rc == 0
+    doc = json.loads(stdout)
+    rng = np.array([np.nan if r is None else r for r in doc["range_m"]])
+    truth = demo.truth.range_camera
+    both = np.isfinite(rng) & np.isfinite(truth)
+    assert both.sum() > 500
+    assert np.median(np.abs(rng[both] - truth[both]) / truth[both]) < 0.002
+    assert (out / "ranges.csv").exists() and (out / "ranges.json").exists()
+    # a file made for another image size is refused with a message naming both sizes
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), cv2.cvtColor(demo.frame[:240, :320], cv2.COLOR_RGB2BGR))
+    rc, _, stderr = _run(["detect", str(small), "--calibration", str(cal)], capfd)
+    assert rc == 2 and "320x240" in stderr.replace(" x ", "x") and "Traceback" not in stderr

@@ -32,9 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import backends, imageio, spec
+from .. import backends, calibrate, imageio, outputs, spec
+from ..camera import DEMO_CAMERA, DEMO_LASER
 from ..errors import ConfigError, InputFileError
 from ..model import Config, Positions
+from ..ranging import Triangulator
 
 _CHANNELS = {
     "r": (256, 0, 0),
@@ -75,6 +77,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--csv", action="store_true", help="print the per-column positions as CSV instead of a summary")
     p.add_argument("--out", metavar="DIR", help="write columns.csv, rows.csv and overlay.png into DIR")
     p.add_argument("--backend", default="model", help="pipeline backend (default: model)")
+    calibrate.add_calibration_argument(p)  # with it, an image's columns are also ranged (ranges.csv, ranges.json)
     cfg = p.add_argument_group("pipeline configuration")
     cfg.add_argument("--threshold", type=int, default=spec.DEFAULT_THRESHOLD, help="weight threshold 0..255")
     cfg.add_argument("--sigma", type=float, default=spec.DEFAULT_SIGMA, help="Gaussian sigma in pixels")
@@ -243,18 +246,32 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
     wall = time.perf_counter() - t0
     pos = result.positions
     summary = _summary(pos)
-    outputs = {}
+    files: dict = {}
     out = _out_dir(args)
     if out is not None:
         (out / "columns.csv").write_text("column,row_px,q10_6\n" + "\n".join(_columns_csv(pos)) + "\n")
         (out / "rows.csv").write_text("row,column_px,q10_6\n" + "\n".join(_rows_csv(pos)) + "\n")
         imageio.write_png(out / "overlay.png", _overlay(shown, pos, config, Path(args.image).name))
-        outputs = {k: str(out / f) for k, f in (("columns", "columns.csv"), ("rows", "rows.csv"),
-                                                ("overlay", "overlay.png"))}
+        files = {k: str(out / f) for k, f in (("columns", "columns.csv"), ("rows", "rows.csv"),
+                                              ("overlay", "overlay.png"))}
         if background is not None:
             imageio.write_png(out / "difference.png", frame)
-            outputs["difference"] = str(out / "difference.png")
+            files["difference"] = str(out / "difference.png")
     h, w = frame.shape[:2]
+    ranged: dict = {}
+    if args.calibration is not None:
+        camera, laser = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER, image_size=(w, h))
+        scan = Triangulator(camera, laser).scan(pos)
+        finite = scan.range_camera[np.isfinite(scan.range_camera)]
+        ranged = {
+            "calibration": str(args.calibration),
+            "range_m": [outputs.json_number(x) for x in scan.range_camera.tolist()],
+            "range_median_m": float(np.median(finite)) if finite.size else None,
+        }
+        if out is not None:
+            outputs.write_csv(out / "ranges.csv", scan)
+            outputs.write_json(out / "ranges.json", scan, meta={"image": str(args.image)})
+            files.update(ranges=str(out / "ranges.csv"), ranges_json=str(out / "ranges.json"))
     if args.json:
         doc = {
             "image": str(args.image),
@@ -267,8 +284,9 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
             **summary,
             "column_rows": _floats(pos.column_rows()),
             "row_columns": _floats(pos.row_columns()),
+            **ranged,
             "wall_s": wall,
-            "outputs": outputs,
+            "outputs": files,
         }
         print(json.dumps(doc))
     elif args.csv:
@@ -278,7 +296,9 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
         what = f"{args.image}" + (f" minus {args.background}" if args.background else "")
         resized = f" (resized x{scale:.3f})" if scale != 1.0 else ""
         print(f"{what}: {w}x{h}{resized}, {_summary_text(summary)}; {wall * 1e3:.2f} ms ({backend.name})")
-        for f in outputs.values():
+        if ranged.get("range_median_m") is not None:
+            print(f"median range {ranged['range_median_m']:.3f} m (calibration {args.calibration})")
+        for f in files.values():
             print(f"wrote {f}")
     return 0
 
@@ -327,22 +347,22 @@ def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Back
     finally:
         bar.close()
     elapsed = time.perf_counter() - t_start
-    outputs = {}
+    files: dict = {}
     if out is not None and last is not None:
         (out / "columns.csv").write_text("frame,column,row_px,q10_6\n" + "\n".join(csv_lines) + "\n")
         imageio.write_png(out / "overlay.png", _overlay(*last, config, f"{source.name}, frame {frames - 1}"))
-        outputs = {"columns": str(out / "columns.csv"), "overlay": str(out / "overlay.png")}
+        files = {"columns": str(out / "columns.csv"), "overlay": str(out / "overlay.png")}
     fps = frames / elapsed if elapsed > 0 else float("nan")
     process_fps = frames / process_s if process_s > 0 else float("nan")
     if args.json:
         print(json.dumps({"type": "summary", "source": source.name, "backend": backend.name, "frames": frames,
                           "fps": fps, "process_fps": process_fps, "wall_s": elapsed,
                           "nominal_fps": source.nominal_fps, "config": _config_dict(config),
-                          "interrupted": interrupted, "outputs": outputs}))
+                          "interrupted": interrupted, "outputs": files}))
     elif not args.csv:
         print(f"{frames} frames in {elapsed:.3f} s: {fps:.1f} frames/s overall, {process_fps:.1f} frames/s "
               f"in the pipeline ({backend.name})" + (" [interrupted]" if interrupted else ""))
-        for f in outputs.values():
+        for f in files.values():
             print(f"wrote {f}")
     return 130 if interrupted else 0
 

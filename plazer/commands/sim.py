@@ -18,7 +18,8 @@ import json
 import sys
 import time
 
-from .. import scene, spec
+from .. import calibrate, ranging, scene, spec
+from ..camera import DEMO_CAMERA, DEMO_LASER
 from ..errors import ConfigError
 from ..model import Config
 
@@ -43,6 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--binary", action="store_true", help="binary weight mode")
     p.add_argument("--segment", choices=["strongest", "all"], default="strongest")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    calibrate.add_calibration_argument(p)  # ranges the result; the demo scene is also scored against its truth
     p.set_defaults(func=run)
 
 
@@ -75,14 +77,19 @@ def run(args: argparse.Namespace) -> int:
     config = _config(args, args.scene is not None)  # bad parameters fail before any rendering or loading
     if config.taps > dt:
         raise ConfigError(f"--taps {config.taps} exceeds --device-taps {dt}")
+    rendered = None
     if args.scene:
-        frame = scene.render_demo(seed=args.seed).frame
+        rendered = scene.render_demo(seed=args.seed)
+        frame = rendered.frame
         source = f"scene {args.scene} (seed {args.seed})"
     else:
         from ..imageio import load_image
 
         frame = load_image(args.image)
         source = args.image
+    rig = None
+    if rendered is not None or args.calibration is not None:  # before simulating, so a bad file fails fast
+        rig = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER, image_size=(frame.shape[1], frame.shape[0]))
 
     bar = None
     progress = None
@@ -107,6 +114,13 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     stats = {**r.stats, "source": source, "total_s": round(time.perf_counter() - t0, 3)}
+    if rig is not None:
+        scan = ranging.Triangulator(*rig).scan(r.positions)
+        stats["calibration"] = str(args.calibration) if args.calibration else None
+        stats["columns_with_return"] = int(scan.returned.sum())
+        if rendered is not None:
+            score = ranging.evaluate(scan, rendered.truth, taps=args.device_taps, height=frame.shape[0])
+            stats.update({k: score[k] for k in ("range_rel_err_median", "range_rel_err_p95", "returned_fraction")})
     if args.vcd:
         stats["vcd"] = args.vcd
     if args.json:
@@ -118,4 +132,7 @@ def run(args: argparse.Namespace) -> int:
               f" cycles/pixel, {stats['stall_cycles']} stall cycles); whole bus sequence {stats['bus_cycles']}"
               " cycles")
         print(f"  wall time per frame {stats['wall_s']:.3f} s (setup {stats['setup_s']:.2f} s)")
+        if "range_rel_err_median" in stats:
+            print(f"  ranges vs the scene's truth: median {stats['range_rel_err_median']:.4%}, p95 "
+                  f"{stats['range_rel_err_p95']:.4%}, {stats['returned_fraction']:.1%} of true-surface columns")
     return 0 if r.bit_exact else 1
