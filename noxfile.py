@@ -24,7 +24,7 @@ def lint(session: nox.Session) -> None:
 @nox.session(**PY)
 def tests(session: nox.Session) -> None:
     """The fast suite: small frames, no full-frame simulations or bitstreams (those have their own sessions)."""
-    session.run("python", "-m", "pytest", "-m", "not slow", *session.posargs)
+    session.run("python", "-m", "pytest", "-q", "-m", "not slow", *session.posargs)
 
 
 @nox.session(**PY)
