@@ -167,3 +167,12 @@ def calibrate_slow(session: nox.Session) -> None:
     """Long calibration runs: a third synthetic rig, and the whole chain (boards and laser) on plazer.scene views."""
     session.run("python", "-m", "pytest", "-p", "no:cacheprovider", "-m", "slow", "tests/test_calibrate.py",
                 *session.posargs)
+
+
+@nox.session(**PY)
+def slow(session: nox.Session) -> None:
+    """Every slow pytest test outside the firmware session (which runs its own): demo acceptance on more seeds,
+    whole-frame serial link, full DE1-SoC lint, long calibration rigs."""
+    session.run("python", "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "slow",
+                "--ignore=tests/test_firmware.py", "--ignore=tests/test_firmware_kernel.py",
+                "--ignore=tests/test_firmware_fil.py", *session.posargs)
