@@ -67,8 +67,13 @@ class FrameHarness(wiring.Component):
         m.d.comb += p.config.eq(layout.const(config_value(self.cfg, w, h, self.taps)))
 
         idx = Signal(range(n + 1))
-        started = Signal()  # the ROM's read data is valid from the second clock on
-        m.d.sync += started.eq(1)
+        # start on the 4th clock: the ROM's read data is valid from the 2nd, and the framer samples the
+        # config two clocks before a start-of-frame
+        warmup = Signal(range(4))
+        started = Signal()
+        with m.If(warmup != 3):
+            m.d.sync += warmup.eq(warmup + 1)
+        m.d.comb += started.eq(warmup == 3)
         col = Signal(range(w))
         fire = p.i.valid & p.i.ready
         nxt = Signal.like(idx)

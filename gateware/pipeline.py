@@ -59,13 +59,13 @@ def pipeline_timing(taps: int) -> dict:
     are in the bank (centroid, divider, the ``taps // 2`` border lines emitted after the frame, the write);
     ``latency``: what a frame takes beyond one clock per pixel and one per result, i.e. with no stalls the
     last result leaves ``pixels + width + height + latency`` clocks after the first pixel is accepted
-    (1 framer register + commit + 1 read-out start + 2 block-RAM read + 1 FIFO).
+    (2 framer registers + commit + 1 read-out start + 2 block-RAM read + 1 FIFO).
     """
     fir = fir_latency(taps)
     front = Intensity.LATENCY + (BlockRAM.READ_LATENCY + fir) + (1 + fir) + Weight.LATENCY
     final = front + max(ColumnCentroid.LATENCY, RowCentroid.LATENCY) + Divider.LATENCY
     commit = final + taps // 2 + 2
-    return {"front": front, "commit": commit, "latency": commit + 5}
+    return {"front": front, "commit": commit, "latency": commit + 6}
 
 
 class LaserLinePipeline(wiring.Component):

@@ -118,6 +118,8 @@ def simulate(
         for it in items:
             if isinstance(it, SetConfig):
                 ctx.set(dut.config, it.value)
+                ctx.set(dut.i.valid, 0)
+                await ctx.tick().repeat(2)  # the framer samples config two clocks before a start-of-frame
             elif isinstance(it, Abort):
                 ctx.set(dut.abort, 1)
                 await ctx.tick()

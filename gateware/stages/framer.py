@@ -89,6 +89,21 @@ class Framer(wiring.Component):
         h = self.taps // 2
         px = self.i.payload
         cfg = self.frame_config
+        # The config port is registered twice before use (and its validity check once), so no path runs from
+        # the config registers of the host through the checks into 174 latch enables: the frame uses the
+        # config as it was two clocks before its start-of-frame pixel is accepted.
+        layout = ConfigLayout(self.taps, self.max_width, self.max_height)
+        cin1 = Signal(layout)
+        cin = Signal(layout)
+        cin_next = Signal(layout)  # cin one clock later: what frame_config loads, one clock after the accept
+        bad_cfg = Signal()
+        m.d.sync += [
+            cin1.eq(self.config),
+            cin.eq(cin1),
+            cin_next.eq(cin),
+            bad_cfg.eq((cin1.width == 0) | (cin1.width > self.max_width)
+                       | (cin1.height == 0) | (cin1.height > self.max_height)),
+        ]
         err = Signal(ErrorLayout)
         new_err = Signal(ErrorLayout)
         m.d.comb += self.errors.eq(err)
@@ -128,10 +143,6 @@ class Framer(wiring.Component):
         # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
         cur_row = Mux(px.first, 0, row)
         cur_col = Mux(px.first, 0, col)
-        bad_cfg = (
-            (self.config.width == 0) | (self.config.width > self.max_width)
-            | (self.config.height == 0) | (self.config.height > self.max_height)
-        )
         # width-1 / height-1 are latched with the frame (wm1, hm1): equality with a register, no subtractor
         # Registered "this pixel ends its line / is in the last row" flags, updated as the counters move
         # (compares against width-2 / height-2 of the frame), so the per-pixel decision is one mux deep.
@@ -140,22 +151,31 @@ class Framer(wiring.Component):
         hm2 = Signal.like(cfg.height)
         at_eol = Signal()
         at_last_row = Signal()
-        end_of_line = Mux(px.first, self.config.width == 1, at_eol)
-        last_row = Mux(px.first, self.config.height == 1, at_last_row)
+        end_of_line = Mux(px.first, cin.width == 1, at_eol)
+        last_row = Mux(px.first, cin.height == 1, at_last_row)
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
         line_ok = px.last == end_of_line
 
-        tok = self.o.payload
+        # frame_config loads one clock after the accept, from a registered enable (174 flip-flops of fanout)
+        load_cfg = Signal()
+        load_cfg_r = Signal()
+        m.d.sync += load_cfg_r.eq(load_cfg)
+        with m.If(load_cfg_r):
+            m.d.sync += cfg.eq(cin_next)
+        # ... so the token waits one clock too: stages see the new frame_config when its first token arrives
+        tok = Signal(self.tok_layout)
+        tok_valid = Signal()
+        m.d.sync += [self.o.valid.eq(tok_valid), self.o.payload.eq(tok)]
         emit = Signal()
         eof = Signal()
         m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
         narrow = Signal()  # frame narrower than min_line: the stall after each line, latched with the frame
         stall_len = Signal.like(stall)
         with m.If(accept & px.first):
-            m.d.sync += [narrow.eq(self.config.width < self.min_line),
-                         stall_len.eq(self.min_line - self.config.width)]
+            m.d.sync += [narrow.eq(cin.width < self.min_line),
+                         stall_len.eq(self.min_line - cin.width)]
         m.d.sync += [
-            self.o.valid.eq(emit),
+            tok_valid.eq(emit),
             tok.r.eq(px.r),
             tok.g.eq(px.g),
             tok.b.eq(px.b),
@@ -182,8 +202,9 @@ class Framer(wiring.Component):
                     m.d.comb += new_err.bad_config.eq(1)
                     m.d.sync += open_.eq(0)
                 with m.Else():
-                    m.d.sync += [cfg.eq(self.config), open_.eq(1), wm1.eq(self.config.width - 1),
-                                 wm2.eq(self.config.width - 2), hm2.eq(self.config.height - 2)]
+                    m.d.comb += load_cfg.eq(1)
+                    m.d.sync += [open_.eq(1), wm1.eq(cin.width - 1),
+                                 wm2.eq(cin.width - 2), hm2.eq(cin.height - 2)]
             with m.Elif(~in_frame):
                 m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
             with m.If(in_frame):
@@ -194,8 +215,8 @@ class Framer(wiring.Component):
                     m.d.sync += [
                         col.eq(0),
                         row.eq(cur_row + 1),
-                        at_eol.eq(Mux(px.first, self.config.width == 1, wm1 == 0)),
-                        at_last_row.eq(Mux(px.first, self.config.height == 2, row == hm2)),
+                        at_eol.eq(Mux(px.first, cin.width == 1, wm1 == 0)),
+                        at_last_row.eq(Mux(px.first, cin.height == 2, row == hm2)),
                     ]
                     with m.If(narrow):
                         m.d.sync += stall.eq(stall_len)
@@ -205,8 +226,8 @@ class Framer(wiring.Component):
                     m.d.sync += [
                         col.eq(cur_col + 1),
                         row.eq(cur_row),
-                        at_eol.eq(Mux(px.first, self.config.width == 2, col == wm2)),
-                        at_last_row.eq(Mux(px.first, self.config.height == 1, at_last_row)),
+                        at_eol.eq(Mux(px.first, cin.width == 2, col == wm2)),
+                        at_last_row.eq(Mux(px.first, cin.height == 1, at_last_row)),
                     ]
 
         # Result banks: the framer writes one, the read-out drains the other.  A good frame hands its bank
