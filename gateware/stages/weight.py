@@ -22,7 +22,7 @@ class Weight(wiring.Component):
     when a token with ``first`` enters.  Latency :attr:`LATENCY`, no DSP, about 20 LUTs.
     """
 
-    LATENCY = 2
+    LATENCY = 3
 
     def __init__(self, tag_shape: ShapeLike = 1):
         self.in_layout = data.StructLayout({"value": spec.INTENSITY_BITS, "first": 1, "tag": tag_shape})
@@ -42,15 +42,15 @@ class Weight(wiring.Component):
         first = delay_line(m, self.i.payload.first, lat, "wt_first")
         b = Signal(spec.INTENSITY_BITS, name="wt_b")
         m.d.sync += b.eq(self.i.payload.value)
-        cfg = Latch(m, self.config, valid, first, "wt").at(1)
+        latch = Latch(m, self.config, valid, first, "wt")
+        # level 1 -> 2: one subtractor gives both modes (its sign is "below threshold");
+        # level 2 -> 3: the mode select, kept apart so neither half holds a carry chain and a mux
+        diff = Signal(spec.INTENSITY_BITS + 1, name="wt_diff")
+        m.d.sync += diff.eq(b - latch.at(1).threshold)
+        below = diff[-1]
         w = Signal(spec.INTENSITY_BITS, name="wt_w")
-        diff = b - cfg.threshold  # 9-bit signed: negative means below threshold
         m.d.sync += w.eq(
-            Mux(
-                cfg.weight_mode == spec.WeightMode.BINARY,
-                b >= cfg.threshold,
-                Mux(diff[-1], 0, diff[: spec.INTENSITY_BITS]),
-            )
+            Mux(latch.at(2).weight_mode == spec.WeightMode.BINARY, ~below, Mux(below, 0, diff[: spec.INTENSITY_BITS]))
         )
         m.d.comb += [
             self.o.valid.eq(valid[lat]),
