@@ -23,7 +23,7 @@ registers at START.
 from __future__ import annotations
 
 from amaranth import Cat, Module, Mux, ResetInserter, Signal
-from amaranth.lib import fifo, stream, wiring
+from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import regmap, spec
@@ -32,7 +32,7 @@ from .bus import Decoder
 from .bus import Signature as BusSignature
 from .csr import CSR_ADDR_WIDTH, CSRBank
 
-__all__ = ["PlazerSoC", "PixelUnpacker", "ResultsWindow", "ADDR_WIDTH"]
+__all__ = ["PlazerSoC", "PixelFIFO", "PixelUnpacker", "ResultsWindow", "ADDR_WIDTH"]
 
 ADDR_WIDTH = (regmap.ADDR_BYTES // 4 - 1).bit_length()  # 11 word-address bits
 
@@ -118,6 +118,88 @@ class ResultsWindow(wiring.Component):
         return m
 
 
+class PixelFIFO(wiring.Component):
+    """First-word-fall-through FIFO (the port names of :class:`amaranth.lib.fifo.SyncFIFOBuffered`) whose
+    read data comes from flip-flops, never straight from a block RAM.
+
+    Why not ``SyncFIFOBuffered``: its ``r_data`` is the block RAM's read port itself, and on ECP5 the bare
+    DP16KD clock-to-out (5.8 ns at speed 6) followed by the unpacker's byte multiplexers misses 150 MHz.
+    Here the storage is the pipeline's :class:`~plazer.gateware.stages._bram.BlockRAM` (on ECP5 builds the
+    DP16KD output register, two clocks of read latency) plus one plain register (without it yosys 0.70's
+    abc9 pass hit an internal assertion on the full ULX3S design), prefetched into a five-entry shift
+    register whose entry 0 is ``r_data``: three reads in flight plus the word being consumed keep one word
+    per clock flowing, and the fifth entry catches what is in flight when the reader stalls.  ``level``
+    counts every word written and not yet read wherever it sits, so ``w_rdy``/``level`` mean what they meant
+    for the old FIFO (``depth`` words of capacity; a level read right after a write already counts it).
+    """
+
+    OBUF = 5
+
+    def __init__(self, width: int, depth: int) -> None:
+        self.width, self.depth = width, depth
+        super().__init__({
+            "w_data": In(width), "w_en": In(1), "w_rdy": Out(1),
+            "r_data": Out(width), "r_en": In(1), "r_rdy": Out(1),
+            "level": Out(range(depth + 1)),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        from .stages._bram import BlockRAM
+
+        m = Module()
+        d = self.depth
+        m.submodules.ram = ram = BlockRAM(self.width, d, name="pixel_fifo")
+        assert ram.READ_LATENCY == 2
+        produce = Signal(range(d))
+        consume = Signal(range(d))
+        in_ram = Signal(range(d + 1))  # written, read not yet issued
+        v1, v2, v3 = Signal(), Signal(), Signal()  # a read issued 1 / 2 / 3 clocks ago (rd_q holds it at v3)
+        rd_q = Signal(self.width)  # ram.rdata one clock later
+        ob = [Signal(self.width, name=f"ob{i}") for i in range(self.OBUF)]
+        ov = [Signal(name=f"ov{i}") for i in range(self.OBUF)]  # contiguous from entry 0
+        do_w = Signal()
+        do_r = Signal()
+        issue = Signal()
+        held = Signal(range(self.OBUF + 3))
+        m.d.comb += [
+            self.w_rdy.eq(self.level != d),
+            do_w.eq(self.w_en & self.w_rdy),
+            self.r_rdy.eq(ov[0]),
+            self.r_data.eq(ob[0]),
+            do_r.eq(self.r_en & ov[0]),
+            held.eq(sum(ov) + v1 + v2 + v3),
+            issue.eq((in_ram != 0) & (held < self.OBUF)),
+            ram.waddr.eq(produce), ram.wdata.eq(self.w_data), ram.we.eq(do_w),
+            ram.raddr.eq(consume),
+        ]
+
+        def wrap(ptr: Signal) -> object:
+            return Mux(ptr == d - 1, 0, ptr + 1)
+
+        with m.If(do_w):
+            m.d.sync += produce.eq(wrap(produce))
+        with m.If(issue):
+            m.d.sync += consume.eq(wrap(consume))
+        m.d.sync += [
+            in_ram.eq(in_ram + do_w - issue),
+            self.level.eq(self.level + do_w - do_r),
+            v1.eq(issue),
+            v2.eq(v1),
+            v3.eq(v2),
+            rd_q.eq(ram.rdata),
+        ]
+        # Output shift register: pop shifts down by one, the arriving word lands in the first free entry.
+        for i in range(self.OBUF):
+            nxt_v = ov[i + 1] if i + 1 < self.OBUF else 0
+            nxt_d = ob[i + 1] if i + 1 < self.OBUF else ob[i]
+            post_v = Mux(do_r, nxt_v, ov[i])
+            post_d = Mux(do_r, nxt_d, ob[i])
+            below = 1 if i == 0 else Mux(do_r, ov[i], ov[i - 1])  # entry i-1 holds a word after the pop
+            land = v3 & ~post_v & below
+            m.d.sync += [ov[i].eq(post_v | land), ob[i].eq(Mux(land, rd_q, post_d))]
+        return m
+
+
 class _Core(wiring.Component):
     """Everything the soft reset resets (all of the SoC but the reset strobe itself)."""
 
@@ -174,11 +256,18 @@ class _Core(wiring.Component):
         ]
 
         # Signals shared between the small modules below (each is driven by exactly one of them).
+        # Timing (150 MHz on ECP5): the bus-visible effects of START/ABORT (BUSY, the lock, the errors, the
+        # FIFO's flush) act in the cycle of the write as before, but what fans out into the framer, the
+        # unpacker and the pipeline acts one clock later from registered pulses (start_q, abort_q), and the
+        # frame's pixel count is a register (one multiplier, nothing else, between it and FRAME_WIDTH/HEIGHT).
         busy = Signal()
         start_ok = Signal()
+        start_q = Signal()
         abort_frame = Signal()  # ABORT or an overflow: drop everything of the current frame
+        abort_q = Signal()
         flush = Signal()
-        pixels = Signal(range(self.max_width * self.max_height + 1))
+        pixels = Signal(range(self.max_width * self.max_height + 1))  # registered width * height
+        one_pixel = Signal()  # registered: the frame is 1x1 (its word count is 1)
         px_left = Signal.like(pixels)
         px_fire = Signal()
         width, height = bank.frame_width, bank.frame_height
@@ -197,19 +286,23 @@ class _Core(wiring.Component):
             cfg.shift.eq(bank.coef_shift),
             cfg.weight_mode.eq(bank.ctrl_weight_mode),
             cfg.segment_mode.eq(bank.ctrl_segment_mode),
-            pixels.eq(width * height),
             bank.busy.eq(busy),
             bank.status_busy.eq(busy),
             self.soft_reset.eq(bank.ctrl_soft_reset),
         ]
         for d in range(len(cfg.coef)):
             cw.d.comb += cfg.coef[d].eq(getattr(bank, f"coef{d}"))
+        # FRAME_WIDTH/HEIGHT written at the latest the clock before START: the products are ready when
+        # start_q (one clock after START) uses them.
+        cw.d.sync += [pixels.eq(width * height), one_pixel.eq((width == 1) & (height == 1))]
 
         # ---- pixel path: PIXEL port -> FIFO -> unpacker -> framer -> pipeline
-        pixel_fifo = fifo.SyncFIFOBuffered(width=32, depth=self.fifo_depth)
+        pixel_fifo = PixelFIFO(32, self.fifo_depth)
         unpack = PixelUnpacker()
+        # The FIFO flushes in the cycle of START/ABORT (a FIFO_LEVEL read right after ABORT reads 0; a word
+        # written right after START is kept); the unpacker one clock later, before any word can reach it.
         m.submodules.fifo = ResetInserter(flush)(pixel_fifo)
-        m.submodules.unpack = ResetInserter(flush)(unpack)
+        m.submodules.unpack = ResetInserter(start_q | abort_q)(unpack)
         m.submodules.framer = fr = Module()
         x = Signal(range(self.max_width))
         sof = Signal()  # the next pixel is the frame's first
@@ -226,9 +319,9 @@ class _Core(wiring.Component):
             pipe.i.payload.last.eq(x == width - 1),
             px_fire.eq(pipe.i.valid & pipe.i.ready),
         ]
-        with fr.If(start_ok):
+        with fr.If(start_q):
             fr.d.sync += [sof.eq(1), x.eq(0), px_left.eq(pixels)]
-        with fr.Elif(abort_frame):
+        with fr.Elif(abort_q):
             fr.d.sync += px_left.eq(0)
         with fr.Elif(px_fire):
             fr.d.sync += [px_left.eq(px_left - 1), sof.eq(0), x.eq(Mux(x == width - 1, 0, x + 1))]
@@ -239,8 +332,8 @@ class _Core(wiring.Component):
         stalls = Signal(32)
         cn.d.comb += [bank.cycles.eq(cycles), bank.stall_cycles.eq(stalls), bank.frame_count.eq(res.frame_count),
                       bank.fifo_level.eq(pixel_fifo.level)]
-        with cn.If(start_ok):
-            cn.d.sync += [cycles.eq(0), stalls.eq(0)]
+        with cn.If(start_q):  # the clock after START counts, as a busy cycle and (no pixel yet) a stall
+            cn.d.sync += [cycles.eq(1), stalls.eq(1)]
         with cn.Elif(busy):
             cn.d.sync += cycles.eq(cycles + 1)
             with cn.If((px_left != 0) & ~px_fire):
@@ -249,28 +342,41 @@ class _Core(wiring.Component):
         # ---- control: START / ABORT, the pixel port, errors, IRQ
         m.submodules.control = ct = Module()
         cfg_ok = Signal()
+        # Words the frame still takes.  words_left is loaded at start_q (when ``pixels`` is valid), so in
+        # that clock the frame takes a word whatever words_left says (every frame is at least one word);
+        # have_words is ``words_left != 0`` as a register.
         words_left = Signal(range(regmap.pixel_words(self.max_width, self.max_height) + 1))
+        have_words = Signal()
+        wants = Signal()  # the frame takes a word now
         pix_we = bank.pixel_data_we
         accept = Signal()
         overflow = Signal()
+        assert regmap.PIXEL_BYTES == 3
+        bytes_ = Signal(range(3 * self.max_width * self.max_height + 4))
         ct.d.comb += [
             cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1) & (height <= self.max_height)),
             start_ok.eq(bank.ctrl_start & ~busy & cfg_ok),
             flush.eq(abort_frame | start_ok),
-            accept.eq(pix_we & busy & (words_left != 0) & pixel_fifo.w_rdy),
-            overflow.eq(pix_we & busy & (words_left != 0) & ~pixel_fifo.w_rdy),
+            wants.eq(busy & (start_q | have_words)),
+            accept.eq(pix_we & wants & pixel_fifo.w_rdy),
+            overflow.eq(pix_we & wants & ~pixel_fifo.w_rdy),
             pixel_fifo.w_data.eq(bank.pixel_data),
             pixel_fifo.w_en.eq(accept),
             abort_frame.eq(bank.ctrl_abort | overflow),
-            pipe.abort.eq(abort_frame),
+            pipe.abort.eq(abort_q),
+            bytes_.eq((pixels << 1) + pixels),
         ]
+        ct.d.sync += [start_q.eq(start_ok), abort_q.eq(abort_frame)]
         with ct.If(start_ok):
-            ct.d.sync += [busy.eq(1), words_left.eq((pixels * regmap.PIXEL_BYTES + 3) >> 2)]
+            ct.d.sync += busy.eq(1)
         with ct.Elif(abort_frame):
-            ct.d.sync += [busy.eq(0), words_left.eq(0)]
+            ct.d.sync += [busy.eq(0), words_left.eq(0), have_words.eq(0)]
         with ct.Else():
-            with ct.If(accept):
-                ct.d.sync += words_left.eq(words_left - 1)
+            with ct.If(start_q):  # pixel_words(W, H) = (3 W H + 3) >> 2, less the word taken now
+                ct.d.sync += [words_left.eq(Mux(accept, (bytes_ - 1) >> 2, (bytes_ + 3) >> 2)),
+                              have_words.eq(~(accept & one_pixel))]
+            with ct.Elif(accept):
+                ct.d.sync += [words_left.eq(words_left - 1), have_words.eq(words_left != 1)]
             with ct.If(res.done):
                 ct.d.sync += busy.eq(0)
 
@@ -286,7 +392,7 @@ class _Core(wiring.Component):
             bank.errors_busy_write_set.eq(bank.busy_write),
             bank.errors_start_busy_set.eq(bank.ctrl_start & busy),
             bank.errors_bad_config_set.eq(bank.ctrl_start & ~busy & ~cfg_ok),
-            bank.errors_pixel_idle_set.eq(pix_we & (~busy | (words_left == 0))),
+            bank.errors_pixel_idle_set.eq(pix_we & ~wants),
             bank.errors_fifo_overflow_set.eq(overflow),
             bank.errors_framing_set.eq(pipe_any & ~pipe_any_q),
             pipe.clear_errors.eq(bank.errors_framing_wclr),

@@ -1,0 +1,80 @@
+"""The pixel FIFO (block RAM with a registered read, prefetched into flip-flops): order, capacity, level."""
+
+from __future__ import annotations
+
+import numpy as np
+from amaranth.sim import Simulator
+from plazer.gateware.soc import PixelFIFO
+
+
+def _run(n: int, depth: int, seed: int, w_gap: float, r_stall: float) -> tuple[list[int], list[int], int]:
+    """Push ``n`` random words with random gaps, pop with random stalls; check ``level`` every clock."""
+    rng = np.random.default_rng(seed)
+    words = [int(w) for w in rng.integers(0, 1 << 32, size=n, dtype=np.uint64)]
+    dut = PixelFIFO(32, depth)
+    got: list[int] = []
+    cycles = [0]
+
+    async def bench(ctx: object) -> None:
+        level = 0
+        i = 0
+        while len(got) < n:
+            w_en = i < n and not (w_gap and rng.random() < w_gap)
+            r_en = not (r_stall and rng.random() < r_stall)
+            ctx.set(dut.w_en, w_en)
+            if w_en:
+                ctx.set(dut.w_data, words[i])
+            ctx.set(dut.r_en, r_en)
+            assert ctx.get(dut.level) == level
+            assert ctx.get(dut.w_rdy) == (level < depth)
+            wrote = w_en and ctx.get(dut.w_rdy)
+            read = r_en and ctx.get(dut.r_rdy)
+            if read:
+                got.append(ctx.get(dut.r_data))
+            await ctx.tick()
+            cycles[0] += 1
+            level += int(wrote) - int(read)
+            i += int(wrote)
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return got, words, cycles[0]
+
+
+def test_fifo_full_rate() -> None:
+    got, words, cycles = _run(200, 512, 1, 0.0, 0.0)
+    assert got == words
+    assert cycles <= 200 + 6  # one word per clock after the read latency
+
+
+def test_fifo_fills_to_depth_and_keeps_order_under_stalls() -> None:
+    for seed, (depth, w_gap, r_stall) in enumerate(((8, 0.0, 0.9), (16, 0.3, 0.5), (5, 0.5, 0.2), (512, 0.1, 0.6))):
+        got, words, _ = _run(300, depth, seed, w_gap, r_stall)
+        assert got == words, (depth, w_gap, r_stall)
+
+
+def test_fifo_reaches_full() -> None:
+    """With the reader stalled the FIFO takes exactly ``depth`` words, then refuses."""
+    dut = PixelFIFO(32, 8)
+
+    async def bench(ctx: object) -> None:
+        for k in range(10):
+            ctx.set(dut.w_en, 1)
+            ctx.set(dut.w_data, k)
+            await ctx.tick()
+        assert ctx.get(dut.level) == 8 and not ctx.get(dut.w_rdy)
+        ctx.set(dut.w_en, 0)
+        ctx.set(dut.r_en, 1)
+        out = []
+        for _ in range(20):
+            if ctx.get(dut.r_rdy):
+                out.append(ctx.get(dut.r_data))
+            await ctx.tick()
+        assert out == list(range(8)) and ctx.get(dut.level) == 0
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
