@@ -76,8 +76,11 @@ class PixelUnpacker(wiring.Component):
 class ResultsWindow(wiring.Component):
     """Bus window onto one axis of the results buffer: word ``i`` = ``pos[2i] | pos[2i+1] << 16``.
 
-    The buffer port has one read per clock with one cycle of latency, so a word takes three clocks (two reads,
-    then the acknowledge).  Reads past ``words`` terminate with ``err`` (unmapped); writes are ignored.
+    The buffer port has one read per clock with one cycle of latency.  Both halves are caught in flip-flops
+    before they go onto the bus (the buffer's block RAM has no output register, and its 5.8 ns clock-to-out
+    plus the bus multiplexers was the SoC's worst path at 150 MHz), so a word takes four clocks (two reads,
+    the second half's register, then the acknowledge).  Reads past ``words`` terminate with ``err``
+    (unmapped); writes are ignored.
     """
 
     def __init__(self, addr_width: int, words: int, index_width: int) -> None:
@@ -95,10 +98,11 @@ class ResultsWindow(wiring.Component):
         req = bus.cyc & bus.stb
         inside = bus.adr < self.words
         lo = Signal(spec.POS_BITS)
+        hi = Signal(spec.POS_BITS)
         m.d.comb += [
             bus.err.eq(req & ~inside),
             self.unmapped.eq(req & ~inside),
-            bus.dat_r.eq(Mux(inside, Cat(lo, self.data), regmap.UNMAPPED_VALUE)),
+            bus.dat_r.eq(Mux(inside, Cat(lo, hi), regmap.UNMAPPED_VALUE)),
         ]
         with m.FSM():
             with m.State("IDLE"):
@@ -113,6 +117,9 @@ class ResultsWindow(wiring.Component):
                 m.d.sync += lo.eq(self.data)
                 m.next = "HI"
             with m.State("HI"):
+                m.d.sync += hi.eq(self.data)
+                m.next = "ACK"
+            with m.State("ACK"):
                 m.d.comb += bus.ack.eq(1)
                 m.next = "IDLE"
         return m
