@@ -1,8 +1,8 @@
 """Simple dual-port RAM with a registered output: read data 2 clocks after the address.
 
 In simulation (and for any platform) it is an :class:`amaranth.lib.memory.Memory` with a synchronous read
-port plus one register.  For ECP5 synthesis (a platform object with ``ecp5_dp16kd_outreg = True``, as
-:mod:`plazer.gateware.synthesis` passes) it is DP16KD primitives with ``REGMODE_B = "OUTREG"``: the
+port plus one register.  For ECP5 (an Amaranth ECP5 platform, or the marker object :mod:`plazer.gateware.synthesis`
+passes) it is DP16KD primitives with ``REGMODE_B = "OUTREG"``: the
 block RAM's own output register.  yosys's automatic DP16KD mapping cannot absorb a register, and the
 unregistered DP16KD clock-to-out (5.8 ns at speed 6) alone nearly fills a 150 MHz cycle.
 """
@@ -12,7 +12,13 @@ from __future__ import annotations
 from amaranth.hdl import Cat, ClockSignal, Const, Elaboratable, Instance, Module, Signal
 from amaranth.lib.memory import Memory
 
-__all__ = ["BlockRAM"]
+__all__ = ["BlockRAM", "use_ecp5_primitives"]
+
+
+def use_ecp5_primitives(platform: object) -> bool:
+    """Whether to instantiate ECP5 primitives: the synthesis marker, or any Amaranth ECP5 platform (a board
+    build such as amaranth-boards' ULX3S gets the registered block RAMs and DSPs too)."""
+    return bool(getattr(platform, "ecp5_dp16kd_outreg", False)) or getattr(platform, "family", None) == "ecp5"
 
 
 def _mode(depth: int) -> tuple[int, int]:
@@ -40,7 +46,7 @@ class BlockRAM(Elaboratable):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        if getattr(platform, "ecp5_dp16kd_outreg", False):
+        if use_ecp5_primitives(platform):
             self._dp16kd(m)
             return m
         m.submodules.mem = mem = Memory(shape=self.width, depth=self.depth, init=[])

@@ -19,7 +19,9 @@ def registered_multiply(m: Module, a: Value, b: Value, width: int, name: str, pl
     """``a * b`` (unsigned, each at most 18 bits) as a ``width``-bit signal valid ``LATENCY`` clocks later."""
     assert len(a) <= 18 and len(b) <= 18
     p = Signal(width, name=f"{name}_p")
-    if getattr(platform, "ecp5_dp16kd_outreg", False):
+    from ._bram import use_ecp5_primitives
+
+    if use_ecp5_primitives(platform):
         out = Signal(36, name=f"{name}_dsp")
         pins = {
             "p_REG_INPUTA_CLK": "CLK0", "p_REG_INPUTB_CLK": "CLK0", "p_REG_OUTPUT_CLK": "CLK0",
