@@ -246,9 +246,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(json.dumps(result))
     if args.write:
-        from .synthesis import replace_section
+        from plazer.benchmarks import update_section
 
-        replace_section(args.write, SECTION, _section(result))
+        update_section(args.write, SECTION, _section(result))
     return 0 if result["bit_exact"] and result["sizes_ok"] else 1
 
 

@@ -22,6 +22,7 @@ from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
+from plazer.benchmarks import update_section
 from plazer.errors import PlazerError
 
 from .layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
@@ -162,24 +163,6 @@ def _run(cmd: list[str], cwd: Path) -> None:
         raise PlazerError(f"{Path(cmd[0]).name} failed (exit {r.returncode}): {' | '.join(tail)}")
 
 
-def replace_section(path: str | os.PathLike, heading: str, body: str) -> None:
-    """Replace the markdown section ``heading`` (up to the next ``## ``) in ``path``, or append it."""
-    p = Path(path)
-    text = p.read_text() if p.exists() else "# Benchmarks\n"
-    lines = text.splitlines()
-    block = [heading, "", *body.rstrip().splitlines(), ""]
-    try:
-        start = lines.index(heading)
-    except ValueError:
-        if lines and lines[-1].strip():
-            lines.append("")
-        lines += block
-    else:
-        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-        lines[start:end] = block
-    p.write_text("\n".join(lines).rstrip() + "\n")
-
-
 SECTION = "## Synthesis (LFE5U-85F)"
 
 
@@ -233,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         results = [_build_logged(k) for k in args.taps]
     if args.write:
-        replace_section(args.write, SECTION, table(results))
+        update_section(args.write, SECTION, table(results))
     return 0
 
 

@@ -63,24 +63,10 @@ def update_section(path: Path | str, heading: str, body: str) -> None:
 
 
 def bench_frames(n: int = 4, seed: int = 0) -> list[np.ndarray]:
-    """640x480 frames with a laser line: the demo scene when it exists, else a synthetic line over texture."""
-    try:
-        from . import scene
+    """640x480 demo-scene frames (different noise seeds): a real laser line over texture, with a reflection."""
+    from . import scene
 
-        return [scene.render_demo(seed=seed + i).frame for i in range(n)]  # type: ignore[attr-defined]
-    except (ImportError, AttributeError, TypeError):
-        pass
-    rng = np.random.default_rng(seed)
-    h, w = spec.MAX_HEIGHT, spec.MAX_WIDTH
-    rows = np.arange(h)[:, None]
-    frames = []
-    for _ in range(n):
-        centre = 300 + 60 * np.sin(np.arange(w) / rng.uniform(40, 90))[None, :]
-        line = 230 * np.exp(-((rows - centre) ** 2) / (2 * 1.5**2))
-        ambient = rng.uniform(0, 80, (h, w))
-        r = np.clip(line + ambient + rng.normal(0, 2, (h, w)), 0, 255)
-        frames.append(np.stack([r, ambient, ambient], axis=-1).astype(np.uint8))
-    return frames
+    return [scene.render_demo(seed=seed + i).frame for i in range(n)]
 
 
 def opencv_pipeline(taps: int, sigma: float, threshold: int, min_weight: int) -> Callable[[np.ndarray], np.ndarray]:

@@ -12,7 +12,6 @@ import argparse
 import json
 import os
 import platform
-import re
 import statistics
 import subprocess
 import sys
@@ -21,6 +20,7 @@ import time
 from pathlib import Path
 
 from plazer import scene
+from plazer.benchmarks import update_section
 from plazer.device import Device
 from plazer.model import process
 from plazer.regmap import pack_pixels
@@ -146,16 +146,6 @@ def section(v: dict | None, a: dict | None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(path: Path, text: str) -> None:
-    old = path.read_text() if path.exists() else "# Benchmarks\n"
-    pat = re.compile(rf"^{re.escape(HEADING)}\n.*?(?=^## |\Z)", re.S | re.M)
-    if pat.search(old):
-        new = pat.sub(lambda _m: text + "\n", old, count=1)
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    path.write_text(new.rstrip("\n") + "\n")
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m plazer.sim.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--write", type=Path, help="replace the section in this Markdown file")
@@ -175,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({"verilator": v, "amaranth": a}))
     text = section(v, a)
     if args.write:
-        write_section(args.write, text)
+        update_section(args.write, HEADING, text.removeprefix(HEADING).lstrip("\n"))
         print(f"wrote {HEADING!r} in {args.write}", file=sys.stderr)
     ok = (v is None or v["bit_exact"]) and (a is None or a["bit_exact"])
     return 0 if ok else 1
