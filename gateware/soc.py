@@ -60,7 +60,8 @@ class PixelUnpacker(wiring.Component):
         m.d.comb += [
             after_cnt.eq(Mux(fire_o, cnt - 3, cnt)),
             after_buf.eq(Mux(fire_o, buf >> 24, buf)),
-            self.i.ready.eq(after_cnt <= 4),
+            # after_cnt <= 4, written on cnt so the ready path does not go through the subtractor
+            self.i.ready.eq(Mux(fire_o, cnt <= 7, cnt <= 4)),
         ]
         with m.If(self.i.valid & self.i.ready):
             with m.Switch(after_cnt):
@@ -313,25 +314,42 @@ class _Core(wiring.Component):
         m.submodules.framer = fr = Module()
         x = Signal(range(self.max_width))
         sof = Signal()  # the next pixel is the frame's first
+        px_any = Signal()  # px_left != 0, as a register
+        s_in = Signal(26)  # r, g, b, first, last
+        main_v, skid_v = Signal(), Signal()
+        main_d, skid_d = Signal(26), Signal(26)
         fr.d.comb += [
             unpack.i.payload.eq(pixel_fifo.r_data),
             unpack.i.valid.eq(pixel_fifo.r_rdy),
             pixel_fifo.r_en.eq(unpack.i.ready),
-            pipe.i.valid.eq(unpack.o.valid & (px_left != 0)),
-            unpack.o.ready.eq(pipe.i.ready & (px_left != 0)),
-            pipe.i.payload.r.eq(unpack.o.payload[0:8]),
-            pipe.i.payload.g.eq(unpack.o.payload[8:16]),
-            pipe.i.payload.b.eq(unpack.o.payload[16:24]),
-            pipe.i.payload.first.eq(sof),
-            pipe.i.payload.last.eq(x == width - 1),
-            px_fire.eq(pipe.i.valid & pipe.i.ready),
+            s_in.eq(Cat(unpack.o.payload, sof, x == width - 1)),
+            unpack.o.ready.eq(~skid_v & px_any),
+            px_fire.eq(unpack.o.valid & unpack.o.ready),
+            pipe.i.valid.eq(main_v),
+            pipe.i.payload.r.eq(main_d[0:8]),
+            pipe.i.payload.g.eq(main_d[8:16]),
+            pipe.i.payload.b.eq(main_d[16:24]),
+            pipe.i.payload.first.eq(main_d[24]),
+            pipe.i.payload.last.eq(main_d[25]),
         ]
-        with fr.If(start_q):
-            fr.d.sync += [sof.eq(1), x.eq(0), px_left.eq(pixels)]
-        with fr.Elif(abort_q):
-            fr.d.sync += px_left.eq(0)
+        # Skid buffer between the framing and the pipeline: the pipeline's (combinational) ready stops at
+        # these registers instead of running on through the unpacker into the FIFO (the worst path at 94 MHz).
+        with fr.If(abort_q):
+            fr.d.sync += [main_v.eq(0), skid_v.eq(0)]
+        with fr.Elif(~main_v | pipe.i.ready):
+            with fr.If(skid_v):
+                fr.d.sync += [main_d.eq(skid_d), main_v.eq(1), skid_v.eq(0)]
+            with fr.Else():
+                fr.d.sync += [main_d.eq(s_in), main_v.eq(px_fire)]
         with fr.Elif(px_fire):
-            fr.d.sync += [px_left.eq(px_left - 1), sof.eq(0), x.eq(Mux(x == width - 1, 0, x + 1))]
+            fr.d.sync += [skid_d.eq(s_in), skid_v.eq(1)]
+        with fr.If(start_q):
+            fr.d.sync += [sof.eq(1), x.eq(0), px_left.eq(pixels), px_any.eq(1)]
+        with fr.Elif(abort_q):
+            fr.d.sync += [px_left.eq(0), px_any.eq(0)]
+        with fr.Elif(px_fire):
+            fr.d.sync += [px_left.eq(px_left - 1), px_any.eq(px_left != 1), sof.eq(0),
+                          x.eq(Mux(x == width - 1, 0, x + 1))]
 
         # ---- counters of the current / last frame
         m.submodules.counters = cn = Module()
@@ -343,7 +361,7 @@ class _Core(wiring.Component):
             cn.d.sync += [cycles.eq(1), stalls.eq(1)]
         with cn.Elif(busy):
             cn.d.sync += cycles.eq(cycles + 1)
-            with cn.If((px_left != 0) & ~px_fire):
+            with cn.If(px_any & ~px_fire):
                 cn.d.sync += stalls.eq(stalls + 1)
 
         # ---- control: START / ABORT, the pixel port, errors, IRQ

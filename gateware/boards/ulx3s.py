@@ -204,7 +204,13 @@ def build(*, taps: int = 15, freq_mhz: float = DEFAULT_FREQ_MHZ, baud: int = DEF
     platform = ulx3s_platform()
     top = ULX3STop(taps=taps, freq_mhz=freq_mhz, baud=baud)
     report = f"{name}-report.json"
+    # yosys 0.70's abc9 LUT mapper (synth_ecp5's default, -noabc9 included) trips an internal assertion
+    # (ABC_OPS_REINTEGRATE, "GetSize(conn.first) == GetSize(conn.second)") on some versions of this netlist,
+    # so map_luts runs the classic abc mapper instead, as plazer.gateware.synthesis does for the pipeline.
     plan = platform.build(top, name=name, build_dir=build_dir, do_build=False, do_program=False,
+                          synth_opts="-run begin:map_luts",
+                          script_after_synth=("techmap -map +/lattice/latches_map.v; abc -lut 4:7 -dress; clean; "
+                                              f"synth_ecp5 -top {name} -run map_cells:"),
                           nextpnr_opts=f"--timing-allow-fail --seed {seed} --report {report}")
     os.makedirs(build_dir, exist_ok=True)
     products = {s: os.path.join(build_dir, f"{name}{s}") for s in (".tim", ".config", ".bit", "-report.json")}
