@@ -307,8 +307,11 @@ class _Core(wiring.Component):
         # ---- pixel path: PIXEL port -> FIFO -> unpacker -> framer -> pipeline
         pixel_fifo = PixelFIFO(32, self.fifo_depth)
         unpack = PixelUnpacker()
-        # The FIFO flushes in the cycle of START/ABORT (a FIFO_LEVEL read right after ABORT reads 0; a word
-        # written right after START is kept); the unpacker one clock later, before any word can reach it.
+        # The FIFO flushes in the cycle of ABORT/overflow (a FIFO_LEVEL read right after ABORT reads 0).  It
+        # needs no flush at START: START is only taken while idle, and idle means empty (a frame completes
+        # only once its last word has been taken; PIXEL writes while idle are dropped; aborts flush), so the
+        # frame-size check stays out of the FIFO's reset path.  The unpacker, which may hold the last word's
+        # padding, flushes one clock after START/ABORT, before any word can reach it.
         m.submodules.fifo = ResetInserter(flush)(pixel_fifo)
         m.submodules.unpack = ResetInserter(start_q | abort_q)(unpack)
         m.submodules.framer = fr = Module()
@@ -381,7 +384,7 @@ class _Core(wiring.Component):
         ct.d.comb += [
             cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1) & (height <= self.max_height)),
             start_ok.eq(bank.ctrl_start & ~busy & cfg_ok),
-            flush.eq(abort_frame | start_ok),
+            flush.eq(abort_frame),
             wants.eq(busy & (start_q | have_words)),
             accept.eq(pix_we & wants & pixel_fifo.w_rdy),
             overflow.eq(pix_we & wants & ~pixel_fifo.w_rdy),
