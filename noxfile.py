@@ -127,7 +127,7 @@ def _board_build(session: nox.Session, board: str, out: str) -> dict:
 
 @nox.session(**PY)
 def bitstream(session: nox.Session) -> None:
-    """ULX3S-85F bitstream with the YoWASP tools (K=15 at 150 MHz); fails unless timing is met and the .bit
+    """ULX3S-85F bitstream with the YoWASP tools (K=15 at the default 100 MHz clock); fails unless timing is met and the .bit
     exists.  Products in build/ulx3s-85f."""
     from pathlib import Path
 

@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help=f"kernel taps the pipeline is built for (odd, {spec.MIN_TAPS}..{spec.MAX_TAPS}; "
                         f"default {spec.MAX_TAPS})")
     p.add_argument("--freq", type=float, default=None, metavar="MHZ",
-                   help="ULX3S pipeline clock from the PLL (default 150)")
+                   help="ULX3S pipeline clock from the PLL in MHz (default: the clock it meets, docs/boards.md)")
     p.add_argument("--baud", type=int, default=None, help="ULX3S UART bridge baud rate (default 3000000)")
     p.add_argument("--seed", type=int, default=1, help="nextpnr placement seed (default 1)")
     p.add_argument("--out", default=None, help="build directory (default build/<board>)")

@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from plazer.gateware.boards import de1soc
+from plazer.gateware.boards import de1soc, ulx3s
 from plazer.gateware.boards.ulx3s import ULX3STop, ecp5_pll_params
 
 from plazer.cli import main
@@ -46,7 +46,8 @@ def test_ulx3s_build_files_name_pins_and_clocks(tmp_path: Path) -> None:
     assert re.search(r'LOCATE COMP "uart_0__rx__io" SITE "M1"', lpf)  # FTDI TXD -> FPGA
     assert re.search(r'LOCATE COMP "uart_0__tx__io" SITE "L4"', lpf)
     assert re.search(r'FREQUENCY PORT "clk25_0__io" 25000000', lpf)
-    assert re.search(r"FREQUENCY NET .* 150000000", lpf)  # the PLL output is constrained at 150 MHz
+    # the PLL output is constrained at the default clock
+    assert re.search(rf"FREQUENCY NET .* {int(ulx3s.DEFAULT_FREQ_MHZ * 1e6)}\b", lpf)
     script = (tmp_path / "build_t.sh").read_text()
     assert "--85k" in script and "--package CABGA381" in script and "--speed 6" in script
     il = (tmp_path / "t.il").read_text()
