@@ -360,19 +360,16 @@ def strongest_segment_sums(
     multi = np.flatnonzero(_run_starts_per_line(w, axis) > 1)
     if len(multi) == 0:
         return s0, s1
-    lines = (w[:, multi].T if axis == 0 else w[multi]).astype(np.int64)  # one row per multi-run line
-    n_lines, n = lines.shape
-    padded = np.zeros((n_lines, n + 2), dtype=np.int8)
-    padded[:, 1:-1] = lines > 0
-    edges = np.diff(padded, axis=1)  # +1 at a run start, -1 one past a run end
-    start_line, start_pos = np.nonzero(edges == 1)
-    _, stop_pos = np.nonzero(edges == -1)  # row-major order pairs each start with its stop
-    c0 = np.zeros((n_lines, n + 1), dtype=np.int64)
-    c1 = np.zeros((n_lines, n + 1), dtype=np.int64)
-    np.cumsum(lines, axis=1, out=c0[:, 1:])
-    np.cumsum(lines * np.arange(n, dtype=np.int64), axis=1, out=c1[:, 1:])
-    run_s0 = c0[start_line, stop_pos] - c0[start_line, start_pos]
-    run_s1 = c1[start_line, stop_pos] - c1[start_line, start_pos]
+    lines = w[:, multi].T if axis == 0 else w[multi]  # one row per multi-run line
+    # Work on the lit pixels only: consecutive positions on one line form a run.
+    line, pos = np.nonzero(lines)
+    vals = lines[line, pos].astype(np.int64)
+    new_run = np.ones(len(line), dtype=bool)
+    new_run[1:] = (line[1:] != line[:-1]) | (pos[1:] != pos[:-1] + 1)
+    starts = np.flatnonzero(new_run)
+    run_s0 = np.add.reduceat(vals, starts)
+    run_s1 = np.add.reduceat(vals * pos, starts)
+    start_line, start_pos = line[starts], pos[starts]
     # First run with the line's maximum S0: sort by (line, -S0, start) and take each line's first.
     order = np.lexsort((start_pos, -run_s0, start_line))
     first = np.ones(len(order), dtype=bool)
