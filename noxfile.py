@@ -127,8 +127,8 @@ def _board_build(session: nox.Session, board: str, out: str) -> dict:
 
 @nox.session(**PY)
 def bitstream(session: nox.Session) -> None:
-    """ULX3S-85F bitstream with the YoWASP tools (K=15 at the default 100 MHz clock); fails unless timing is met and the .bit
-    exists.  Products in build/ulx3s-85f."""
+    """ULX3S-85F bitstream with the YoWASP tools (K=15 at the default 100 MHz clock); fails unless timing is
+    met and the .bit exists.  Products in build/ulx3s-85f."""
     from pathlib import Path
 
     r = _board_build(session, "ulx3s-85f", "build/ulx3s-85f")
