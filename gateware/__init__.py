@@ -5,6 +5,7 @@ Public components (see docs/gateware.md): :class:`PlazerSoC` (the bus peripheral
 in :mod:`plazer.gateware.stages`, and the stream/register layouts in :mod:`plazer.gateware.layouts`.
 """
 
+from . import stages
 from .layouts import (
     INDEX_BITS,
     Axis,
@@ -17,16 +18,7 @@ from .layouts import (
 from .pipeline import LaserLinePipeline
 from .results import ResultsBuffer
 from .soc import PlazerSoC
-from .stages import (
-    ColumnCentroid,
-    Divider,
-    Framer,
-    HorizontalBlur,
-    Intensity,
-    RowCentroid,
-    VerticalBlur,
-    Weight,
-)
+from .stages import *  # noqa: F403 - the stages' own __all__ is the one list of public stages
 
 __all__ = [
     "PlazerSoC",
@@ -39,12 +31,5 @@ __all__ = [
     "ErrorLayout",
     "Axis",
     "INDEX_BITS",
-    "Framer",
-    "Intensity",
-    "VerticalBlur",
-    "HorizontalBlur",
-    "Weight",
-    "ColumnCentroid",
-    "RowCentroid",
-    "Divider",
+    *stages.__all__,
 ]

@@ -102,6 +102,31 @@ static int open_core(struct transport *t, const struct plazer_io *io, char *err,
 	return 0;
 }
 
+/* Map the SoC's register window of a uio or /dev/mem device and probe it through the mapped accessors. */
+static int map_and_open(struct transport *t, const char *path, off_t offset, char *err, size_t errlen)
+{
+	struct plazer_io io;
+
+	t->fd = open(path, O_RDWR | O_SYNC);
+	if (t->fd < 0) {
+		snprintf(err, errlen, "%s: %s", path, strerror(errno));
+		return -1;
+	}
+	t->map_len = PLAZER_ADDR_BYTES;
+	t->map = mmap(NULL, t->map_len, PROT_READ | PROT_WRITE, MAP_SHARED, t->fd, offset);
+	if (t->map == MAP_FAILED) {
+		t->map = NULL;
+		snprintf(err, errlen, "%s at offset 0x%llx: mmap: %s", path, (unsigned long long)offset,
+			 strerror(errno));
+		return -1;
+	}
+	io.read32 = map_read32;
+	io.write32 = map_write32;
+	io.wait = map_wait;
+	io.ctx = t;
+	return open_core(t, &io, err, errlen);
+}
+
 static int open_uio(struct transport *t, const char *path, char *err, size_t errlen)
 {
 	char sys[256], line[64];
@@ -109,7 +134,6 @@ static int open_uio(struct transport *t, const char *path, char *err, size_t err
 	char *end = NULL;
 	FILE *f;
 	const char *base = strrchr(path, '/');
-	struct plazer_io io;
 
 	snprintf(sys, sizeof(sys), "/sys/class/uio/%s/maps/map0/size", base ? base + 1 : path);
 	f = fopen(sys, "r");
@@ -131,23 +155,7 @@ static int open_uio(struct transport *t, const char *path, char *err, size_t err
 			 (unsigned int)PLAZER_ADDR_BYTES);
 		return -1;
 	}
-	t->fd = open(path, O_RDWR | O_SYNC);
-	if (t->fd < 0) {
-		snprintf(err, errlen, "%s: %s", path, strerror(errno));
-		return -1;
-	}
-	t->map_len = PLAZER_ADDR_BYTES;
-	t->map = mmap(NULL, t->map_len, PROT_READ | PROT_WRITE, MAP_SHARED, t->fd, 0);
-	if (t->map == MAP_FAILED) {
-		t->map = NULL;
-		snprintf(err, errlen, "%s: mmap: %s", path, strerror(errno));
-		return -1;
-	}
-	io.read32 = map_read32;
-	io.write32 = map_write32;
-	io.wait = map_wait;
-	io.ctx = t;
-	return open_core(t, &io, err, errlen);
+	return map_and_open(t, path, 0, err, errlen);
 }
 
 static int open_mem(struct transport *t, const char *addr, char *err, size_t errlen)
@@ -155,29 +163,12 @@ static int open_mem(struct transport *t, const char *addr, char *err, size_t err
 	char *end;
 	unsigned long long phys = strtoull(addr, &end, 0);
 	long page = sysconf(_SC_PAGESIZE);
-	struct plazer_io io;
 
 	if (*addr == '\0' || *end != '\0' || page <= 0 || phys % (unsigned long long)page) {
 		snprintf(err, errlen, "mem:%s: need a page-aligned physical address, e.g. mem:0xFF200000", addr);
 		return -1;
 	}
-	t->fd = open("/dev/mem", O_RDWR | O_SYNC);
-	if (t->fd < 0) {
-		snprintf(err, errlen, "/dev/mem: %s", strerror(errno));
-		return -1;
-	}
-	t->map_len = PLAZER_ADDR_BYTES;
-	t->map = mmap(NULL, t->map_len, PROT_READ | PROT_WRITE, MAP_SHARED, t->fd, (off_t)phys);
-	if (t->map == MAP_FAILED) {
-		t->map = NULL;
-		snprintf(err, errlen, "/dev/mem at %s: mmap: %s", addr, strerror(errno));
-		return -1;
-	}
-	io.read32 = map_read32;
-	io.write32 = map_write32;
-	io.wait = map_wait;
-	io.ctx = t;
-	return open_core(t, &io, err, errlen);
+	return map_and_open(t, "/dev/mem", (off_t)phys, err, errlen);
 }
 
 static int open_sim(struct transport *t, const char *lib, char *err, size_t errlen)
