@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from plazer import scene
+from plazer import scene, spec
 from plazer.benchmarks import update_section
 from plazer.device import Device
 from plazer.model import process
@@ -124,9 +124,10 @@ def section(v: dict | None, a: dict | None) -> str:
                      f"({v['cycles'] / v['pixels']:.4f} cycles/pixel, {v['stall_cycles']} stall cycles): the "
                      "pipeline runs at one pixel per clock and the rest is its fixed latency (result beats and "
                      "stage latency). The whole firmware sequence (configure, START, paced push, IRQ wait, "
-                     f"read-out of {(640 + 480) // 2} result words) takes {v['bus_cycles']} bus clocks: the "
-                     "bus overhead around the frame is the configuration writes and the results read-out "
-                     "(3 clocks per window word); the FIFO-level polls overlap with the pipeline's work.")
+                     f"read-out of {(spec.MAX_WIDTH + spec.MAX_HEIGHT) // 2} result words) takes {v['bus_cycles']} bus "
+                     "clocks: the bus overhead around the frame is the configuration writes and the results "
+                     "read-out (4 clocks per window word, docs/architecture.md); the FIFO-level polls overlap "
+                     "with the pipeline's work.")
         if v["build_cached"]:
             lines.append("- Build: reused from the cache (not re-measured in this run; run with an empty "
                          "`PLAZER_CACHE` to time a fresh build). The cache key is a hash of the gateware sources.")
