@@ -150,7 +150,7 @@ def de1soc(session: nox.Session) -> None:
 def fullframe(session: nox.Session) -> None:
     """The demo frame (640x480) through the 15-tap pipeline in Amaranth's simulator, bit-exact with the model;
     prints one JSON line and records it in docs/benchmarks.md."""
-    session.run("python", "-m", "plazer.gateware.fullframe", "--taps", "15", "--write", "docs/benchmarks.md",
+    session.run("python", "-m", "plazer.sim.fullframe", "--taps", "15", "--write", "docs/benchmarks.md",
                 *session.posargs)
 
 
@@ -158,7 +158,7 @@ def fullframe(session: nox.Session) -> None:
 def synth(session: nox.Session) -> None:
     """LFE5U-85F (speed 6) synthesis + place-and-route of the pipeline for 3, 7 and 15 taps (YoWASP tools);
     writes the "Synthesis (LFE5U-85F)" table in docs/benchmarks.md."""
-    session.run("python", "-m", "plazer.gateware.synthesis", "--taps", "3", "7", "15", "--jobs", "3",
+    session.run("python", "-m", "plazer.build.synthesis", "--taps", "3", "7", "15", "--jobs", "3",
                 "--write", "docs/benchmarks.md", *session.posargs)
 
 

@@ -20,8 +20,8 @@ from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
+from .bram import BlockRAM
 from .layouts import INDEX_BITS, Axis, ConfigLayout, ErrorLayout, PixelLayout, ResultLayout, height_bits, width_bits
-from .stages._bram import BlockRAM
 from .stages._common import delay
 from .stages._fir import fir_latency
 from .stages.column_centroid import ColumnCentroid

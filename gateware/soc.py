@@ -132,7 +132,7 @@ class PixelFIFO(wiring.Component):
 
     Why not ``SyncFIFOBuffered``: its ``r_data`` is the block RAM's read port itself, and on ECP5 the bare
     DP16KD clock-to-out (5.8 ns at speed 6) followed by the unpacker's byte multiplexers misses 150 MHz.
-    Here the storage is the pipeline's :class:`~plazer.gateware.stages._bram.BlockRAM` (on ECP5 builds the
+    Here the storage is the pipeline's :class:`~plazer.gateware.bram.BlockRAM` (on ECP5 builds the
     DP16KD output register, two clocks of read latency) plus one plain register (without it yosys 0.70's
     abc9 pass hit an internal assertion on the full ULX3S design), prefetched into a five-entry shift
     register whose entry 0 is ``r_data``: three reads in flight plus the word being consumed keep one word
@@ -152,7 +152,7 @@ class PixelFIFO(wiring.Component):
         })
 
     def elaborate(self, platform: object) -> Module:
-        from .stages._bram import BlockRAM
+        from .bram import BlockRAM
 
         m = Module()
         d = self.depth

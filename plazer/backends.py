@@ -40,7 +40,7 @@ class Backend:
 _REGISTRY: dict[str, Backend] = {}
 
 # Modules that register gateware backends when imported; a missing module just means that backend is absent.
-_PLUGIN_MODULES = ("plazer.sim.backends", "plazer.gateware.backend")
+_PLUGIN_MODULES = ("plazer.sim.backends",)
 
 
 def register(backend: Backend) -> Backend:

@@ -1,6 +1,6 @@
 """Calibration acceptance: OpenCV's published chessboard result, the upstream wall model, synthetic ground truth.
 
-Real data lives in ../shared/data next to the repository; a missing folder fails the test (it is acceptance
+Real data lives in tests/data (each set with its licence and README); a missing folder fails the test (it is acceptance
 evidence, not an optional extra).
 """
 
@@ -22,12 +22,12 @@ from plazer.calibrate import wall as cwall
 from plazer.camera import DEMO_CAMERA, DEMO_LASER, Camera, LaserPlane
 from plazer.errors import ConfigError, InputFileError
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+DATA = Path(__file__).resolve().parent / "data"
 
 
 def data_dir(name: str) -> Path:
     d = (DATA / name).resolve()
-    assert d.is_dir(), f"acceptance data missing: {d} (CI must provide ../shared/data next to the repo)"
+    assert d.is_dir(), f"test data missing: {d} (tests/data is part of the repository)"
     return d
 
 

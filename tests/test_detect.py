@@ -1,6 +1,6 @@
 """``plazer detect`` on real captures, on a video written here, and on bad input.
 
-Real data: ../shared/data/chrisspen_laser_range_finder relative to the repository root (README.txt there):
+Real data: tests/data/chrisspen_laser_range_finder (README.txt and LICENSE there):
 ten laser-on/laser-off pairs, 320x240, 1 mW red line laser, laser plane roughly parallel to the optical axis.
 
 Detection parameters for this data (also in ``plazer/commands/detect.py``'s docstring), one set for all ten:
@@ -35,7 +35,7 @@ from plazer import cli, spec
 from plazer.commands import detect
 
 REPO = Path(__file__).resolve().parents[1]
-DATA = REPO.parent / "shared" / "data" / "chrisspen_laser_range_finder"
+DATA = REPO / "tests" / "data" / "chrisspen_laser_range_finder"
 
 PARAMS = ["--match-exposure", "--threshold", "20", "--sigma", "0.6", "--taps", "3", "--min-weight", "5"]
 HAND_TOLERANCE_PX = 1.5
@@ -123,8 +123,7 @@ SMOOTH_FRACTION = 0.95  # adjacent returned columns within 2 px of each other
 def _data_dir() -> Path:
     if not (DATA / "images").is_dir():
         pytest.fail(
-            f"real-data acceptance needs {DATA} (../shared/data/chrisspen_laser_range_finder next to the repository); "
-            "it is missing"
+            f"real-data acceptance needs {DATA} (tests/data is part of the repository); it is missing"
         )
     return DATA / "images"
 

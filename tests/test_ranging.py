@@ -12,7 +12,7 @@ from plazer import model, ranging, scene, spec
 from plazer.camera import DEMO_CAMERA, DEMO_LASER, Camera, LaserPlane
 from plazer.errors import ConfigError
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "chrisspen_laser_range_finder"
+DATA = Path(__file__).resolve().parent / "data" / "chrisspen_laser_range_finder"
 CAM = Camera(160, 120, 150.0, 150.0, 79.5, 59.5, (-0.15, 0.03, 0.0005, 0.0, 0.0))
 LASER = LaserPlane.through((0.02, 0.1, 0.0), (0.0, 1.0, 0.08))
 

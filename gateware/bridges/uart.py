@@ -1,5 +1,5 @@
 """UART-to-bus bridge: 8N1 receiver/transmitter and the framed, CRC-checked protocol of
-:mod:`plazer.transports.protocol` (byte layout in ``docs/boards.md``).
+:mod:`plazer.protocol` (byte layout in ``docs/boards.md``).
 
 Why it is shaped this way:
 
@@ -20,7 +20,7 @@ from amaranth.lib import fifo, wiring
 from amaranth.lib.cdc import FFSynchronizer
 from amaranth.lib.wiring import In, Out
 
-from ...transports.protocol import (
+from ...protocol import (
     BRIDGE_MAGIC,
     CRC_INIT,
     CRC_POLY,
@@ -33,7 +33,7 @@ from ...transports.protocol import (
     Cmd,
     Status,
 )
-from ..stages._bram import BlockRAM
+from ..bram import BlockRAM
 from .txn import TxnSignature
 
 __all__ = ["UARTRx", "UARTTx", "UARTBridgeCore", "UARTBridge", "crc16_next", "divisor_for"]

@@ -8,8 +8,8 @@ from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
+from ..bram import BlockRAM
 from ..layouts import height_bits
-from ._bram import BlockRAM
 from ._centroid import (
     centroid_config_layout,
     centroid_in_layout,

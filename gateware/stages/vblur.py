@@ -8,8 +8,8 @@ from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
+from ..bram import BlockRAM
 from ..layouts import width_bits
-from ._bram import BlockRAM
 from ._common import Latch, delay, delay_line
 from ._fir import fir_latency, symmetric_fir
 

@@ -83,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _ulx3s(args: argparse.Namespace, taps: int, out: str) -> tuple[dict, bool]:
+    from ..build import ulx3s as ulx3s_build
     from ..gateware.boards import ulx3s
 
     freq = ulx3s.DEFAULT_FREQ_MHZ if args.freq is None else args.freq
@@ -94,9 +95,9 @@ def _ulx3s(args: argparse.Namespace, taps: int, out: str) -> tuple[dict, bool]:
         divisor_for(freq * 1e6, baud)
     except ValueError as e:
         raise ConfigError(str(e)) from e
-    bar, say = _progress(ulx3s.STAGES)
+    bar, say = _progress(ulx3s_build.STAGES)
     try:
-        s = ulx3s.build(taps=taps, freq_mhz=freq, baud=baud, build_dir=out, seed=args.seed, progress=say)
+        s = ulx3s_build.build(taps=taps, freq_mhz=freq, baud=baud, build_dir=out, seed=args.seed, progress=say)
     except RuntimeError as e:
         bar.close()
         print(f"plazer build: {e}", file=sys.stderr)
@@ -113,7 +114,7 @@ def _ulx3s(args: argparse.Namespace, taps: int, out: str) -> tuple[dict, bool]:
 
 
 def _de1soc(args: argparse.Namespace, taps: int, out: str) -> tuple[dict, bool]:
-    from ..gateware.boards import de1soc
+    from ..build import de1soc
 
     stages = ("elaborate", "lint") if not args.no_lint else ("elaborate",)
     bar, say = _progress(stages)

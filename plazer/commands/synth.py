@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--taps must be odd and in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {args.taps}")
     from tqdm import tqdm
 
-    from plazer.gateware.synthesis import synthesize
+    from plazer.build.synthesis import synthesize
 
     steps = ["elaborate", "yosys", "nextpnr"]
     with tqdm(total=len(steps), desc=f"synth K={args.taps}", file=sys.stderr, bar_format="{desc}: {n}/{total} "

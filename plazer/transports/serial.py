@@ -1,7 +1,7 @@
 """Serial transport: the host driver's :class:`plazer.device.Transport` over the UART bridge (pyserial).
 
 Register reads and writes are one frame each, stop-and-wait.  Bursts (pixel pushes, result windows) are cut
-into frames of at most :data:`~plazer.transports.protocol.MAX_WORDS` words; write frames are pipelined up to
+into frames of at most :data:`~plazer.protocol.MAX_WORDS` words; write frames are pipelined up to
 ``window`` frames in flight, which the bridge supports by receiving the next frame while it executes the
 previous one, so the link runs at line rate instead of paying a USB round trip per frame.
 
@@ -18,8 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .. import protocol as P
 from ..device import DeviceError, Transport
-from . import protocol as P
 
 __all__ = ["SerialTransport", "DEFAULT_BAUD"]
 
@@ -28,7 +28,7 @@ DEFAULT_BAUD = 3_000_000
 
 class SerialTransport(Transport):
     """``port`` is a device path (opened with pyserial) or an open pyserial-like object (tests pass a
-    :class:`~plazer.transports.simserial.SimulatedSerialPort`)."""
+    :class:`~plazer.sim.serial.SimulatedSerialPort`)."""
 
     name = "serial"
     has_irq = False

@@ -13,9 +13,10 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from plazer.gateware.boards import de1soc, ulx3s
+from plazer.gateware.boards import ulx3s
 from plazer.gateware.boards.ulx3s import ULX3STop, ecp5_pll_params
 
+from plazer.build import de1soc
 from plazer.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -75,7 +76,7 @@ def test_de1soc_verilog_instantiates_the_hps_atoms(de1_project: dict) -> None:
     m = re.search(r"cyclonev_hps_interface_hps2fpga_light_weight\s+\S+\s*\((.*?)\);", v, flags=re.S)
     assert m, "lightweight bridge atom missing"
     ports = set(re.findall(r"\.(\w+)\(", m.group(1)))
-    want = {"clk"} | {n for _, n, _ in de1soc._LW_PORTS}
+    want = {"clk"} | {n for _, n, _ in de1soc.LW_PORTS}
     assert want <= ports, sorted(want - ports)
     irq = re.search(r"cyclonev_hps_interface_interrupts\s+\S+\s*\((.*?)\);", v, flags=re.S)
     assert irq and ".irq(" in irq.group(1)
@@ -112,7 +113,7 @@ def test_build_cli_rejects_bad_options(capsys: pytest.CaptureFixture) -> None:
 def test_nextpnr_report_summary(tmp_path: Path) -> None:
     import json
 
-    from plazer.gateware.boards.reports import nextpnr_summary
+    from plazer.build.reports import nextpnr_summary
 
     rep = {
         "fmax": {"$glbnet$clk25": {"achieved": 300.0, "constraint": 25.0},

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from plazer.gateware.bridges.txn import TxnMemory
+from plazer.sim.serial import SimulatedSerialPort, SoCTarget
 
 from plazer import model
+from plazer import protocol as P
 from plazer.device import Device, DeviceError
 from plazer.regmap import UNMAPPED_VALUE
-from plazer.transports import protocol as P
 from plazer.transports.serial import SerialTransport
-from plazer.transports.simserial import SimulatedSerialPort, SoCTarget
 
 
 class CorruptingPort:

@@ -11,9 +11,9 @@ import random
 import pytest
 from plazer.gateware.bridges.txn import TxnMemory
 from plazer.gateware.bridges.uart import divisor_for
+from plazer.sim.serial import SimulatedSerialPort
 
-from plazer.transports import protocol as P
-from plazer.transports.simserial import SimulatedSerialPort
+from plazer import protocol as P
 
 TIMEOUT = 400  # bridge idle timeout in cycles (10 byte times at divisor 4)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from plazer.gateware.simulate import (
+from plazer.sim.pipeline import (
     Abort,
     ClearErrors,
     Idle,
@@ -15,8 +15,8 @@ from plazer.gateware.simulate import (
     config_value,
     frame_pixels,
     results_to_positions,
-    run_frame,
     simulate,
+    simulate_frame,
 )
 
 from plazer import model, spec
@@ -37,7 +37,7 @@ def laser_frame(rng: np.random.Generator, height: int, width: int, *, reflection
 
 
 def check(frame: np.ndarray, cfg: model.Config, taps: int, **kw: object) -> None:
-    got = run_frame(frame, cfg, taps=taps, **kw)
+    got = simulate_frame(frame, cfg, taps=taps, **kw)
     exp = model.process(frame, cfg.padded(taps))
     assert got == exp, f"\ncols {got.columns}\n  vs {exp.columns}\nrows {got.rows}\n  vs {exp.rows}"
     assert exp == model.process_reference(frame, cfg.padded(taps))
@@ -213,8 +213,8 @@ def test_clear_errors_and_no_lockup() -> None:
 @pytest.mark.parametrize("taps", [3, 7, 15])
 def test_cycles_are_pixels_plus_fixed_latency(taps: int) -> None:
     """With no stalls: cycles = pixels + width + height + pipeline.latency, for any frame size."""
-    from plazer.gateware.fullframe import run_fullframe
     from plazer.gateware.pipeline import pipeline_timing
+    from plazer.sim.fullframe import run_fullframe
 
     rng = np.random.default_rng(taps)
     lat = pipeline_timing(taps)["latency"]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from plazer.gateware.simulate import run_stage
 from plazer.gateware.stages import (
     ColumnCentroid,
     Divider,
@@ -14,6 +13,7 @@ from plazer.gateware.stages import (
     VerticalBlur,
     Weight,
 )
+from plazer.sim.pipeline import run_stage
 
 from plazer import model, spec
 

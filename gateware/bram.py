@@ -1,7 +1,7 @@
 """Simple dual-port RAM with a registered output: read data 2 clocks after the address.
 
 In simulation (and for any platform) it is an :class:`amaranth.lib.memory.Memory` with a synchronous read
-port plus one register.  For ECP5 (an Amaranth ECP5 platform, or the marker object :mod:`plazer.gateware.synthesis`
+port plus one register.  For ECP5 (an Amaranth ECP5 platform, or the marker object :mod:`plazer.build.synthesis`
 passes) it is DP16KD primitives with ``REGMODE_B = "OUTREG"``: the
 block RAM's own output register.  yosys's automatic DP16KD mapping cannot absorb a register, and the
 unregistered DP16KD clock-to-out (5.8 ns at speed 6) alone nearly fills a 150 MHz cycle.

@@ -15,9 +15,8 @@ from amaranth import Module
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
-
-from ..gateware.bridges.txn import TxnMemory, TxnSignature
-from ..gateware.bridges.uart import UARTBridge
+from plazer.gateware.bridges.txn import TxnMemory, TxnSignature
+from plazer.gateware.bridges.uart import UARTBridge
 
 __all__ = ["SimulatedSerialPort", "SoCTarget"]
 
@@ -30,8 +29,8 @@ class SoCTarget(wiring.Component):
         super().__init__({"bus": In(TxnSignature()), "irq": Out(1)})
 
     def elaborate(self, platform: object) -> Module:
-        from ..gateware.bridges.adapters import TxnToWishbone
-        from ..gateware.soc import ADDR_WIDTH, PlazerSoC
+        from plazer.gateware.bridges.adapters import TxnToWishbone
+        from plazer.gateware.soc import ADDR_WIDTH, PlazerSoC
 
         m = Module()
         m.submodules.adapter = adapter = TxnToWishbone(ADDR_WIDTH)
@@ -162,8 +161,8 @@ def measure_burst(words: int = 1024, divisor: int = 4, window: int = 4) -> dict:
 
     A ratio near 1 means the bridge gateware keeps up with the UART: the line, not the logic, is the limit.
     """
-    from . import protocol as P
-    from .serial import SerialTransport
+    from plazer import protocol as P
+    from plazer.transports.serial import SerialTransport
 
     port = SimulatedSerialPort(TxnMemory(64), divisor=divisor, timeout=0.0005)
     t = SerialTransport(port, window=window)
@@ -177,6 +176,6 @@ def measure_burst(words: int = 1024, divisor: int = 4, window: int = 4) -> dict:
             "ratio": elapsed / ideal}
 
 
-if __name__ == "__main__":  # python -m plazer.transports.simserial
+if __name__ == "__main__":  # python -m plazer.sim.serial
     for div in (4, 8):
         print(measure_burst(divisor=div))

@@ -2,7 +2,7 @@
 
 This is the per-pixel testbench the tests use (random valid/ready stalls, malformed frames, aborts).  It is
 flexible but slow (a few thousand pixels per second); full frames go through
-:mod:`plazer.gateware.fullframe`, which feeds pixels from inside the design.
+:mod:`plazer.sim.fullframe`, which feeds pixels from inside the design.
 """
 
 from __future__ import annotations
@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from amaranth.sim import Simulator
+from plazer.gateware.layouts import Axis
+from plazer.gateware.pipeline import LaserLinePipeline
 
 from plazer import model, spec
-
-from .layouts import Axis
-from .pipeline import LaserLinePipeline
 
 __all__ = ["config_value", "frame_pixels", "Pixel", "SetConfig", "Abort", "ClearErrors", "Idle", "SimResult",
            "simulate", "results_to_positions"]
@@ -172,7 +171,7 @@ def simulate(
     return res
 
 
-def run_frame(frame: np.ndarray, cfg: model.Config, taps: int = 15, **kw: object) -> model.Positions:
+def simulate_frame(frame: np.ndarray, cfg: model.Config, taps: int = 15, **kw: object) -> model.Positions:
     """One frame through the pipeline; its positions (raises if the pipeline emitted anything else)."""
     h, w = frame.shape[:2]
     kw.setdefault("max_width", max(w, 8))

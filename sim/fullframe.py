@@ -5,7 +5,7 @@ holds the frame in a ROM and streams it with its own counters (1 pixel per clock
 and results land in a :class:`~plazer.gateware.results.ResultsBuffer`.  Python only wakes up every few
 thousand clocks for the progress bar, then reads the results through the buffer's host ports.
 
-``python -m plazer.gateware.fullframe [--taps K] [--seed N]`` (the ``fullframe`` nox session) prints one
+``python -m plazer.sim.fullframe [--taps K] [--seed N]`` (the ``fullframe`` nox session) prints one
 JSON line: bit_exact, cycles, pixels, latency, wall_s, frame ("demo" or "synthetic").
 """
 
@@ -22,13 +22,13 @@ from amaranth.lib import wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import Out
 from amaranth.sim import Simulator
+from plazer.gateware.layouts import ConfigLayout
+from plazer.gateware.pipeline import LaserLinePipeline
+from plazer.gateware.results import ResultsBuffer
 
 from plazer import model, spec
 
-from .layouts import ConfigLayout
-from .pipeline import LaserLinePipeline
-from .results import ResultsBuffer
-from .simulate import config_value
+from .pipeline import config_value
 
 __all__ = ["FrameHarness", "run_fullframe", "demo_frame", "main"]
 
@@ -172,15 +172,12 @@ def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progr
     }
 
 
-def demo_frame(seed: int = 0) -> tuple[np.ndarray, model.Config, str]:
-    """The demo scene's frame and config if :mod:`plazer.scene` is there, else a synthetic laser-line frame."""
-    try:
+def demo_frame(seed: int = 0, *, synthetic: bool = False) -> tuple[np.ndarray, model.Config, str]:
+    """The demo scene's frame and config, or (``synthetic``) a plain sine-shaped laser line with a ghost above it."""
+    if not synthetic:
         from plazer import scene
-    except ImportError:
-        scene = None
-    if scene is not None and hasattr(scene, "render_demo"):
-        cfg = scene.demo_config() if hasattr(scene, "demo_config") else model.Config()
-        return scene.render_demo(seed).frame, cfg, "demo"
+
+        return scene.render_demo(seed).frame, scene.demo_config(), "demo"
     rng = np.random.default_rng(seed)
     h, w = spec.MAX_HEIGHT, spec.MAX_WIDTH
     f = rng.integers(0, 60, (h, w, 3), dtype=np.uint8)
@@ -213,19 +210,14 @@ def _section(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m plazer.gateware.fullframe", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m plazer.sim.fullframe", description=__doc__.splitlines()[0])
     ap.add_argument("--taps", type=int, default=15, help="device taps (the demo kernel is zero-padded to it)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--synthetic", action="store_true", help="use the synthetic frame even if plazer.scene exists")
+    ap.add_argument("--synthetic", action="store_true", help="a synthetic sine-shaped line instead of the demo scene")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", help="markdown file whose full-frame section to replace with this run")
     args = ap.parse_args(argv)
-    if args.synthetic:
-        import plazer
-
-        sys.modules.setdefault("plazer.scene", None)  # type: ignore[arg-type]
-        _ = plazer
-    frame, cfg, kind = demo_frame(args.seed)
+    frame, cfg, kind = demo_frame(args.seed, synthetic=args.synthetic)
     r = run_fullframe(frame, cfg, args.taps, progress=not args.no_progress)
     exp = model.process(frame, cfg.padded(args.taps))
     result = {

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import tempfile
 import time
@@ -25,21 +24,14 @@ from plazer import spec
 from plazer.benchmarks import update_section
 from plazer.errors import PlazerError
 
-from .layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
-from .pipeline import LaserLinePipeline
+from plazer.gateware.layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
+from plazer.gateware.pipeline import LaserLinePipeline
+
+from .toolchain import DEVICE, PACKAGE, SPEED, ECP5Target, synth_ecp5_script, tool
 
 __all__ = ["SynthTop", "synthesize", "DEVICE", "PACKAGE", "SPEED", "TARGET_MHZ"]
 
-DEVICE = "LFE5U-85F"
-PACKAGE = "CABGA381"
-SPEED = 6
 TARGET_MHZ = 150.0
-
-
-class ECP5Target:
-    """Platform marker for elaboration: block RAMs become DP16KD with their output register enabled."""
-
-    ecp5_dp16kd_outreg = True
 
 
 class SynthTop(wiring.Component):
@@ -79,15 +71,6 @@ class SynthTop(wiring.Component):
         return m
 
 
-def _tool(name: str) -> list[str]:
-    exe = shutil.which(f"yowasp-{name}")
-    if not exe:
-        from plazer.errors import ConfigError
-
-        raise ConfigError(f"yowasp-{name} not found; install the build extra: pip install 'plazer[build]'")
-    return [exe]
-
-
 def synthesize(
     taps: int = spec.MAX_TAPS,
     *,
@@ -109,22 +92,17 @@ def synthesize(
         progress("yosys")
         t0 = time.monotonic()
         if mapper == "abc9":
-            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p",
+            _run([*tool("yosys"), "-q", "-l", "yosys.log", "-p",
                   "read_rtlil top.il; synth_ecp5 -top top -json top.json"], wd)
-        else:
-            # yosys 0.70's abc9 (synth_ecp5's default LUT mapper) tripped an internal assertion on an earlier
-            # version of this netlist (ABC_OPS_REINTEGRATE, "GetSize(conn.first) == GetSize(conn.second)"), so
-            # the measured builds run synth_ecp5 with the classic abc LUT mapper in place of its map_luts step;
-            # mapper="abc9" runs plain synth_ecp5.
-            _run([*_tool("yosys"), "-q", "-l", "yosys.log", "-p",
-                  "read_rtlil top.il; synth_ecp5 -top top -run begin:map_luts; "
-                  "techmap -map +/lattice/latches_map.v; abc -lut 4:7 -dress; clean; "
-                  "synth_ecp5 -top top -run map_cells: -json top.json"], wd)
+        else:  # the classic-abc recipe (plazer.build.toolchain); mapper="abc9" runs plain synth_ecp5
+            before, after = synth_ecp5_script("top")
+            _run([*tool("yosys"), "-q", "-l", "yosys.log", "-p",
+                  f"read_rtlil top.il; {before}; {after} -json top.json"], wd)
         t1 = time.monotonic()
         progress("nextpnr")
         _run(
             [
-                *_tool("nextpnr-ecp5"), "--85k", "--speed", str(SPEED), "--package", PACKAGE,
+                *tool("nextpnr-ecp5"), "--85k", "--speed", str(SPEED), "--package", PACKAGE,
                 "--json", "top.json", "--freq", str(TARGET_MHZ), "--seed", str(seed),
                 "--report", "report.json", "--log", "nextpnr.log", "-q", "--timing-allow-fail",
             ],
@@ -203,7 +181,7 @@ def _build_logged(taps: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     import argparse
 
-    ap = argparse.ArgumentParser(prog="python -m plazer.gateware.synthesis")
+    ap = argparse.ArgumentParser(prog="python -m plazer.build.synthesis")
     ap.add_argument("--taps", type=int, nargs="+", default=[3, 7, 15])
     ap.add_argument("--write", help="markdown file whose synthesis section to replace")
     ap.add_argument("--jobs", type=int, default=1, help="builds to run at once (each uses one core)")
