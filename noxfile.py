@@ -43,7 +43,8 @@ def bench(session: nox.Session) -> None:
 # ---- SoC and full-system simulation (issue 4) ----------------------------------------------------------------
 @nox.session(**PY)
 def codegen(session: nox.Session) -> None:
-    """Fails when firmware/include/plazer_regs.h or docs/registers.md is stale against plazer/regmap.py."""
+    """Fails when firmware/include/plazer_regs.h, plazer_regs.json or docs/registers.md is stale against
+    plazer/regmap.py."""
     session.run("python", "-m", "plazer.codegen", "--check")
 
 

@@ -1,19 +1,27 @@
 """The CSR bank, elaborated from :data:`plazer.regmap.REGMAP` (nothing here names a register).
 
-Ports, one per field (``reg_field`` in lower case, or just ``reg`` for a register whose only field is
-``VALUE``):
+Every register is a member of the bank named after it, and every field a member of that, so the SoC reaches
+them by attribute: ``bank.errors.fifo_overflow.set``, ``bank.ctrl.weight_mode.data``.  A register whose only
+field is its value (``Register.single``: THRESHOLD, COEF0, PIXEL, ...) is that field: ``bank.threshold.data``.
+What a field offers depends on its access:
 
-- RW: ``Out`` the stored value.  PULSE: ``Out(1)`` strobe in the cycle of a write with the bit set.
-- RO with a fixed reset value (ID, VERSION): a constant, no port.  Other RO: ``In`` driven by the SoC.
-- W1C: ``Out`` the sticky value, ``In`` ``*_set`` (hardware set, wins over a clear), ``*_clr`` (hardware
-  clear) and ``Out`` ``*_wclr`` (one cycle after the bus cleared it, to pass the clear on to a sub-block).
-- WO data port: ``Out`` data and ``Out(1)`` ``*_we`` strobe.
+- RW: ``data`` (out) the stored value, in the field's shape (an enum field is enum-shaped).
+- RO: ``data`` (in) driven by the SoC; no member when the map gives a constant (ID, VERSION) or the SoC
+  passes one at elaboration (``constants={REGMAP.caps.taps: 15}``).
+- W1C: ``data`` (out) the sticky value; ``set`` (in, wins over any clear in the same cycle); ``clr`` (in, a
+  hardware clear); ``cleared`` (out, one cycle after the bus cleared bits, to pass the clear on).
+- PULSE: ``strobe`` (out) in the cycle of a write with the bit set.
+- WO data port: ``data`` (out) and ``strobe`` (out) in the cycle of each write.
+
+A register of W1C fields only (ERRORS) also has ``any`` (out): the OR of its flags.  Bank-wide members:
+``busy`` (in) locks the fields marked locked, ``busy_write`` pulses when a write to a locked field was dropped,
+``bad_value`` pulses when a write was refused because it did not fit (``Register.accepts``), ``unmapped``
+pulses on an access to a hole.
 
 Bus timing (Wishbone B4 classic, docs/architecture.md): writes are acknowledged in the cycle they are presented,
 so back-to-back writes run at one per clock; reads return registered data one cycle later (one wait state), which
-keeps the read multiplexer out of the master's timing path.  Holes in the map terminate with ``err`` at once and
-pulse ``unmapped``.  ``busy`` locks the fields marked locked: a write that would change one is dropped for that
-field and pulses ``busy_write`` (one cycle later).
+keeps the read multiplexer out of the master's timing path.  Holes in the map terminate with ``err`` at once.
+``busy_write`` and ``bad_value`` come one cycle after the write.
 """
 
 from __future__ import annotations
@@ -26,51 +34,65 @@ from plazer.regmap import CSR_BYTES, REGMAP, UNMAPPED_VALUE, Access, Field, Regi
 
 from .bus import Signature as BusSignature
 
-__all__ = ["CSRBank", "port_name", "CSR_ADDR_WIDTH"]
+__all__ = ["CSRBank", "CSR_ADDR_WIDTH", "field_signature", "register_signature"]
 
 CSR_ADDR_WIDTH = (CSR_BYTES // 4 - 1).bit_length()  # 9
 
 
-def port_name(reg: Register, fld: Field) -> str:
-    if len(reg.fields) == 1 and fld.name in ("VALUE", "DATA") and fld.access is not Access.WO:
-        return reg.name.lower()
-    return f"{reg.name}_{fld.name}".lower()
+def field_signature(f: Field) -> wiring.Signature | None:
+    """The members one field offers the SoC (directions as seen from the bank); None for a constant."""
+    if f.access is Access.RW:
+        return wiring.Signature({"data": Out(f.shape, init=f.reset)})
+    if f.access is Access.RO:
+        return None if f.reset is not None else wiring.Signature({"data": In(f.shape)})
+    if f.access is Access.W1C:
+        return wiring.Signature({"data": Out(f.shape, init=f.reset), "set": In(f.shape), "clr": In(f.shape),
+                                 "cleared": Out(f.shape)})
+    if f.access is Access.PULSE:
+        return wiring.Signature({"strobe": Out(1)})
+    return wiring.Signature({"data": Out(f.width), "strobe": Out(1)})  # WO
 
 
-def _is_const(fld: Field) -> bool:
-    return fld.access is Access.RO and fld.reset is not None
+def register_signature(r: Register, constants: frozenset = frozenset()) -> wiring.Signature | None:
+    """The members of one register: its fields' (by field name), ``any`` for W1C-only registers; None if
+    the register has nothing to connect (constants only)."""
+    sigs = {f.attr: field_signature(f) for f in r.fields if f not in constants}
+    sigs = {k: v for k, v in sigs.items() if v is not None}
+    if r.single:
+        return next(iter(sigs.values()), None)
+    if not sigs:
+        return None
+    members = {k: Out(v) for k, v in sigs.items()}
+    if all(f.access is Access.W1C for f in r.fields):
+        members["any"] = Out(1)
+    return wiring.Signature(members)
 
 
 class CSRBank(wiring.Component):
-    def __init__(self, regmap: RegisterMap = REGMAP, constants: dict[str, int] | None = None) -> None:
-        """``constants``: RO ports (by port name) whose value is fixed at elaboration, e.g. the capabilities."""
+    def __init__(self, regmap: RegisterMap = REGMAP, constants: dict[Field, int] | None = None) -> None:
+        """``constants``: RO fields whose value is fixed at elaboration (the capabilities), by field."""
         self.regmap = regmap
         self.constants = dict(constants or {})
+        for f, v in self.constants.items():
+            if f.access is not Access.RO or not 0 <= v <= f.max:
+                raise ValueError(f"constant {f!r} = {v} is not an RO value that fits")
         members: dict[str, object] = {
             "bus": In(BusSignature(CSR_ADDR_WIDTH)),
             "busy": In(1),
             "busy_write": Out(1),
+            "bad_value": Out(1),
             "unmapped": Out(1),
         }
         for r in regmap.registers:
-            for f in r.fields:
-                n = port_name(r, f)
-                if f.access is Access.RW:
-                    members[n] = Out(f.width, init=f.reset)
-                elif f.access is Access.PULSE:
-                    members[n] = Out(1)
-                elif f.access is Access.RO and not _is_const(f):
-                    if n not in self.constants:
-                        members[n] = In(f.width)
-                elif f.access is Access.W1C:
-                    members[n] = Out(f.width, init=f.reset)
-                    members[n + "_set"] = In(f.width)
-                    members[n + "_clr"] = In(f.width)
-                    members[n + "_wclr"] = Out(f.width)
-                elif f.access is Access.WO:
-                    members[n] = Out(32)
-                    members[n + "_we"] = Out(1)
+            sig = register_signature(r, frozenset(self.constants))
+            if sig is not None:
+                members[r.attr] = Out(sig)
         super().__init__(members)
+
+    def field(self, f: Field) -> object:
+        """The bank's members of one field (for code that iterates the map rather than naming fields)."""
+        reg = getattr(self, f.register.attr)
+        return reg if f.register.single else getattr(reg, f.attr)
 
     def elaborate(self, platform: object) -> Module:
         # Only what must answer within the cycle is combinational (acknowledge, strobes, the data port); every
@@ -86,18 +108,25 @@ class CSRBank(wiring.Component):
         regs = self.regmap.registers
 
         mapped = Signal()
+        fits = Signal()  # the write's value fits the addressed register (always true for unchecked ones)
+        m.d.comb += fits.eq(1)
         with m.Switch(word):
-            with m.Case(*(r.offset // 4 for r in regs)):
-                m.d.comb += mapped.eq(1)
+            for r in regs:
+                with m.Case(r.offset // 4):
+                    m.d.comb += mapped.eq(1)
+                    if r.checked:
+                        m.d.comb += fits.eq(self._fits(r, bus.dat_w))
         write = Signal()
+        take = Signal()  # a write that acts
         m.d.comb += [
             write.eq(req & bus.we & mapped),
+            take.eq(write & fits),
             bus.ack.eq(write | ack_r),
             bus.err.eq(req & ~mapped),
             bus.dat_r.eq(Mux(mapped, dat_r, UNMAPPED_VALUE)),
             self.unmapped.eq(req & ~mapped),
         ]
-        m.d.sync += ack_r.eq(req & ~bus.we & mapped & ~ack_r)
+        m.d.sync += [ack_r.eq(req & ~bus.we & mapped & ~ack_r), self.bad_value.eq(write & ~fits)]
 
         # Strobes and the data port: combinational, so they act in the cycle of the write (a read right after
         # a START already sees BUSY; a FIFO level read right after a burst already counts its last word).
@@ -105,46 +134,31 @@ class CSRBank(wiring.Component):
             comb_fields = [f for f in r.fields if f.access in (Access.PULSE, Access.WO)]
             if not comb_fields:
                 continue
-            wr = Signal(name=f"wr_{r.name.lower()}")
-            m.d.comb += wr.eq(write & (word == r.offset // 4))
+            wr = Signal(name=f"wr_{r.attr}")
+            m.d.comb += wr.eq(take & (word == r.offset // 4))
             for f in comb_fields:
-                n = port_name(r, f)
+                port = self.field(f)
                 if f.access is Access.PULSE:
-                    m.d.comb += getattr(self, n).eq(wr & bus.dat_w[f.lsb])
+                    m.d.comb += port.strobe.eq(wr & bus.dat_w[f.lsb])
                 else:
-                    m.d.comb += [getattr(self, n).eq(bus.dat_w), getattr(self, n + "_we").eq(wr)]
+                    m.d.comb += [port.data.eq(bus.dat_w), port.strobe.eq(wr)]
 
         # Sticky fields: hardware set wins over any clear in the same cycle.
         for r in regs:
-            for f in r.fields:
-                if f.access is Access.W1C:
-                    n = port_name(r, f)
-                    port = getattr(self, n)
-                    m.d.sync += [port.eq((port & ~getattr(self, n + "_clr")) | getattr(self, n + "_set")),
-                                 getattr(self, n + "_wclr").eq(0)]
+            w1c = [f for f in r.fields if f.access is Access.W1C]
+            for f in w1c:
+                p = self.field(f)
+                m.d.sync += [p.data.eq((p.data & ~p.clr) | p.set), p.cleared.eq(0)]
+            if w1c and hasattr(getattr(self, r.attr), "any"):
+                m.d.comb += getattr(self, r.attr).any.eq(Cat(self.field(f).data for f in w1c).any())
         m.d.sync += self.busy_write.eq(0)
 
-        with m.If(write):
+        with m.If(take):
             with m.Switch(word):
                 for r in regs:
                     with m.Case(r.offset // 4):
                         for f in r.fields:
-                            n = port_name(r, f)
-                            value = bus.dat_w[f.lsb:f.lsb + f.width]
-                            if f.access is Access.RW:
-                                port = getattr(self, n)
-                                if f.locked:
-                                    with m.If(self.busy & (value != port)):
-                                        m.d.sync += self.busy_write.eq(1)
-                                    with m.Else():
-                                        m.d.sync += port.eq(value)
-                                else:
-                                    m.d.sync += port.eq(value)
-                            elif f.access is Access.W1C:
-                                port = getattr(self, n)
-                                hw_clr, hw_set = getattr(self, n + "_clr"), getattr(self, n + "_set")
-                                m.d.sync += [port.eq((port & ~(value | hw_clr)) | hw_set),
-                                             getattr(self, n + "_wclr").eq(value)]
+                            self._write_field(m, f, bus.dat_w[f.lsb:f.lsb + f.width])
 
         with m.If(req & ~bus.we & ~ack_r):
             with m.Switch(word):
@@ -152,6 +166,35 @@ class CSRBank(wiring.Component):
                     with m.Case(r.offset // 4):
                         m.d.sync += dat_r.eq(self._read_value(r))
         return m
+
+    @staticmethod
+    def _fits(r: Register, dat_w: object) -> object:
+        """``Register.accepts`` in hardware: no bit outside the fields, every writable field within its limit
+        and, for an enum field, one of its members."""
+        ok = [(dat_w & (~r.field_mask & 0xFFFFFFFF)) == 0]
+        for f in r.fields:
+            if not f.writable:
+                continue
+            v = dat_w[f.lsb:f.lsb + f.width]
+            if f.limit < f.max:
+                ok.append(v <= f.limit)
+            if f.values is not None and len(set(f.values.values())) < (1 << f.width):
+                ok.append(v.matches(*sorted(set(f.values.values()))))
+        return Cat(*ok).all()
+
+    def _write_field(self, m: Module, f: Field, value: object) -> None:
+        if f.access is Access.RW:
+            data = self.field(f).data
+            if f.locked:
+                with m.If(self.busy & (value != data)):
+                    m.d.sync += self.busy_write.eq(1)
+                with m.Else():
+                    m.d.sync += data.eq(value)
+            else:
+                m.d.sync += data.eq(value)
+        elif f.access is Access.W1C:
+            p = self.field(f)
+            m.d.sync += [p.data.eq((p.data & ~(value | p.clr)) | p.set), p.cleared.eq(value)]
 
     def _read_value(self, r: Register) -> object:
         parts = []
@@ -161,11 +204,11 @@ class CSRBank(wiring.Component):
                 parts.append(Const(0, f.lsb - pos))
             if f.access in (Access.PULSE, Access.WO):
                 parts.append(Const(0, f.width))
-            elif _is_const(f):
+            elif f in self.constants:
+                parts.append(Const(self.constants[f], f.width))
+            elif f.access is Access.RO and f.reset is not None:
                 parts.append(Const(f.reset, f.width))
-            elif port_name(r, f) in self.constants:
-                parts.append(Const(self.constants[port_name(r, f)], f.width))
             else:
-                parts.append(getattr(self, port_name(r, f)))
+                parts.append(self.field(f).data)
             pos = f.lsb + f.width
         return Cat(*parts)

@@ -240,10 +240,10 @@ class _Core(wiring.Component):
         ])
         wiring.connect(m, wiring.flipped(self.bus), dec.bus)
         m.submodules.csr = bank = CSRBank(rm, constants={
-            "caps_max_width": self.max_width,
-            "caps_max_height": self.max_height,
-            "caps_taps": self.taps,
-            "fifo_depth": self.fifo_depth,
+            rm.caps.max_width: self.max_width,
+            rm.caps.max_height: self.max_height,
+            rm.caps.taps: self.taps,
+            rm.fifo_depth.value: self.fifo_depth,
         })
         wiring.connect(m, dec.csr, bank.bus)
 
@@ -278,7 +278,7 @@ class _Core(wiring.Component):
         one_pixel = Signal()  # registered: the frame is 1x1 (its word count is 1)
         px_left = Signal.like(pixels)
         px_fire = Signal()
-        width, height = bank.frame_width, bank.frame_height
+        width, height = bank.frame_width.data, bank.frame_height.data
 
         # ---- configuration straight from the bank (locked while busy): static wiring
         m.submodules.config = cw = Module()
@@ -286,20 +286,20 @@ class _Core(wiring.Component):
         cw.d.comb += [
             cfg.width.eq(width),
             cfg.height.eq(height),
-            cfg.threshold.eq(bank.threshold),
-            cfg.min_weight.eq(bank.min_weight),
-            cfg.weights.r.eq(bank.channel_weights_r),
-            cfg.weights.g.eq(bank.channel_weights_g),
-            cfg.weights.b.eq(bank.channel_weights_b),
-            cfg.shift.eq(bank.coef_shift),
-            cfg.weight_mode.eq(bank.ctrl_weight_mode),
-            cfg.segment_mode.eq(bank.ctrl_segment_mode),
+            cfg.threshold.eq(bank.threshold.data),
+            cfg.min_weight.eq(bank.min_weight.data),
+            cfg.weights.r.eq(bank.channel_weights.r.data),
+            cfg.weights.g.eq(bank.channel_weights.g.data),
+            cfg.weights.b.eq(bank.channel_weights.b.data),
+            cfg.shift.eq(bank.coef_shift.data),
+            cfg.weight_mode.eq(bank.ctrl.weight_mode.data),
+            cfg.segment_mode.eq(bank.ctrl.segment_mode.data),
             bank.busy.eq(busy),
-            bank.status_busy.eq(busy),
-            self.soft_reset.eq(bank.ctrl_soft_reset),
+            bank.status.busy.data.eq(busy),
+            self.soft_reset.eq(bank.ctrl.soft_reset.strobe),
         ]
         for d in range(len(cfg.coef)):
-            cw.d.comb += cfg.coef[d].eq(getattr(bank, f"coef{d}"))
+            cw.d.comb += cfg.coef[d].eq(bank.field(regmap.COEFS[d].value).data)
         # FRAME_WIDTH/HEIGHT written at the latest the clock before START: the products are ready when
         # start_q (one clock after START) uses them.
         cw.d.sync += [pixels.eq(width * height), one_pixel.eq((width == 1) & (height == 1))]
@@ -358,8 +358,8 @@ class _Core(wiring.Component):
         m.submodules.counters = cn = Module()
         cycles = Signal(32)
         stalls = Signal(32)
-        cn.d.comb += [bank.cycles.eq(cycles), bank.stall_cycles.eq(stalls), bank.frame_count.eq(res.frame_count),
-                      bank.fifo_level.eq(pixel_fifo.level)]
+        cn.d.comb += [bank.cycles.data.eq(cycles), bank.stall_cycles.data.eq(stalls),
+                      bank.frame_count.data.eq(res.frame_count), bank.fifo_level.data.eq(pixel_fifo.level)]
         with cn.If(start_q):  # the clock after START counts, as a busy cycle and (no pixel yet) a stall
             cn.d.sync += [cycles.eq(1), stalls.eq(1)]
         with cn.Elif(busy):
@@ -376,21 +376,21 @@ class _Core(wiring.Component):
         words_left = Signal(range(regmap.pixel_words(self.max_width, self.max_height) + 1))
         have_words = Signal()
         wants = Signal()  # the frame takes a word now
-        pix_we = bank.pixel_data_we
+        pix_we = bank.pixel.strobe
         accept = Signal()
         overflow = Signal()
         assert regmap.PIXEL_BYTES == 3
         bytes_ = Signal(range(3 * self.max_width * self.max_height + 4))
         ct.d.comb += [
             cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1) & (height <= self.max_height)),
-            start_ok.eq(bank.ctrl_start & ~busy & cfg_ok),
+            start_ok.eq(bank.ctrl.start.strobe & ~busy & cfg_ok),
             flush.eq(abort_frame),
             wants.eq(busy & (start_q | have_words)),
             accept.eq(pix_we & wants & pixel_fifo.w_rdy),
             overflow.eq(pix_we & wants & ~pixel_fifo.w_rdy),
-            pixel_fifo.w_data.eq(bank.pixel_data),
+            pixel_fifo.w_data.eq(bank.pixel.data),
             pixel_fifo.w_en.eq(accept),
-            abort_frame.eq(bank.ctrl_abort | overflow),
+            abort_frame.eq(bank.ctrl.abort.strobe | overflow),
             pipe.abort.eq(abort_q),
             bytes_.eq((pixels << 1) + pixels),
         ]
@@ -408,30 +408,28 @@ class _Core(wiring.Component):
             with ct.If(res.done):
                 ct.d.sync += busy.eq(0)
 
+        errors = bank.errors
         pipe_err = Signal(16)
         pipe_any, pipe_any_q = Signal(), Signal()
         pe = pipe.errors.as_value()
-        ct.d.comb += [pipe_err.eq(pe), pipe_any.eq(pe.any()), bank.pipe_errors.eq(pipe_err)]
+        ct.d.comb += [pipe_err.eq(pe), pipe_any.eq(pe.any()), bank.pipe_errors.data.eq(pipe_err)]
         ct.d.sync += pipe_any_q.eq(pipe_any)
         ct.d.comb += [
-            bank.status_done_set.eq(res.done),
-            bank.status_done_clr.eq(start_ok),
-            bank.errors_unmapped_set.eq(dec.unmapped | bank.unmapped | cwin.unmapped | rwin.unmapped),
-            bank.errors_busy_write_set.eq(bank.busy_write),
-            bank.errors_start_busy_set.eq(bank.ctrl_start & busy),
-            bank.errors_bad_config_set.eq(bank.ctrl_start & ~busy & ~cfg_ok),
-            bank.errors_pixel_idle_set.eq(pix_we & ~wants),
-            bank.errors_fifo_overflow_set.eq(overflow),
-            bank.errors_framing_set.eq(pipe_any & ~pipe_any_q),
-            pipe.clear_errors.eq(bank.errors_framing_wclr),
+            bank.status.done.set.eq(res.done),
+            bank.status.done.clr.eq(start_ok),
+            errors.unmapped.set.eq(dec.unmapped | bank.unmapped | cwin.unmapped | rwin.unmapped),
+            errors.busy_write.set.eq(bank.busy_write),
+            errors.bad_value.set.eq(bank.bad_value),
+            errors.start_busy.set.eq(bank.ctrl.start.strobe & busy),
+            errors.bad_config.set.eq(bank.ctrl.start.strobe & ~busy & ~cfg_ok),
+            errors.pixel_idle.set.eq(pix_we & ~wants),
+            errors.fifo_overflow.set.eq(overflow),
+            errors.framing.set.eq(pipe_any & ~pipe_any_q),
+            pipe.clear_errors.eq(errors.framing.cleared),
         ]
-        err_any = Signal()
-        ct.d.comb += err_any.eq(Cat(
-            bank.errors_unmapped, bank.errors_busy_write, bank.errors_start_busy, bank.errors_bad_config,
-            bank.errors_pixel_idle, bank.errors_fifo_overflow, bank.errors_framing).any())
         irq = Signal()
-        ct.d.sync += irq.eq(bank.ctrl_irq_en & (bank.status_done | err_any))
-        ct.d.comb += [bank.status_error.eq(err_any), bank.status_irq.eq(irq), self.irq.eq(irq)]
+        ct.d.sync += irq.eq(bank.ctrl.irq_en.data & (bank.status.done.data | errors.any))
+        ct.d.comb += [bank.status.error.data.eq(errors.any), bank.status.irq.data.eq(irq), self.irq.eq(irq)]
         return m
 
 

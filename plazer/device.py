@@ -6,13 +6,15 @@
     dev.configure(threshold=60, sigma=1.5, taps=7, segment_mode=SegmentMode.STRONGEST)
     pos = dev.process(frame)                 # -> plazer.model.Positions, bit-exact with plazer.model
     dev.status(), dev.errors(), dev.clear_errors(), dev.abort(), dev.soft_reset()
+    dev.regs.threshold.read(), dev.regs.errors.read().fifo_overflow   # typed registers (plazer.regs)
 
 A :class:`Transport` is deliberately tiny - ``read32``/``write32`` of byte addresses - so a new link (the UART
 bridge, an mmap of the DE1-SoC's lightweight bridge, ``/dev/plazer``) is a few lines.  The optional methods
 have correct default implementations in terms of those two; a transport overrides them only to go faster
 (the simulated SoC runs them in C), never to change which bus transactions happen.
 
-Every constant here comes from :data:`plazer.regmap.REGMAP`.
+Every register access here goes through :attr:`Device.regs` (:mod:`plazer.regs`, built from
+:data:`plazer.regmap.REGMAP`): no address, offset or mask is written in this module.
 """
 
 from __future__ import annotations
@@ -26,26 +28,14 @@ import numpy as np
 from . import spec
 from .errors import ConfigError, FrameError, PlazerError
 from .model import Config, Positions, check_frame, kernel_from_sigma
-from .regmap import ID_MAGIC, REGMAP, pack_pixels, pixel_words
+from .regmap import COEFS, ID_MAGIC, pack_pixels, pixel_words
+from .regs import Registers
 
-__all__ = ["Transport", "Device", "DeviceInfo", "DeviceStatus", "DeviceError", "addr", "field"]
+__all__ = ["Transport", "Device", "DeviceInfo", "DeviceStatus", "DeviceError"]
 
 
 class DeviceError(PlazerError):
     """The device is absent, incompatible, flagged an error, or did not finish in time."""
-
-
-def addr(name: str) -> int:
-    return REGMAP.addr(name)
-
-
-def field(reg: str, name: str) -> object:
-    return REGMAP[reg].field(name)
-
-
-_CTRL = REGMAP["CTRL"]
-_STATUS = REGMAP["STATUS"]
-_ERRORS = REGMAP["ERRORS"]
 
 
 class Transport:
@@ -121,16 +111,12 @@ class DeviceStatus:
     fifo_level: int
 
 
-def _get(reg: object, name: str, value: int) -> int:
-    f = reg.field(name)
-    return (value & f.mask) >> f.lsb
-
-
 class Device:
     """One PLazeR SoC behind a :class:`Transport`."""
 
     def __init__(self, transport: Transport) -> None:
         self.t = transport
+        self.regs = Registers(transport)
         self.info: DeviceInfo | None = None
         self.config: Config | None = None
         self.use_irq = transport.has_irq
@@ -144,22 +130,21 @@ class Device:
 
     # ---- probe / configure ------------------------------------------------------------------------------
     def probe(self) -> DeviceInfo:
-        ident = self.t.read32(addr("ID"))
+        regs = self.regs
+        ident = regs.id.read()
         if ident != ID_MAGIC:
             raise DeviceError(f"no PLazeR SoC here: ID reads {ident:#010x}, expected {ID_MAGIC:#010x}")
-        v = self.t.read32(addr("VERSION"))
-        vreg = REGMAP["VERSION"]
-        major, minor = _get(vreg, "MAJOR", v), _get(vreg, "MINOR", v)
+        v = regs.version.read()
+        major, minor = v.major, v.minor
         if major != spec.SPEC_VERSION_MAJOR:
             raise DeviceError(f"device implements spec {major}.{minor}, this driver {spec.SPEC_VERSION_MAJOR}.x")
-        caps = self.t.read32(addr("CAPS"))
-        creg = REGMAP["CAPS"]
+        caps = regs.caps.read()
         self.info = DeviceInfo(
             version=(major, minor),
-            max_width=_get(creg, "MAX_WIDTH", caps),
-            max_height=_get(creg, "MAX_HEIGHT", caps),
-            taps=_get(creg, "TAPS", caps),
-            fifo_depth=self.t.read32(addr("FIFO_DEPTH")),
+            max_width=caps.max_width,
+            max_height=caps.max_height,
+            taps=caps.taps,
+            fifo_depth=regs.fifo_depth.read(),
         )
         return self.info
 
@@ -204,31 +189,25 @@ class Device:
             raise ConfigError(f"a {cfg.taps}-tap kernel does not fit this device ({info.taps} taps)")
         cfg = cfg.padded(info.taps)
         self._check_idle("configure")
-        t = self.t
-        t.write32(addr("THRESHOLD"), cfg.threshold)
-        t.write32(addr("MIN_WEIGHT"), cfg.min_weight)
-        cw = REGMAP["CHANNEL_WEIGHTS"]
-        t.write32(addr("CHANNEL_WEIGHTS"), sum(v << cw.field(n).lsb for n, v in zip("RGB", cfg.channel_weights)))
-        t.write32(addr("COEF_SHIFT"), cfg.shift)
+        regs = self.regs
+        regs.threshold.write(cfg.threshold)
+        regs.min_weight.write(cfg.min_weight)
+        r, g, b = cfg.channel_weights
+        regs.channel_weights.write(r=r, g=g, b=b)
+        regs.coef_shift.write(cfg.shift)
         half = cfg.taps // 2
-        for d in range(REGMAP.constants["N_COEF"]):
-            t.write32(addr(f"COEF{d}"), cfg.kernel[half + d] if d <= half else 0)
+        for d, coef in enumerate(COEFS):
+            regs[coef.name].write(cfg.kernel[half + d] if d <= half else 0)
         self._write_ctrl(cfg)
         self.config = cfg
         return cfg
 
-    def _ctrl_bits(self, cfg: Config) -> int:
-        v = int(cfg.weight_mode) << _CTRL.field("WEIGHT_MODE").lsb
-        v |= int(cfg.segment_mode) << _CTRL.field("SEGMENT_MODE").lsb
-        if self.use_irq:
-            v |= _CTRL.field("IRQ_EN").mask
-        return v
+    def ctrl_fields(self, cfg: Config) -> dict:
+        """CTRL's stored fields for ``cfg`` (what every CTRL write of this driver carries besides a strobe)."""
+        return {"weight_mode": cfg.weight_mode, "segment_mode": cfg.segment_mode, "irq_en": int(self.use_irq)}
 
-    def _write_ctrl(self, cfg: Config, *strobes: str) -> None:
-        v = self._ctrl_bits(cfg)
-        for s in strobes:
-            v |= _CTRL.field(s).mask
-        self.t.write32(addr("CTRL"), v)
+    def _write_ctrl(self, cfg: Config, **strobes: int) -> None:
+        self.regs.ctrl.write(**self.ctrl_fields(cfg), **strobes)
 
     # ---- frames -------------------------------------------------------------------------------------------
     def process(self, frame: np.ndarray) -> Positions:
@@ -247,76 +226,72 @@ class Device:
         if w > info.max_width or h > info.max_height:
             raise FrameError(f"frame is {w}x{h}; this device takes up to {info.max_width}x{info.max_height}")
         self._check_idle("start a frame")
-        t = self.t
-        t.write32(addr("FRAME_WIDTH"), w)
-        t.write32(addr("FRAME_HEIGHT"), h)
+        regs = self.regs
+        regs.frame_width.write(w)
+        regs.frame_height.write(h)
         self.clear_errors()
-        self._write_ctrl(self.config, "START")
+        self._write_ctrl(self.config, start=1)
         words = pack_pixels(frame)
         assert len(words) == pixel_words(w, h)
-        t.push_fifo(addr("PIXEL"), addr("FIFO_LEVEL"), info.fifo_depth, words)
+        self.t.push_fifo(regs.pixel.addr, regs.fifo_level.addr, info.fifo_depth, words)
         self._shape = (w, h)
 
     def wait(self) -> None:
         """Wait for DONE (by IRQ when the transport has one, else by polling); raise on errors or timeout."""
         st = self._wait_done()
-        errs = self._error_names(self.t.read32(addr("ERRORS")))
+        errs = self.errors()
         if errs:
             raise DeviceError(f"device flagged {', '.join(sorted(errs))}")
-        if not _get(_STATUS, "DONE", st):
-            raise DeviceError(f"frame not done within {self.timeout_s} s of device time (STATUS {st:#x})")
+        if not st.done:
+            raise DeviceError(f"frame not done within {self.timeout_s} s of device time (STATUS {int(st):#x})")
 
-    def _wait_done(self) -> int:
-        done_err = _STATUS.field("DONE").mask | _STATUS.field("ERROR").mask
+    def _wait_done(self) -> object:
         if self.use_irq:
             self.t.wait_irq(self.timeout_s)
-            return self.t.read32(addr("STATUS"))
+            return self.regs.status.read()
         deadline = time.monotonic() + max(self.timeout_s, 5.0)
         while True:
-            st = self.t.read32(addr("STATUS"))
-            if st & done_err or time.monotonic() > deadline:
+            st = self.regs.status.read()
+            if st.done or st.error or time.monotonic() > deadline:
                 return st
 
     def results(self) -> Positions:
         """Positions of the last committed frame (read from the COLS and ROWS windows)."""
         w, h = self._shape
-        cols = self.t.read_block(addr("COLS"), (w + 1) // 2).astype("<u4").view("<u2")[:w]
-        rows = self.t.read_block(addr("ROWS"), (h + 1) // 2).astype("<u4").view("<u2")[:h]
+        cols = self.t.read_block(self.regs.cols.addr, (w + 1) // 2).astype("<u4").view("<u2")[:w]
+        rows = self.t.read_block(self.regs.rows.addr, (h + 1) // 2).astype("<u4").view("<u2")[:h]
         return Positions(columns=cols.astype(np.uint16), rows=rows.astype(np.uint16))
 
     # ---- status and recovery ------------------------------------------------------------------------------
     def status(self) -> DeviceStatus:
-        t = self.t
-        st = t.read32(addr("STATUS"))
+        regs = self.regs
+        st = regs.status.read()
         return DeviceStatus(
-            busy=bool(_get(_STATUS, "BUSY", st)),
-            done=bool(_get(_STATUS, "DONE", st)),
-            error=bool(_get(_STATUS, "ERROR", st)),
-            irq=bool(_get(_STATUS, "IRQ", st)),
-            errors=frozenset(self._error_names(t.read32(addr("ERRORS")))),
-            frame_count=t.read32(addr("FRAME_COUNT")),
-            cycles=t.read32(addr("CYCLES")),
-            stall_cycles=t.read32(addr("STALL_CYCLES")),
-            fifo_level=t.read32(addr("FIFO_LEVEL")),
+            busy=bool(st.busy),
+            done=bool(st.done),
+            error=bool(st.error),
+            irq=bool(st.irq),
+            errors=frozenset(self.errors()),
+            frame_count=regs.frame_count.read(),
+            cycles=regs.cycles.read(),
+            stall_cycles=regs.stall_cycles.read(),
+            fifo_level=regs.fifo_level.read(),
         )
 
     def errors(self) -> set[str]:
-        return self._error_names(self.t.read32(addr("ERRORS")))
+        """Names of the ERRORS flags that are set (as in docs/registers.md)."""
+        return self.regs.errors.read().flags()
 
     def clear_errors(self) -> None:
-        self.t.write32(addr("ERRORS"), sum(f.mask for f in _ERRORS.fields))
+        self.regs.errors.clear_all()
 
     def abort(self) -> None:
-        self._write_ctrl(self.config or Config(), "ABORT")
+        self._write_ctrl(self.config or Config(), abort=1)
 
     def soft_reset(self) -> None:
         """Reset the SoC to its power-on state; the configuration must be programmed again."""
-        self.t.write32(addr("CTRL"), _CTRL.field("SOFT_RESET").mask)
+        self.regs.ctrl.write(soft_reset=1)
         self.config = None
-
-    @staticmethod
-    def _error_names(v: int) -> set[str]:
-        return {f.name for f in _ERRORS.fields if v & f.mask}
 
     def _need_info(self) -> DeviceInfo:
         if self.info is None:
@@ -324,6 +299,5 @@ class Device:
         return self.info
 
     def _check_idle(self, what: str) -> None:
-        st = self.t.read32(addr("STATUS"))
-        if _get(_STATUS, "BUSY", st):
+        if self.regs.status.busy.read():
             raise DeviceError(f"cannot {what}: the device is busy with a frame (abort() or soft_reset())")

@@ -1,11 +1,29 @@
-"""The PLazeR SoC register map, as data: the single source of the CSR bank, the C header, the docs and the driver.
+"""The PLazeR SoC register map: every register a small declaration, the one source of all register facts.
 
-Everything a register is - name, byte offset, fields, access type, reset value, one-line doc - is written here
-once.  :mod:`plazer.gateware.csr` elaborates the CSR bank from it, :mod:`plazer.codegen` writes
-``firmware/include/plazer_regs.h`` and ``docs/registers.md`` from it, and :mod:`plazer.device` takes its
-offsets and masks from it, so firmware, gateware and host can never disagree about a bit.
+A register is a class deriving from :class:`Register`, with its byte offset as a class keyword, its doc line
+as the docstring and one :class:`Field` per field as class attributes (in bit order; ``at=`` leaves a gap)::
 
-Widths and limits come from :mod:`plazer.spec`; nothing numeric that the spec defines is typed again here.
+    class Errors(Register, offset=0x018):
+        \"\"\"Sticky error flags; write 1 to clear.\"\"\"
+        unmapped = Field(W1C, 1, "Access to an unmapped address.")
+        busy_write = Field(W1C, 1, "A configuration write while BUSY was ignored.")
+
+A field has an access (:class:`Access`: RO, RW, W1C with a hardware set input, PULSE, WO), a shape (a width,
+or an :mod:`amaranth.lib.enum` enumeration such as :class:`plazer.spec.WeightMode`), a reset value, a doc line
+and, for configuration, ``locked`` (refused while the SoC is busy).  This is the idea of amaranth-soc's
+``csr.Register``/``csr.Field`` and of maia-hdl's register descriptions, written here: amaranth-soc is not in
+the Python package index, and the bank needs two things of its own (the busy lock and the refusal of values
+that do not fit, below).
+
+Everything derived is derived from this module and nothing else: :mod:`plazer.gateware.csr` elaborates the
+CSR bank from it (``bank.errors.fifo_overflow.set``), :mod:`plazer.codegen` writes
+``firmware/include/plazer_regs.h``, ``firmware/include/plazer_regs.json`` and ``docs/registers.md``, and
+:mod:`plazer.regs` builds the typed host accessors (``dev.regs.threshold.write(80)``).  No other file
+writes an address, a field offset or a mask.  Widths and limits come from :mod:`plazer.spec`.
+
+Writes that do not fit are refused, never cut: a write to a register holding RW storage with a 1 in a bit no
+field covers (a value too wide for its field), a field value above the field's ``limit`` or an enum value
+that names no member changes nothing (no field is stored, no strobe fires) and sets ``ERRORS.BAD_VALUE``.
 
 Bus: Wishbone B4 classic, 32-bit data, byte addresses in this map (the bus itself carries word addresses,
 ``adr = byte_offset >> 2``).  Every access is a full 32-bit word; ``sel`` is ignored.
@@ -14,7 +32,11 @@ Bus: Wishbone B4 classic, 32-bit data, byte addresses in this map (the bus itsel
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+import inspect
+import re
+import types
+from collections.abc import Iterator
+from dataclasses import dataclass
 
 from . import spec
 
@@ -28,7 +50,10 @@ __all__ = [
     "ID_MAGIC",
     "UNMAPPED_VALUE",
     "FIFO_DEPTH",
+    "COEFS",
+    "CSR_BYTES",
     "ADDR_BYTES",
+    "PIXEL_BYTES",
     "pixel_words",
     "pack_pixels",
 ]
@@ -37,22 +62,55 @@ __all__ = [
 class Access(enum.Enum):
     """What a bus access does to a field."""
 
-    RO = "RO"  # read-only: driven by hardware, writes ignored
+    RO = "RO"  # read-only: driven by hardware (or a constant of the build), writes ignored
     RW = "RW"  # read-write storage
     W1C = "W1C"  # sticky: hardware sets, writing 1 clears (a set in the same cycle wins, no event is lost)
     PULSE = "PULSE"  # write-1-to-trigger: a one-cycle strobe, reads as 0
     WO = "WO"  # write-only data port (the pixel FIFO): each write pushes the whole word, reads as 0
 
 
-@dataclass(frozen=True)
+RO, RW, W1C, PULSE, WO = Access.RO, Access.RW, Access.W1C, Access.PULSE, Access.WO
+
+_UNSET = object()
+
+
 class Field:
-    name: str
-    lsb: int
-    width: int
-    access: Access
-    doc: str
-    reset: int | None = 0  # None: value is driven by the hardware (elaboration parameter or live status)
-    locked: bool = False  # a write that would change it while STATUS.BUSY is ignored and flags BUSY_WRITE
+    """One field of a register, declared as a class attribute of a :class:`Register`.
+
+    ``shape`` is a width in bits or an :mod:`amaranth.lib.enum` enumeration with a shape (the field then holds
+    one of its members; a write of any other value is refused).  ``reset`` defaults to 0, except for RO fields,
+    where the default ``None`` means "driven by the hardware" and a number means a constant of every build
+    (ID, VERSION).  ``limit`` is the largest value a write may store (default: what the width holds).
+    ``at`` places the field at a bit (default: right after the previous field).  The register binds
+    :attr:`name` (the attribute name in capitals, as C and the docs spell it) and :attr:`lsb`.
+    """
+
+    def __init__(self, access: Access, shape: int | type, doc: str, *, reset: object = _UNSET,
+                 limit: int | None = None, at: int | None = None, locked: bool = False) -> None:
+        if isinstance(shape, int):
+            self.width, self.enum = shape, None
+        else:
+            self.width, self.enum = shape.as_shape().width, shape
+        self.shape = shape
+        self.access = access
+        self.doc = doc
+        if reset is _UNSET:
+            reset = None if access is RO else 0
+        self.reset: int | None = None if reset is None else int(reset)
+        self.limit = self.max if limit is None else limit
+        self.locked = locked
+        self.lsb: int = -1 if at is None else at
+        self._at = at
+        self.attr = ""  # Python attribute name (lower case)
+        self.name = ""  # name in the header, the JSON map and the docs (upper case)
+        self.register: Register | None = None
+
+    def _bind(self, attr: str, pos: int) -> int:
+        if self.attr:
+            raise ValueError(f"field {self.name} is declared twice")
+        self.attr, self.name = attr, attr.upper()
+        self.lsb = pos if self._at is None else self._at
+        return self.lsb + self.width
 
     @property
     def mask(self) -> int:
@@ -61,15 +119,81 @@ class Field:
 
     @property
     def max(self) -> int:
+        """Largest value the field's width holds."""
         return (1 << self.width) - 1
 
+    @property
+    def hw_driven(self) -> bool:
+        """An RO field whose value the hardware drives (rather than a constant of the map)."""
+        return self.access is RO and self.reset is None
 
-@dataclass(frozen=True)
+    @property
+    def writable(self) -> bool:
+        return self.access is not RO
+
+    @property
+    def values(self) -> dict[str, int] | None:
+        """Names and values of an enum-shaped field's members."""
+        return None if self.enum is None else {m.name: int(m.value) for m in self.enum}
+
+    def accepts(self, value: int) -> bool:
+        """Whether a write may store ``value`` in this field (what the bank and the C register model check)."""
+        if not 0 <= value <= self.limit:
+            return False
+        return self.enum is None or value in self.values.values()
+
+    def extract(self, reg_value: int) -> int:
+        return (reg_value & self.mask) >> self.lsb
+
+    def __repr__(self) -> str:
+        reg = self.register.name if self.register is not None else "?"
+        return f"<Field {reg}.{self.name} [{self.lsb + self.width - 1}:{self.lsb}] {self.access.value}>"
+
+
+def _upper_snake(camel: str) -> str:
+    return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", camel).upper()
+
+
 class Register:
+    """Base of the register declarations.  Subclass with ``offset=`` (bytes) and, optionally, ``name=``
+    (default: the class name in upper snake case, ``FrameWidth`` -> ``FRAME_WIDTH``).
+
+    An instance of the subclass is what the map holds; its fields are reachable by attribute
+    (``REGMAP.errors.fifo_overflow``) and by name (``REGMAP["ERRORS"].field("FIFO_OVERFLOW")``).
+    """
+
     name: str
-    offset: int  # byte offset
+    attr: str
+    offset: int
     doc: str
-    fields: tuple[Field, ...]
+    fields: tuple[Field, ...] = ()
+
+    def __init_subclass__(cls, *, offset: int, name: str | None = None, **kw: object) -> None:
+        super().__init_subclass__(**kw)
+        cls.offset = offset
+        cls.name = name or _upper_snake(cls.__name__)
+        cls.attr = cls.name.lower()
+        cls.doc = " ".join(inspect.cleandoc(cls.__doc__ or "").split())
+        fields = []
+        pos = 0
+        for attr, v in list(vars(cls).items()):
+            if isinstance(v, Field):
+                pos = v._bind(attr, pos)
+                fields.append(v)
+        cls.fields = tuple(fields)
+
+    def __init__(self) -> None:
+        for f in self.fields:
+            f.register = self
+
+    def __iter__(self) -> Iterator[Field]:
+        return iter(self.fields)
+
+    def field(self, name: str) -> Field:
+        for f in self.fields:
+            if f.name == name or f.attr == name:
+                return f
+        raise KeyError(f"{self.name} has no field {name}")
 
     @property
     def reset(self) -> int:
@@ -79,17 +203,52 @@ class Register:
     @property
     def access(self) -> str:
         """Register-level summary, e.g. ``RW`` or ``RO/W1C`` for mixed registers."""
-        kinds = []
+        kinds: list[str] = []
         for f in self.fields:
             if f.access.value not in kinds:
                 kinds.append(f.access.value)
         return "/".join(kinds)
 
-    def field(self, name: str) -> Field:
-        for f in self.fields:
-            if f.name == name:
-                return f
-        raise KeyError(f"{self.name} has no field {name}")
+    @property
+    def single(self) -> bool:
+        """A register whose only field is its value (``VALUE``/``DATA``): the bank and the host accessors
+        present the field as the register itself (``bank.threshold.data``, ``regs.threshold.read()``)."""
+        return len(self.fields) == 1 and self.fields[0].name in ("VALUE", "DATA")
+
+    @property
+    def field_mask(self) -> int:
+        """Bits some field covers."""
+        return sum(f.mask for f in self.fields)
+
+    @property
+    def w1c_mask(self) -> int:
+        """Bits that writing 1 clears (every sticky flag of the register)."""
+        return sum(f.mask for f in self.fields if f.access is W1C)
+
+    @property
+    def checked(self) -> bool:
+        """Writes to this register are checked as a whole and refused (``ERRORS.BAD_VALUE``) when they do not
+        fit: registers holding RW storage.  W1C-only registers take any value (writing all ones clears all)."""
+        return any(f.access is RW for f in self.fields)
+
+    def accepts(self, value: int) -> bool:
+        """Whether the bank takes a write of ``value`` (see the module doc); what the C register model mirrors."""
+        if not self.checked:
+            return True
+        if value & ~self.field_mask & 0xFFFFFFFF:
+            return False
+        return all(f.accepts(f.extract(value)) for f in self.fields if f.writable)
+
+    @property
+    def readable(self) -> bool:
+        return any(f.access not in (PULSE, WO) for f in self.fields)
+
+    @property
+    def writable(self) -> bool:
+        return any(f.writable for f in self.fields)
+
+    def __repr__(self) -> str:
+        return f"<Register {self.name} @0x{self.offset:03x}>"
 
 
 @dataclass(frozen=True)
@@ -103,22 +262,39 @@ class Window:
     doc: str
 
     @property
+    def attr(self) -> str:
+        return self.name.lower()
+
+    @property
     def size(self) -> int:
         """Bytes the window reserves in the address space (a power of two, so decoding is a compare of high bits)."""
         return 1 << (self.words * 4 - 1).bit_length()
 
 
-@dataclass(frozen=True)
 class RegisterMap:
-    registers: tuple[Register, ...]
-    windows: tuple[Window, ...]
-    constants: dict = field(default_factory=dict)
+    """Registers, windows and constants; registers and windows by attribute (``REGMAP.ctrl``) or by name."""
+
+    def __init__(self, registers: tuple[Register, ...], windows: tuple[Window, ...],
+                 constants: dict[str, int]) -> None:
+        self.registers = tuple(registers)
+        self.windows = tuple(windows)
+        self.constants = dict(constants)
+        self._by_attr = {r.attr: r for r in self.registers} | {w.attr: w for w in self.windows}
+
+    def __getattr__(self, attr: str) -> Register | Window:
+        try:
+            return self.__dict__["_by_attr"][attr]
+        except KeyError:
+            raise AttributeError(f"the register map has no register or window {attr!r}") from None
 
     def __getitem__(self, name: str) -> Register:
         for r in self.registers:
             if r.name == name:
                 return r
         raise KeyError(name)
+
+    def __iter__(self) -> Iterator[Register]:
+        return iter(self.registers)
 
     def window(self, name: str) -> Window:
         for w in self.windows:
@@ -132,29 +308,92 @@ class RegisterMap:
         except KeyError:
             return self.window(name).offset
 
+    def at(self, offset: int) -> Register | Window | None:
+        """The register at a byte offset, or the window that holds it, or None (unmapped)."""
+        for r in self.registers:
+            if r.offset == offset:
+                return r
+        for w in self.windows:
+            if w.offset <= offset < w.offset + 4 * w.words:
+                return w
+        return None
+
     def validate(self) -> None:
         """Offsets aligned and unique, fields inside 32 bits and not overlapping, reset values in range."""
         seen: dict[int, str] = {}
         for r in self.registers:
-            assert r.offset % 4 == 0, f"{r.name} offset not word aligned"
-            assert r.offset < CSR_BYTES, f"{r.name} outside the CSR region"
-            assert r.offset not in seen, f"{r.name} overlaps {seen.get(r.offset)}"
+            _check(r.offset % 4 == 0, f"{r.name} offset not word aligned")
+            _check(r.offset < CSR_BYTES, f"{r.name} outside the CSR region")
+            _check(r.offset not in seen, f"{r.name} overlaps {seen.get(r.offset)}")
+            _check(r.attr not in ("bus", "busy", "busy_write", "bad_value", "unmapped"),
+                   f"{r.name} collides with a bank port")
             seen[r.offset] = r.name
             used = 0
             for f in r.fields:
-                assert 0 <= f.lsb and f.lsb + f.width <= 32, f"{r.name}.{f.name} outside 32 bits"
-                assert not used & f.mask, f"{r.name}.{f.name} overlaps another field"
+                _check(0 <= f.lsb and f.lsb + f.width <= 32, f"{r.name}.{f.name} outside 32 bits")
+                _check(not used & f.mask, f"{r.name}.{f.name} overlaps another field")
+                _check(f.attr != "any", f"{r.name}.{f.name}: 'any' is the bank's OR of a W1C register")
                 used |= f.mask
                 if f.reset is not None:
-                    assert 0 <= f.reset <= f.max, f"{r.name}.{f.name} reset {f.reset} does not fit"
-                if f.access is Access.WO:
-                    assert len(r.fields) == 1, "a WO data port is a register of its own"
+                    _check(0 <= f.reset <= f.max, f"{r.name}.{f.name} reset {f.reset} does not fit")
+                _check(0 <= f.limit <= f.max, f"{r.name}.{f.name} limit {f.limit} does not fit")
+                if f.access is WO:
+                    _check(len(r.fields) == 1, "a WO data port is a register of its own")
+                if f.access in (PULSE,):
+                    _check(f.width == 1, f"{r.name}.{f.name}: a strobe is one bit")
         end = CSR_BYTES
         for w in sorted(self.windows, key=lambda w: w.offset):
-            assert w.offset >= end and w.offset % w.size == 0, f"window {w.name} misplaced"
-            assert w.words * 2 >= w.entries
+            _check(w.offset >= end and w.offset % w.size == 0, f"window {w.name} misplaced")
+            _check(w.words * 2 >= w.entries, f"window {w.name} too small")
             end = w.offset + w.size
-        assert end <= ADDR_BYTES
+        _check(end <= ADDR_BYTES, "windows outside the address space")
+
+    def as_dict(self) -> dict:
+        """The machine-readable map (``firmware/include/plazer_regs.json``; schema in docs/registers.md)."""
+        return {
+            "schema": "plazer-regmap/1",
+            "spec_version": f"{spec.SPEC_VERSION_MAJOR}.{spec.SPEC_VERSION_MINOR}",
+            "bus": {"data_width": 32, "addressing": "byte", "addr_bytes": ADDR_BYTES, "csr_bytes": CSR_BYTES,
+                    "unmapped_value": UNMAPPED_VALUE},
+            "constants": dict(self.constants),
+            "registers": [
+                {
+                    "name": r.name,
+                    "addr": r.offset,
+                    "access": r.access,
+                    "reset": r.reset,
+                    "w1c_mask": r.w1c_mask,
+                    "checked": r.checked,
+                    "doc": r.doc,
+                    "fields": [
+                        {
+                            "name": f.name,
+                            "lsb": f.lsb,
+                            "width": f.width,
+                            "mask": f.mask,
+                            "access": f.access.value,
+                            "reset": f.reset,
+                            "limit": f.limit,
+                            "locked": f.locked,
+                            "enum": f.values,
+                            "doc": f.doc,
+                        }
+                        for f in r.fields
+                    ],
+                }
+                for r in self.registers
+            ],
+            "windows": [
+                {"name": w.name, "addr": w.offset, "words": w.words, "entries": w.entries, "size": w.size,
+                 "doc": w.doc}
+                for w in self.windows
+            ],
+        }
+
+
+def _check(ok: bool, why: str) -> None:
+    if not ok:
+        raise ValueError(f"register map: {why}")
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -188,92 +427,175 @@ def pack_pixels(frame: object) -> object:
     return raw.view("<u4").astype(np.uint32)
 
 
-_W = spec.MAX_WIDTH.bit_length()  # 10: frame width field
-_H = spec.MAX_HEIGHT.bit_length()  # 9
+# Frame size fields hold far more than any build takes, so an oversized frame is stored as written and refused
+# by START's size check (ERRORS.BAD_CONFIG) against CAPS, rather than cut to something that looks valid.
+FRAME_SIZE_BITS = 16
 _TAPS = spec.MAX_TAPS.bit_length()  # 4
 _N_COEF = spec.MAX_TAPS // 2 + 1  # 8: centre tap + one per distance
 _IDENTITY = 1 << spec.DEFAULT_COEF_SHIFT  # reset kernel: centre tap only (no blur), valid for any device taps
 _CW = spec.CHANNEL_WEIGHT_BITS
 
-RO, RW, W1C, PULSE, WO = Access.RO, Access.RW, Access.W1C, Access.PULSE, Access.WO
+
+# ----------------------------------------------------------------------------------------------------------------
+# The registers, in address order
+
+class Id(Register, offset=0x000):
+    """Fixed magic: reads 0x504C5A52 ("PLZR") on every PLazeR SoC."""
+
+    value = Field(RO, 32, "The magic number.", reset=ID_MAGIC)
 
 
-def _reg(name: str, offset: int, doc: str, *fields: Field) -> Register:
-    return Register(name, offset, doc, tuple(fields))
+class Version(Register, offset=0x004):
+    """Version of plazer.spec the gateware implements; refuse a different major."""
+
+    minor = Field(RO, 8, "spec.SPEC_VERSION_MINOR", reset=spec.SPEC_VERSION_MINOR)
+    major = Field(RO, 8, "spec.SPEC_VERSION_MAJOR", reset=spec.SPEC_VERSION_MAJOR)
 
 
-def _value(width: int, access: Access, doc: str, reset: int | None = 0, locked: bool = False) -> Field:
-    return Field("VALUE", 0, width, access, doc, reset, locked)
+class Caps(Register, offset=0x008):
+    """What this bitstream was elaborated for."""
+
+    max_width = Field(RO, 12, "Largest FRAME_WIDTH accepted.")
+    max_height = Field(RO, 12, "Largest FRAME_HEIGHT accepted.")
+    taps = Field(RO, _TAPS, "Kernel taps K (odd); COEF0..COEF(K/2) are used.")
+
+
+class FifoDepth(Register, offset=0x00C):
+    """Pixel FIFO depth in words (a write to a full FIFO overflows)."""
+
+    value = Field(RO, 16, "Depth in 32-bit words.")
+
+
+class Ctrl(Register, offset=0x010):
+    """Control: strobes, interrupt enable, modes."""
+
+    start = Field(PULSE, 1, "Arm one frame: latch FRAME_*, expect pixel_words(W,H) words, set BUSY.")
+    abort = Field(PULSE, 1, "Drop the current frame, flush the FIFO, clear BUSY.")
+    soft_reset = Field(PULSE, 1, "Reset the whole SoC (all registers to reset values) in one cycle.")
+    irq_en = Field(RW, 1, "Drive the IRQ line while STATUS.DONE or any ERRORS bit is set.", at=8)
+    weight_mode = Field(RW, spec.WeightMode, "Per-pixel weight (spec.WeightMode).", at=16,
+                        reset=spec.WeightMode.SUBPIXEL, locked=True)
+    segment_mode = Field(RW, spec.SegmentMode, "Which lit pixels count (spec.SegmentMode).",
+                         reset=spec.SegmentMode.STRONGEST, locked=True)
+
+
+class Status(Register, offset=0x014):
+    """Status; DONE is the frame-complete event."""
+
+    busy = Field(RO, 1, "A frame is armed or being processed.")
+    done = Field(W1C, 1, "A frame's results were committed to the windows (also cleared by START).")
+    error = Field(RO, 1, "Any ERRORS bit is set.")
+    irq = Field(RO, 1, "State of the IRQ line.")
+
+
+class Errors(Register, offset=0x018):
+    """Sticky error flags; write 1 to clear. Every bad bus input lands here."""
+
+    unmapped = Field(W1C, 1, "Access to an unmapped address (reads return 0xBADADD55).")
+    busy_write = Field(W1C, 1, "A configuration write while BUSY was ignored.")
+    start_busy = Field(W1C, 1, "START while BUSY was ignored.")
+    bad_config = Field(W1C, 1, "START refused: FRAME_WIDTH/HEIGHT is 0 or above CAPS (unconfigured or too large).")
+    pixel_idle = Field(W1C, 1, "Pixel word with no frame armed, or beyond the frame's words: dropped.")
+    fifo_overflow = Field(W1C, 1, "Pixel word written to a full FIFO: dropped and the frame aborted.")
+    framing = Field(W1C, 1, "The pipeline flagged a framing error (details in PIPE_ERRORS).")
+    bad_value = Field(W1C, 1, "A write did not fit its register's fields (too wide, above a limit, no such mode):"
+                              " refused, nothing changed.")
+
+
+class PipeErrors(Register, offset=0x01C):
+    """The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING)."""
+
+    value = Field(RO, 16, "Bit i = field i of the pipeline's ErrorLayout (docs/gateware.md).")
+
+
+class FrameWidth(Register, offset=0x020):
+    """Frame width in pixels (1..CAPS.MAX_WIDTH; START refuses anything else)."""
+
+    value = Field(RW, FRAME_SIZE_BITS, "Width; 0 after reset so START refuses an unconfigured SoC.", locked=True)
+
+
+class FrameHeight(Register, offset=0x024):
+    """Frame height in pixels (1..CAPS.MAX_HEIGHT; START refuses anything else)."""
+
+    value = Field(RW, FRAME_SIZE_BITS, "Height; 0 after reset.", locked=True)
+
+
+class Threshold(Register, offset=0x028):
+    """Weight threshold on the blurred intensity."""
+
+    value = Field(RW, spec.THRESHOLD_BITS, "Threshold t.", reset=spec.DEFAULT_THRESHOLD, locked=True)
+
+
+class MinWeight(Register, offset=0x02C):
+    """Smallest S0 a column/row needs to report a position."""
+
+    value = Field(RW, spec.MIN_WEIGHT_BITS, "Minimum weight.", reset=spec.DEFAULT_MIN_WEIGHT, locked=True)
+
+
+class ChannelWeights(Register, offset=0x030):
+    """Intensity = (R*wr + G*wg + B*wb) >> 8, each weight 0..256."""
+
+    r = Field(RW, _CW, "Red weight.", reset=spec.DEFAULT_CHANNEL_WEIGHTS[0], limit=spec.CHANNEL_WEIGHT_MAX,
+              locked=True)
+    g = Field(RW, _CW, "Green weight.", reset=spec.DEFAULT_CHANNEL_WEIGHTS[1], limit=spec.CHANNEL_WEIGHT_MAX,
+              at=10, locked=True)
+    b = Field(RW, _CW, "Blue weight.", reset=spec.DEFAULT_CHANNEL_WEIGHTS[2], limit=spec.CHANNEL_WEIGHT_MAX,
+              at=20, locked=True)
+
+
+class CoefShift(Register, offset=0x034):
+    """Normalisation shift of both blur passes."""
+
+    value = Field(RW, spec.SHIFT_BITS, "Shift.", reset=spec.DEFAULT_COEF_SHIFT, locked=True)
+
+
+def _coef(d: int) -> Register:
+    """COEF0..COEF7: one declaration per distance, made in a loop because they differ only in offset."""
+
+    def body(ns: dict) -> None:
+        ns["__doc__"] = (f"Kernel coefficient at distance {d} from the centre{' (the centre tap)' if d == 0 else ''}"
+                         " (unused when d > CAPS.TAPS/2).")
+        ns["value"] = Field(RW, spec.COEF_BITS, "Coefficient.", reset=_IDENTITY if d == 0 else 0, locked=True)
+
+    return types.new_class(f"Coef{d}", (Register,), {"offset": 0x040 + 4 * d, "name": f"COEF{d}"}, body)
+
+
+_COEFS = tuple(_coef(d) for d in range(_N_COEF))
+
+
+class FrameCount(Register, offset=0x060):
+    """Frames whose results were committed since reset."""
+
+    value = Field(RO, 32, "Count (wraps).")
+
+
+class Cycles(Register, offset=0x064):
+    """Clock cycles from START to DONE of the last frame (counts live while BUSY)."""
+
+    value = Field(RO, 32, "Cycles.")
+
+
+class StallCycles(Register, offset=0x068):
+    """Cycles of CYCLES in which the pipeline wanted a pixel the bus had not delivered."""
+
+    value = Field(RO, 32, "Stall cycles.")
+
+
+class FifoLevel(Register, offset=0x06C):
+    """Words waiting in the pixel FIFO; free space = FIFO_DEPTH - FIFO_LEVEL."""
+
+    value = Field(RO, 16, "Level.")
+
+
+class Pixel(Register, offset=0x080):
+    """Pixel input port: RGB888 byte stream packed 4 bytes per word, little-endian."""
+
+    data = Field(WO, 32, "Bytes 4k..4k+3 of the frame's R,G,B,R,G,B... stream (last word zero padded).")
 
 
 _REGISTERS = (
-    _reg("ID", 0x000, "Fixed magic: reads 0x504C5A52 (\"PLZR\") on every PLazeR SoC.",
-         _value(32, RO, "The magic number.", ID_MAGIC)),
-    _reg("VERSION", 0x004, "Version of plazer.spec the gateware implements; refuse a different major.",
-         Field("MINOR", 0, 8, RO, "spec.SPEC_VERSION_MINOR", spec.SPEC_VERSION_MINOR),
-         Field("MAJOR", 8, 8, RO, "spec.SPEC_VERSION_MAJOR", spec.SPEC_VERSION_MAJOR)),
-    _reg("CAPS", 0x008, "What this bitstream was elaborated for.",
-         Field("MAX_WIDTH", 0, 12, RO, "Largest FRAME_WIDTH accepted.", None),
-         Field("MAX_HEIGHT", 12, 12, RO, "Largest FRAME_HEIGHT accepted.", None),
-         Field("TAPS", 24, _TAPS, RO, "Kernel taps K (odd); COEF0..COEF(K/2) are used.", None)),
-    _reg("FIFO_DEPTH", 0x00C, "Pixel FIFO depth in words (a write to a full FIFO overflows).",
-         _value(16, RO, "Depth in 32-bit words.", None)),
-    _reg("CTRL", 0x010, "Control: strobes, interrupt enable, modes.",
-         Field("START", 0, 1, PULSE, "Arm one frame: latch FRAME_*, expect pixel_words(W,H) words, set BUSY."),
-         Field("ABORT", 1, 1, PULSE, "Drop the current frame, flush the FIFO, clear BUSY."),
-         Field("SOFT_RESET", 2, 1, PULSE, "Reset the whole SoC (all registers to reset values) in one cycle."),
-         Field("IRQ_EN", 8, 1, RW, "Drive the IRQ line while STATUS.DONE or any ERRORS bit is set."),
-         Field("WEIGHT_MODE", 16, 1, RW, "spec.WeightMode: 0 sub-pixel, 1 binary.",
-               int(spec.WeightMode.SUBPIXEL), locked=True),
-         Field("SEGMENT_MODE", 17, 1, RW, "spec.SegmentMode: 0 all lit pixels, 1 strongest segment.",
-               int(spec.SegmentMode.STRONGEST), locked=True)),
-    _reg("STATUS", 0x014, "Status; DONE is the frame-complete event.",
-         Field("BUSY", 0, 1, RO, "A frame is armed or being processed.", None),
-         Field("DONE", 1, 1, W1C, "A frame's results were committed to the windows (also cleared by START)."),
-         Field("ERROR", 2, 1, RO, "Any ERRORS bit is set.", None),
-         Field("IRQ", 3, 1, RO, "State of the IRQ line.", None)),
-    _reg("ERRORS", 0x018, "Sticky error flags; write 1 to clear. Every bad bus input lands here.",
-         Field("UNMAPPED", 0, 1, W1C, "Access to an unmapped address (reads return 0xBADADD55)."),
-         Field("BUSY_WRITE", 1, 1, W1C, "A configuration write while BUSY was ignored."),
-         Field("START_BUSY", 2, 1, W1C, "START while BUSY was ignored."),
-         Field("BAD_CONFIG", 3, 1, W1C, "START refused: FRAME_WIDTH/HEIGHT is 0 or above CAPS (unconfigured)."),
-         Field("PIXEL_IDLE", 4, 1, W1C, "Pixel word with no frame armed, or beyond the frame's words: dropped."),
-         Field("FIFO_OVERFLOW", 5, 1, W1C, "Pixel word written to a full FIFO: dropped and the frame aborted."),
-         Field("FRAMING", 6, 1, W1C, "The pipeline flagged a framing error (details in PIPE_ERRORS)."),
-         ),
-    _reg("PIPE_ERRORS", 0x01C, "The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING).",
-         _value(16, RO, "Bit i = field i of the pipeline's ErrorLayout (docs/gateware.md).", None)),
-    _reg("FRAME_WIDTH", 0x020, "Frame width in pixels (1..CAPS.MAX_WIDTH).",
-         _value(_W + 2, RW, "Width; 0 after reset so START refuses an unconfigured SoC.", 0, True)),
-    _reg("FRAME_HEIGHT", 0x024, "Frame height in pixels (1..CAPS.MAX_HEIGHT).",
-         _value(_H + 3, RW, "Height; 0 after reset.", 0, True)),
-    _reg("THRESHOLD", 0x028, "Weight threshold on the blurred intensity.",
-         _value(spec.THRESHOLD_BITS, RW, "Threshold t.", spec.DEFAULT_THRESHOLD, True)),
-    _reg("MIN_WEIGHT", 0x02C, "Smallest S0 a column/row needs to report a position.",
-         _value(spec.MIN_WEIGHT_BITS, RW, "Minimum weight.", spec.DEFAULT_MIN_WEIGHT, True)),
-    _reg("CHANNEL_WEIGHTS", 0x030, "Intensity = (R*wr + G*wg + B*wb) >> 8, each weight 0..256.",
-         Field("R", 0, _CW, RW, "Red weight.", spec.DEFAULT_CHANNEL_WEIGHTS[0], True),
-         Field("G", 10, _CW, RW, "Green weight.", spec.DEFAULT_CHANNEL_WEIGHTS[1], True),
-         Field("B", 20, _CW, RW, "Blue weight.", spec.DEFAULT_CHANNEL_WEIGHTS[2], True)),
-    _reg("COEF_SHIFT", 0x034, "Normalisation shift of both blur passes.",
-         _value(spec.SHIFT_BITS, RW, "Shift.", spec.DEFAULT_COEF_SHIFT, True)),
-    *(
-        _reg(f"COEF{d}", 0x040 + 4 * d,
-             f"Kernel coefficient at distance {d} from the centre{' (the centre tap)' if d == 0 else ''}"
-             " (unused when d > CAPS.TAPS/2).",
-             _value(spec.COEF_BITS, RW, "Coefficient.", _IDENTITY if d == 0 else 0, True))
-        for d in range(_N_COEF)
-    ),
-    _reg("FRAME_COUNT", 0x060, "Frames whose results were committed since reset.",
-         _value(32, RO, "Count (wraps).", None)),
-    _reg("CYCLES", 0x064, "Clock cycles from START to DONE of the last frame (counts live while BUSY).",
-         _value(32, RO, "Cycles.", None)),
-    _reg("STALL_CYCLES", 0x068, "Cycles of CYCLES in which the pipeline wanted a pixel the bus had not delivered.",
-         _value(32, RO, "Stall cycles.", None)),
-    _reg("FIFO_LEVEL", 0x06C, "Words waiting in the pixel FIFO; free space = FIFO_DEPTH - FIFO_LEVEL.",
-         _value(16, RO, "Level.", None)),
-    _reg("PIXEL", 0x080, "Pixel input port: RGB888 byte stream packed 4 bytes per word, little-endian.",
-         Field("DATA", 0, 32, WO, "Bytes 4k..4k+3 of the frame's R,G,B,R,G,B... stream (last word zero padded).")),
+    Id, Version, Caps, FifoDepth, Ctrl, Status, Errors, PipeErrors, FrameWidth, FrameHeight, Threshold,
+    MinWeight, ChannelWeights, CoefShift, *_COEFS, FrameCount, Cycles, StallCycles, FifoLevel, Pixel,
 )
 
 _WINDOWS = (
@@ -284,7 +606,7 @@ _WINDOWS = (
 )
 
 REGMAP = RegisterMap(
-    registers=_REGISTERS,
+    registers=tuple(cls() for cls in _REGISTERS),
     windows=_WINDOWS,
     constants={
         "ID_MAGIC": ID_MAGIC,
@@ -297,10 +619,16 @@ REGMAP = RegisterMap(
         "SPEC_VERSION_MINOR": spec.SPEC_VERSION_MINOR,
         "MAX_WIDTH": spec.MAX_WIDTH,
         "MAX_HEIGHT": spec.MAX_HEIGHT,
+        "MIN_TAPS": spec.MIN_TAPS,
         "MAX_TAPS": spec.MAX_TAPS,
+        "KERNEL_SHIFT_MIN": spec.KERNEL_SHIFT_MIN,
+        "KERNEL_SHIFT_MAX": spec.KERNEL_SHIFT_MAX,
         "N_COEF": _N_COEF,
         "POS_NO_RETURN": spec.POS_NO_RETURN,
         "POS_FRAC_BITS": spec.POS_FRAC_BITS,
     },
 )
 REGMAP.validate()
+
+#: COEF0..COEF7 in distance order (the kernel's taps from the centre out), for code that loops over them.
+COEFS: tuple[Register, ...] = tuple(REGMAP[cls.name] for cls in _COEFS)

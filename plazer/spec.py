@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import enum
 
+from amaranth.lib import enum as hdl_enum
+
 # --------------------------------------------------------------------------------------------------------------
 # Version of this specification: bumped whenever a constant or a rule below changes, and exposed by the
 # gateware's version register so host software can refuse a bitstream it does not understand.
@@ -101,14 +103,17 @@ THRESHOLD_MAX = (1 << THRESHOLD_BITS) - 1
 DEFAULT_THRESHOLD = 64
 
 
-class WeightMode(enum.IntEnum):
+# The mode enumerations are Amaranth enumerations with a fixed shape: the register map, the pipeline's
+# configuration layout and the NumPy model all use the same class, so a waveform shows ``BINARY`` where it
+# would show ``1``, and the members are still plain ints for the model, JSON and C.
+class WeightMode(hdl_enum.IntEnum, shape=1):
     """Per-pixel weight fed to the centroid; the value is what the control register's field holds."""
 
     SUBPIXEL = 0  # w = max(0, B - threshold): intensity-weighted centroid, sub-pixel precise
     BINARY = 1  # w = 1 if B >= threshold: the original design's black & white average
 
 
-class SegmentMode(enum.IntEnum):
+class SegmentMode(hdl_enum.IntEnum, shape=1):
     """Which lit pixels of a column/row count towards its centroid."""
 
     ALL = 0  # every pixel with w > 0

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from amaranth.sim import Simulator
-from plazer.gateware.layouts import Axis
+from plazer.gateware.layouts import Axis, ErrorLayout
 from plazer.gateware.pipeline import LaserLinePipeline
 
 from plazer import model, spec
@@ -156,8 +156,7 @@ def simulate(
             await ctx.tick()
             quiet = quiet + 1 if state["fed"] and not ctx.get(dut.busy) else 0
         errs = ctx.get(dut.errors)
-        res.errors = {name: int(getattr(errs, name)) for name in
-                      ("short_line", "long_line", "no_sof", "extra_line", "sof_mid_frame", "bad_config")}
+        res.errors = {name: int(getattr(errs, name)) for name in ErrorLayout.members}
 
     sim = Simulator(dut)
     sim.add_clock(1e-8)

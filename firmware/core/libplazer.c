@@ -28,23 +28,17 @@
 #error "plazer_regs.h allows more taps than libplazer's arrays hold"
 #endif
 
-#define PLAZER_ALL_ERRORS                                                  \
-	(PLAZER_ERRORS_UNMAPPED_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK |      \
-	 PLAZER_ERRORS_START_BUSY_MASK | PLAZER_ERRORS_BAD_CONFIG_MASK |    \
-	 PLAZER_ERRORS_PIXEL_IDLE_MASK | PLAZER_ERRORS_FIFO_OVERFLOW_MASK | \
-	 PLAZER_ERRORS_FRAMING_MASK)
+/* every sticky error flag of the map */
+#define PLAZER_ALL_ERRORS PLAZER_ERRORS_W1C_MASK
 
 /*
  * Polls of a full FIFO or of STATUS between waits, before a wait hook that reports 0 us counts as 1
  * us.
  */
 #define PLAZER_POLL_SLICE_US 100u
-/* Spec limits that plazer_regs.h does not carry as constants (plazer/spec.py). */
-#define PLAZER_CHANNEL_WEIGHT_MAX 256u
-#define PLAZER_COEF_MAX ((1u << PLAZER_COEF0_VALUE_SIZE) - 1u)
-#define PLAZER_MIN_TAPS 3u
-#define PLAZER_KERNEL_SHIFT_MIN 6u  /* spec.KERNEL_SHIFT_MIN */
-#define PLAZER_KERNEL_SHIFT_MAX 11u /* spec.KERNEL_SHIFT_MAX = COEF_BITS - 1 */
+/* Field limits, by the names the driver core speaks of (all generated from plazer/regmap.py). */
+#define PLAZER_CHANNEL_WEIGHT_MAX PLAZER_CHANNEL_WEIGHTS_R_LIMIT
+#define PLAZER_COEF_MAX PLAZER_COEF0_VALUE_LIMIT
 
 static uint32_t rd(const struct plazer_dev *dev, uint32_t addr)
 {
@@ -207,10 +201,11 @@ int plazer_config_check(const struct plazer_info *info, const struct plazer_conf
 
 	if (!info || !cfg)
 		return PLAZER_E_INVAL;
-	if (cfg->width < 1 || cfg->height < 1 || cfg->threshold > PLAZER_THRESHOLD_VALUE_MASK ||
-	    cfg->min_weight > PLAZER_MIN_WEIGHT_VALUE_MASK ||
-	    cfg->shift > PLAZER_COEF_SHIFT_VALUE_MASK ||
-	    cfg->weight_mode > 1 || cfg->segment_mode > 1)
+	if (cfg->width < 1 || cfg->height < 1 || cfg->threshold > PLAZER_THRESHOLD_VALUE_LIMIT ||
+	    cfg->min_weight > PLAZER_MIN_WEIGHT_VALUE_LIMIT ||
+	    cfg->shift > PLAZER_COEF_SHIFT_VALUE_LIMIT ||
+	    cfg->weight_mode > PLAZER_CTRL_WEIGHT_MODE_LIMIT ||
+	    cfg->segment_mode > PLAZER_CTRL_SEGMENT_MODE_LIMIT)
 		return PLAZER_E_INVAL;
 	for (i = 0; i < 3; i++)
 		if (cfg->channel_weights[i] > PLAZER_CHANNEL_WEIGHT_MAX)
@@ -229,7 +224,7 @@ int plazer_config_check(const struct plazer_info *info, const struct plazer_conf
 
 int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
 {
-	uint32_t half, d, cw, ctrl;
+	uint32_t half, d, cw, ctrl, errs;
 	int err;
 
 	if (!dev || !cfg)
@@ -263,9 +258,15 @@ int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
 	wr(dev, PLAZER_CTRL_ADDR, ctrl);
 	dev->control = ctrl;
 	/* a frame armed by someone else between our BUSY check and the writes would drop them */
-	if (rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ERRORS_BUSY_WRITE_MASK) {
+	errs = rd(dev, PLAZER_ERRORS_ADDR);
+	if (errs & PLAZER_ERRORS_BUSY_WRITE_MASK) {
 		wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ERRORS_BUSY_WRITE_MASK);
 		return PLAZER_E_BUSY;
+	}
+	/* values were checked above: only a device narrower than this header refuses one */
+	if (errs & PLAZER_ERRORS_BAD_VALUE_MASK) {
+		wr(dev, PLAZER_ERRORS_ADDR, PLAZER_ERRORS_BAD_VALUE_MASK);
+		return PLAZER_E_HW;
 	}
 	dev->cfg = *cfg;
 	dev->configured = 1;

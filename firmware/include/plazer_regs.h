@@ -26,7 +26,10 @@
 #define PLAZER_SPEC_VERSION_MINOR 0u
 #define PLAZER_MAX_WIDTH 640u
 #define PLAZER_MAX_HEIGHT 480u
+#define PLAZER_MIN_TAPS 3u
 #define PLAZER_MAX_TAPS 15u
+#define PLAZER_KERNEL_SHIFT_MIN 6u
+#define PLAZER_KERNEL_SHIFT_MAX 11u
 #define PLAZER_N_COEF 8u
 #define PLAZER_POS_NO_RETURN 65535u
 #define PLAZER_POS_FRAC_BITS 6u
@@ -34,6 +37,7 @@
 /* ID (RO): Fixed magic: reads 0x504C5A52 ("PLZR") on every PLazeR SoC. */
 #define PLAZER_ID_ADDR 0x0000u
 #define PLAZER_ID_RESET 0x504c5a52u
+#define PLAZER_ID_FIELDS_MASK 0xffffffffu
 #define PLAZER_ID_VALUE_OFFSET 0u
 #define PLAZER_ID_VALUE_SIZE 32u
 #define PLAZER_ID_VALUE_MASK 0xffffffffu
@@ -42,6 +46,7 @@
 /* VERSION (RO): Version of plazer.spec the gateware implements; refuse a different major. */
 #define PLAZER_VERSION_ADDR 0x0004u
 #define PLAZER_VERSION_RESET 0x00000100u
+#define PLAZER_VERSION_FIELDS_MASK 0x0000ffffu
 #define PLAZER_VERSION_MINOR_OFFSET 0u
 #define PLAZER_VERSION_MINOR_SIZE 8u
 #define PLAZER_VERSION_MINOR_MASK 0x000000ffu
@@ -54,6 +59,7 @@
 /* CAPS (RO): What this bitstream was elaborated for. */
 #define PLAZER_CAPS_ADDR 0x0008u
 #define PLAZER_CAPS_RESET 0x00000000u
+#define PLAZER_CAPS_FIELDS_MASK 0x0fffffffu
 #define PLAZER_CAPS_MAX_WIDTH_OFFSET 0u
 #define PLAZER_CAPS_MAX_WIDTH_SIZE 12u
 #define PLAZER_CAPS_MAX_WIDTH_MASK 0x00000fffu
@@ -67,6 +73,7 @@
 /* FIFO_DEPTH (RO): Pixel FIFO depth in words (a write to a full FIFO overflows). */
 #define PLAZER_FIFO_DEPTH_ADDR 0x000cu
 #define PLAZER_FIFO_DEPTH_RESET 0x00000000u
+#define PLAZER_FIFO_DEPTH_FIELDS_MASK 0x0000ffffu
 #define PLAZER_FIFO_DEPTH_VALUE_OFFSET 0u
 #define PLAZER_FIFO_DEPTH_VALUE_SIZE 16u
 #define PLAZER_FIFO_DEPTH_VALUE_MASK 0x0000ffffu
@@ -74,6 +81,8 @@
 /* CTRL (PULSE/RW): Control: strobes, interrupt enable, modes. */
 #define PLAZER_CTRL_ADDR 0x0010u
 #define PLAZER_CTRL_RESET 0x00020000u
+#define PLAZER_CTRL_FIELDS_MASK 0x00030107u
+#define PLAZER_CTRL_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_CTRL_START_OFFSET 0u
 #define PLAZER_CTRL_START_SIZE 1u
 #define PLAZER_CTRL_START_MASK 0x00000001u
@@ -90,18 +99,27 @@
 #define PLAZER_CTRL_IRQ_EN_SIZE 1u
 #define PLAZER_CTRL_IRQ_EN_MASK 0x00000100u
 #define PLAZER_CTRL_IRQ_EN_RESET 0u
+#define PLAZER_CTRL_IRQ_EN_LIMIT 1u
 #define PLAZER_CTRL_WEIGHT_MODE_OFFSET 16u
 #define PLAZER_CTRL_WEIGHT_MODE_SIZE 1u
 #define PLAZER_CTRL_WEIGHT_MODE_MASK 0x00010000u
 #define PLAZER_CTRL_WEIGHT_MODE_RESET 0u
+#define PLAZER_CTRL_WEIGHT_MODE_LIMIT 1u
+#define PLAZER_CTRL_WEIGHT_MODE_SUBPIXEL 0u
+#define PLAZER_CTRL_WEIGHT_MODE_BINARY 1u
 #define PLAZER_CTRL_SEGMENT_MODE_OFFSET 17u
 #define PLAZER_CTRL_SEGMENT_MODE_SIZE 1u
 #define PLAZER_CTRL_SEGMENT_MODE_MASK 0x00020000u
 #define PLAZER_CTRL_SEGMENT_MODE_RESET 1u
+#define PLAZER_CTRL_SEGMENT_MODE_LIMIT 1u
+#define PLAZER_CTRL_SEGMENT_MODE_ALL 0u
+#define PLAZER_CTRL_SEGMENT_MODE_STRONGEST 1u
 
 /* STATUS (RO/W1C): Status; DONE is the frame-complete event. */
 #define PLAZER_STATUS_ADDR 0x0014u
 #define PLAZER_STATUS_RESET 0x00000000u
+#define PLAZER_STATUS_FIELDS_MASK 0x0000000fu
+#define PLAZER_STATUS_W1C_MASK 0x00000002u
 #define PLAZER_STATUS_BUSY_OFFSET 0u
 #define PLAZER_STATUS_BUSY_SIZE 1u
 #define PLAZER_STATUS_BUSY_MASK 0x00000001u
@@ -109,6 +127,7 @@
 #define PLAZER_STATUS_DONE_SIZE 1u
 #define PLAZER_STATUS_DONE_MASK 0x00000002u
 #define PLAZER_STATUS_DONE_RESET 0u
+#define PLAZER_STATUS_DONE_LIMIT 1u
 #define PLAZER_STATUS_ERROR_OFFSET 2u
 #define PLAZER_STATUS_ERROR_SIZE 1u
 #define PLAZER_STATUS_ERROR_MASK 0x00000004u
@@ -119,165 +138,225 @@
 /* ERRORS (W1C): Sticky error flags; write 1 to clear. Every bad bus input lands here. */
 #define PLAZER_ERRORS_ADDR 0x0018u
 #define PLAZER_ERRORS_RESET 0x00000000u
+#define PLAZER_ERRORS_FIELDS_MASK 0x000000ffu
+#define PLAZER_ERRORS_W1C_MASK 0x000000ffu
 #define PLAZER_ERRORS_UNMAPPED_OFFSET 0u
 #define PLAZER_ERRORS_UNMAPPED_SIZE 1u
 #define PLAZER_ERRORS_UNMAPPED_MASK 0x00000001u
 #define PLAZER_ERRORS_UNMAPPED_RESET 0u
+#define PLAZER_ERRORS_UNMAPPED_LIMIT 1u
 #define PLAZER_ERRORS_BUSY_WRITE_OFFSET 1u
 #define PLAZER_ERRORS_BUSY_WRITE_SIZE 1u
 #define PLAZER_ERRORS_BUSY_WRITE_MASK 0x00000002u
 #define PLAZER_ERRORS_BUSY_WRITE_RESET 0u
+#define PLAZER_ERRORS_BUSY_WRITE_LIMIT 1u
 #define PLAZER_ERRORS_START_BUSY_OFFSET 2u
 #define PLAZER_ERRORS_START_BUSY_SIZE 1u
 #define PLAZER_ERRORS_START_BUSY_MASK 0x00000004u
 #define PLAZER_ERRORS_START_BUSY_RESET 0u
+#define PLAZER_ERRORS_START_BUSY_LIMIT 1u
 #define PLAZER_ERRORS_BAD_CONFIG_OFFSET 3u
 #define PLAZER_ERRORS_BAD_CONFIG_SIZE 1u
 #define PLAZER_ERRORS_BAD_CONFIG_MASK 0x00000008u
 #define PLAZER_ERRORS_BAD_CONFIG_RESET 0u
+#define PLAZER_ERRORS_BAD_CONFIG_LIMIT 1u
 #define PLAZER_ERRORS_PIXEL_IDLE_OFFSET 4u
 #define PLAZER_ERRORS_PIXEL_IDLE_SIZE 1u
 #define PLAZER_ERRORS_PIXEL_IDLE_MASK 0x00000010u
 #define PLAZER_ERRORS_PIXEL_IDLE_RESET 0u
+#define PLAZER_ERRORS_PIXEL_IDLE_LIMIT 1u
 #define PLAZER_ERRORS_FIFO_OVERFLOW_OFFSET 5u
 #define PLAZER_ERRORS_FIFO_OVERFLOW_SIZE 1u
 #define PLAZER_ERRORS_FIFO_OVERFLOW_MASK 0x00000020u
 #define PLAZER_ERRORS_FIFO_OVERFLOW_RESET 0u
+#define PLAZER_ERRORS_FIFO_OVERFLOW_LIMIT 1u
 #define PLAZER_ERRORS_FRAMING_OFFSET 6u
 #define PLAZER_ERRORS_FRAMING_SIZE 1u
 #define PLAZER_ERRORS_FRAMING_MASK 0x00000040u
 #define PLAZER_ERRORS_FRAMING_RESET 0u
+#define PLAZER_ERRORS_FRAMING_LIMIT 1u
+#define PLAZER_ERRORS_BAD_VALUE_OFFSET 7u
+#define PLAZER_ERRORS_BAD_VALUE_SIZE 1u
+#define PLAZER_ERRORS_BAD_VALUE_MASK 0x00000080u
+#define PLAZER_ERRORS_BAD_VALUE_RESET 0u
+#define PLAZER_ERRORS_BAD_VALUE_LIMIT 1u
 
 /* PIPE_ERRORS (RO): The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING). */
 #define PLAZER_PIPE_ERRORS_ADDR 0x001cu
 #define PLAZER_PIPE_ERRORS_RESET 0x00000000u
+#define PLAZER_PIPE_ERRORS_FIELDS_MASK 0x0000ffffu
 #define PLAZER_PIPE_ERRORS_VALUE_OFFSET 0u
 #define PLAZER_PIPE_ERRORS_VALUE_SIZE 16u
 #define PLAZER_PIPE_ERRORS_VALUE_MASK 0x0000ffffu
 
-/* FRAME_WIDTH (RW): Frame width in pixels (1..CAPS.MAX_WIDTH). */
+/* FRAME_WIDTH (RW): Frame width in pixels (1..CAPS.MAX_WIDTH; START refuses anything else). */
 #define PLAZER_FRAME_WIDTH_ADDR 0x0020u
 #define PLAZER_FRAME_WIDTH_RESET 0x00000000u
+#define PLAZER_FRAME_WIDTH_FIELDS_MASK 0x0000ffffu
+#define PLAZER_FRAME_WIDTH_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_FRAME_WIDTH_VALUE_OFFSET 0u
-#define PLAZER_FRAME_WIDTH_VALUE_SIZE 12u
-#define PLAZER_FRAME_WIDTH_VALUE_MASK 0x00000fffu
+#define PLAZER_FRAME_WIDTH_VALUE_SIZE 16u
+#define PLAZER_FRAME_WIDTH_VALUE_MASK 0x0000ffffu
 #define PLAZER_FRAME_WIDTH_VALUE_RESET 0u
+#define PLAZER_FRAME_WIDTH_VALUE_LIMIT 65535u
 
-/* FRAME_HEIGHT (RW): Frame height in pixels (1..CAPS.MAX_HEIGHT). */
+/* FRAME_HEIGHT (RW): Frame height in pixels (1..CAPS.MAX_HEIGHT; START refuses anything else). */
 #define PLAZER_FRAME_HEIGHT_ADDR 0x0024u
 #define PLAZER_FRAME_HEIGHT_RESET 0x00000000u
+#define PLAZER_FRAME_HEIGHT_FIELDS_MASK 0x0000ffffu
+#define PLAZER_FRAME_HEIGHT_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_FRAME_HEIGHT_VALUE_OFFSET 0u
-#define PLAZER_FRAME_HEIGHT_VALUE_SIZE 12u
-#define PLAZER_FRAME_HEIGHT_VALUE_MASK 0x00000fffu
+#define PLAZER_FRAME_HEIGHT_VALUE_SIZE 16u
+#define PLAZER_FRAME_HEIGHT_VALUE_MASK 0x0000ffffu
 #define PLAZER_FRAME_HEIGHT_VALUE_RESET 0u
+#define PLAZER_FRAME_HEIGHT_VALUE_LIMIT 65535u
 
 /* THRESHOLD (RW): Weight threshold on the blurred intensity. */
 #define PLAZER_THRESHOLD_ADDR 0x0028u
 #define PLAZER_THRESHOLD_RESET 0x00000040u
+#define PLAZER_THRESHOLD_FIELDS_MASK 0x000000ffu
+#define PLAZER_THRESHOLD_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_THRESHOLD_VALUE_OFFSET 0u
 #define PLAZER_THRESHOLD_VALUE_SIZE 8u
 #define PLAZER_THRESHOLD_VALUE_MASK 0x000000ffu
 #define PLAZER_THRESHOLD_VALUE_RESET 64u
+#define PLAZER_THRESHOLD_VALUE_LIMIT 255u
 
 /* MIN_WEIGHT (RW): Smallest S0 a column/row needs to report a position. */
 #define PLAZER_MIN_WEIGHT_ADDR 0x002cu
 #define PLAZER_MIN_WEIGHT_RESET 0x00000020u
+#define PLAZER_MIN_WEIGHT_FIELDS_MASK 0x0003ffffu
+#define PLAZER_MIN_WEIGHT_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_MIN_WEIGHT_VALUE_OFFSET 0u
 #define PLAZER_MIN_WEIGHT_VALUE_SIZE 18u
 #define PLAZER_MIN_WEIGHT_VALUE_MASK 0x0003ffffu
 #define PLAZER_MIN_WEIGHT_VALUE_RESET 32u
+#define PLAZER_MIN_WEIGHT_VALUE_LIMIT 0x0003ffffu
 
 /* CHANNEL_WEIGHTS (RW): Intensity = (R*wr + G*wg + B*wb) >> 8, each weight 0..256. */
 #define PLAZER_CHANNEL_WEIGHTS_ADDR 0x0030u
 #define PLAZER_CHANNEL_WEIGHTS_RESET 0x00000100u
+#define PLAZER_CHANNEL_WEIGHTS_FIELDS_MASK 0x1ff7fdffu
+#define PLAZER_CHANNEL_WEIGHTS_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_CHANNEL_WEIGHTS_R_OFFSET 0u
 #define PLAZER_CHANNEL_WEIGHTS_R_SIZE 9u
 #define PLAZER_CHANNEL_WEIGHTS_R_MASK 0x000001ffu
 #define PLAZER_CHANNEL_WEIGHTS_R_RESET 256u
+#define PLAZER_CHANNEL_WEIGHTS_R_LIMIT 256u
 #define PLAZER_CHANNEL_WEIGHTS_G_OFFSET 10u
 #define PLAZER_CHANNEL_WEIGHTS_G_SIZE 9u
 #define PLAZER_CHANNEL_WEIGHTS_G_MASK 0x0007fc00u
 #define PLAZER_CHANNEL_WEIGHTS_G_RESET 0u
+#define PLAZER_CHANNEL_WEIGHTS_G_LIMIT 256u
 #define PLAZER_CHANNEL_WEIGHTS_B_OFFSET 20u
 #define PLAZER_CHANNEL_WEIGHTS_B_SIZE 9u
 #define PLAZER_CHANNEL_WEIGHTS_B_MASK 0x1ff00000u
 #define PLAZER_CHANNEL_WEIGHTS_B_RESET 0u
+#define PLAZER_CHANNEL_WEIGHTS_B_LIMIT 256u
 
 /* COEF_SHIFT (RW): Normalisation shift of both blur passes. */
 #define PLAZER_COEF_SHIFT_ADDR 0x0034u
 #define PLAZER_COEF_SHIFT_RESET 0x0000000au
+#define PLAZER_COEF_SHIFT_FIELDS_MASK 0x0000000fu
+#define PLAZER_COEF_SHIFT_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF_SHIFT_VALUE_OFFSET 0u
 #define PLAZER_COEF_SHIFT_VALUE_SIZE 4u
 #define PLAZER_COEF_SHIFT_VALUE_MASK 0x0000000fu
 #define PLAZER_COEF_SHIFT_VALUE_RESET 10u
+#define PLAZER_COEF_SHIFT_VALUE_LIMIT 15u
 
 /* COEF0 (RW): Kernel coefficient at distance 0 from the centre (the centre tap) (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF0_ADDR 0x0040u
 #define PLAZER_COEF0_RESET 0x00000400u
+#define PLAZER_COEF0_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF0_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF0_VALUE_OFFSET 0u
 #define PLAZER_COEF0_VALUE_SIZE 12u
 #define PLAZER_COEF0_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF0_VALUE_RESET 1024u
+#define PLAZER_COEF0_VALUE_LIMIT 4095u
 
 /* COEF1 (RW): Kernel coefficient at distance 1 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF1_ADDR 0x0044u
 #define PLAZER_COEF1_RESET 0x00000000u
+#define PLAZER_COEF1_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF1_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF1_VALUE_OFFSET 0u
 #define PLAZER_COEF1_VALUE_SIZE 12u
 #define PLAZER_COEF1_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF1_VALUE_RESET 0u
+#define PLAZER_COEF1_VALUE_LIMIT 4095u
 
 /* COEF2 (RW): Kernel coefficient at distance 2 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF2_ADDR 0x0048u
 #define PLAZER_COEF2_RESET 0x00000000u
+#define PLAZER_COEF2_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF2_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF2_VALUE_OFFSET 0u
 #define PLAZER_COEF2_VALUE_SIZE 12u
 #define PLAZER_COEF2_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF2_VALUE_RESET 0u
+#define PLAZER_COEF2_VALUE_LIMIT 4095u
 
 /* COEF3 (RW): Kernel coefficient at distance 3 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF3_ADDR 0x004cu
 #define PLAZER_COEF3_RESET 0x00000000u
+#define PLAZER_COEF3_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF3_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF3_VALUE_OFFSET 0u
 #define PLAZER_COEF3_VALUE_SIZE 12u
 #define PLAZER_COEF3_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF3_VALUE_RESET 0u
+#define PLAZER_COEF3_VALUE_LIMIT 4095u
 
 /* COEF4 (RW): Kernel coefficient at distance 4 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF4_ADDR 0x0050u
 #define PLAZER_COEF4_RESET 0x00000000u
+#define PLAZER_COEF4_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF4_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF4_VALUE_OFFSET 0u
 #define PLAZER_COEF4_VALUE_SIZE 12u
 #define PLAZER_COEF4_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF4_VALUE_RESET 0u
+#define PLAZER_COEF4_VALUE_LIMIT 4095u
 
 /* COEF5 (RW): Kernel coefficient at distance 5 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF5_ADDR 0x0054u
 #define PLAZER_COEF5_RESET 0x00000000u
+#define PLAZER_COEF5_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF5_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF5_VALUE_OFFSET 0u
 #define PLAZER_COEF5_VALUE_SIZE 12u
 #define PLAZER_COEF5_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF5_VALUE_RESET 0u
+#define PLAZER_COEF5_VALUE_LIMIT 4095u
 
 /* COEF6 (RW): Kernel coefficient at distance 6 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF6_ADDR 0x0058u
 #define PLAZER_COEF6_RESET 0x00000000u
+#define PLAZER_COEF6_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF6_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF6_VALUE_OFFSET 0u
 #define PLAZER_COEF6_VALUE_SIZE 12u
 #define PLAZER_COEF6_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF6_VALUE_RESET 0u
+#define PLAZER_COEF6_VALUE_LIMIT 4095u
 
 /* COEF7 (RW): Kernel coefficient at distance 7 from the centre (unused when d > CAPS.TAPS/2). */
 #define PLAZER_COEF7_ADDR 0x005cu
 #define PLAZER_COEF7_RESET 0x00000000u
+#define PLAZER_COEF7_FIELDS_MASK 0x00000fffu
+#define PLAZER_COEF7_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
 #define PLAZER_COEF7_VALUE_OFFSET 0u
 #define PLAZER_COEF7_VALUE_SIZE 12u
 #define PLAZER_COEF7_VALUE_MASK 0x00000fffu
 #define PLAZER_COEF7_VALUE_RESET 0u
+#define PLAZER_COEF7_VALUE_LIMIT 4095u
 
 /* FRAME_COUNT (RO): Frames whose results were committed since reset. */
 #define PLAZER_FRAME_COUNT_ADDR 0x0060u
 #define PLAZER_FRAME_COUNT_RESET 0x00000000u
+#define PLAZER_FRAME_COUNT_FIELDS_MASK 0xffffffffu
 #define PLAZER_FRAME_COUNT_VALUE_OFFSET 0u
 #define PLAZER_FRAME_COUNT_VALUE_SIZE 32u
 #define PLAZER_FRAME_COUNT_VALUE_MASK 0xffffffffu
@@ -285,6 +364,7 @@
 /* CYCLES (RO): Clock cycles from START to DONE of the last frame (counts live while BUSY). */
 #define PLAZER_CYCLES_ADDR 0x0064u
 #define PLAZER_CYCLES_RESET 0x00000000u
+#define PLAZER_CYCLES_FIELDS_MASK 0xffffffffu
 #define PLAZER_CYCLES_VALUE_OFFSET 0u
 #define PLAZER_CYCLES_VALUE_SIZE 32u
 #define PLAZER_CYCLES_VALUE_MASK 0xffffffffu
@@ -292,6 +372,7 @@
 /* STALL_CYCLES (RO): Cycles of CYCLES in which the pipeline wanted a pixel the bus had not delivered. */
 #define PLAZER_STALL_CYCLES_ADDR 0x0068u
 #define PLAZER_STALL_CYCLES_RESET 0x00000000u
+#define PLAZER_STALL_CYCLES_FIELDS_MASK 0xffffffffu
 #define PLAZER_STALL_CYCLES_VALUE_OFFSET 0u
 #define PLAZER_STALL_CYCLES_VALUE_SIZE 32u
 #define PLAZER_STALL_CYCLES_VALUE_MASK 0xffffffffu
@@ -299,6 +380,7 @@
 /* FIFO_LEVEL (RO): Words waiting in the pixel FIFO; free space = FIFO_DEPTH - FIFO_LEVEL. */
 #define PLAZER_FIFO_LEVEL_ADDR 0x006cu
 #define PLAZER_FIFO_LEVEL_RESET 0x00000000u
+#define PLAZER_FIFO_LEVEL_FIELDS_MASK 0x0000ffffu
 #define PLAZER_FIFO_LEVEL_VALUE_OFFSET 0u
 #define PLAZER_FIFO_LEVEL_VALUE_SIZE 16u
 #define PLAZER_FIFO_LEVEL_VALUE_MASK 0x0000ffffu
@@ -306,10 +388,12 @@
 /* PIXEL (WO): Pixel input port: RGB888 byte stream packed 4 bytes per word, little-endian. */
 #define PLAZER_PIXEL_ADDR 0x0080u
 #define PLAZER_PIXEL_RESET 0x00000000u
+#define PLAZER_PIXEL_FIELDS_MASK 0xffffffffu
 #define PLAZER_PIXEL_DATA_OFFSET 0u
 #define PLAZER_PIXEL_DATA_SIZE 32u
 #define PLAZER_PIXEL_DATA_MASK 0xffffffffu
 #define PLAZER_PIXEL_DATA_RESET 0u
+#define PLAZER_PIXEL_DATA_LIMIT 0xffffffffu
 
 /* Results windows: word i holds position 2i in bits 15:0 and 2i+1 in bits 31:16 (Q10.6) */
 #define PLAZER_COLS_ADDR 0x0800u
@@ -510,6 +594,14 @@ static inline uint32_t plazer_errors_framing_replace(uint32_t reg, uint32_t valu
 {
 	return (reg & ~PLAZER_ERRORS_FRAMING_MASK) | ((value << PLAZER_ERRORS_FRAMING_OFFSET) & PLAZER_ERRORS_FRAMING_MASK);
 }
+static inline uint32_t plazer_errors_bad_value_extract(uint32_t reg)
+{
+	return (reg & PLAZER_ERRORS_BAD_VALUE_MASK) >> PLAZER_ERRORS_BAD_VALUE_OFFSET;
+}
+static inline uint32_t plazer_errors_bad_value_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_ERRORS_BAD_VALUE_MASK) | ((value << PLAZER_ERRORS_BAD_VALUE_OFFSET) & PLAZER_ERRORS_BAD_VALUE_MASK);
+}
 static inline uint32_t plazer_pipe_errors_value_extract(uint32_t reg)
 {
 	return (reg & PLAZER_PIPE_ERRORS_VALUE_MASK) >> PLAZER_PIPE_ERRORS_VALUE_OFFSET;
@@ -653,6 +745,111 @@ static inline uint32_t plazer_fifo_level_value_extract(uint32_t reg)
 static inline uint32_t plazer_fifo_level_value_replace(uint32_t reg, uint32_t value)
 {
 	return (reg & ~PLAZER_FIFO_LEVEL_VALUE_MASK) | ((value << PLAZER_FIFO_LEVEL_VALUE_OFFSET) & PLAZER_FIFO_LEVEL_VALUE_MASK);
+}
+
+/*
+ * Whether the SoC takes a write of value to a checked register: no bit outside the fields, every field
+ * within its limit. A write that does not fit is refused whole and sets ERRORS.BAD_VALUE.
+ */
+static inline int plazer_ctrl_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_CTRL_FIELDS_MASK) == 0u;
+}
+static inline int plazer_frame_width_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_FRAME_WIDTH_FIELDS_MASK) == 0u;
+}
+static inline int plazer_frame_height_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_FRAME_HEIGHT_FIELDS_MASK) == 0u;
+}
+static inline int plazer_threshold_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_THRESHOLD_FIELDS_MASK) == 0u;
+}
+static inline int plazer_min_weight_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_MIN_WEIGHT_FIELDS_MASK) == 0u;
+}
+static inline int plazer_channel_weights_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_CHANNEL_WEIGHTS_FIELDS_MASK) == 0u &&
+	       plazer_channel_weights_r_extract(value) <= PLAZER_CHANNEL_WEIGHTS_R_LIMIT &&
+	       plazer_channel_weights_g_extract(value) <= PLAZER_CHANNEL_WEIGHTS_G_LIMIT &&
+	       plazer_channel_weights_b_extract(value) <= PLAZER_CHANNEL_WEIGHTS_B_LIMIT;
+}
+static inline int plazer_coef_shift_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF_SHIFT_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef0_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF0_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef1_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF1_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef2_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF2_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef3_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF3_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef4_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF4_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef5_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF5_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef6_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF6_FIELDS_MASK) == 0u;
+}
+static inline int plazer_coef7_accepts(uint32_t value)
+{
+	return (value & ~PLAZER_COEF7_FIELDS_MASK) == 0u;
+}
+static inline int plazer_write_accepted(uint32_t addr, uint32_t value)
+{
+	switch (addr) {
+	case PLAZER_CTRL_ADDR:
+		return plazer_ctrl_accepts(value);
+	case PLAZER_FRAME_WIDTH_ADDR:
+		return plazer_frame_width_accepts(value);
+	case PLAZER_FRAME_HEIGHT_ADDR:
+		return plazer_frame_height_accepts(value);
+	case PLAZER_THRESHOLD_ADDR:
+		return plazer_threshold_accepts(value);
+	case PLAZER_MIN_WEIGHT_ADDR:
+		return plazer_min_weight_accepts(value);
+	case PLAZER_CHANNEL_WEIGHTS_ADDR:
+		return plazer_channel_weights_accepts(value);
+	case PLAZER_COEF_SHIFT_ADDR:
+		return plazer_coef_shift_accepts(value);
+	case PLAZER_COEF0_ADDR:
+		return plazer_coef0_accepts(value);
+	case PLAZER_COEF1_ADDR:
+		return plazer_coef1_accepts(value);
+	case PLAZER_COEF2_ADDR:
+		return plazer_coef2_accepts(value);
+	case PLAZER_COEF3_ADDR:
+		return plazer_coef3_accepts(value);
+	case PLAZER_COEF4_ADDR:
+		return plazer_coef4_accepts(value);
+	case PLAZER_COEF5_ADDR:
+		return plazer_coef5_accepts(value);
+	case PLAZER_COEF6_ADDR:
+		return plazer_coef6_accepts(value);
+	case PLAZER_COEF7_ADDR:
+		return plazer_coef7_accepts(value);
+	default:
+		return 1;
+	}
 }
 
 #ifndef PLAZER_REGS_NO_MMIO

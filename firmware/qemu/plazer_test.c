@@ -27,6 +27,7 @@
 
 #include "libplazer.h"
 #include "plazer.h"
+#include "plazer_regs.h"
 
 static int passed, failed;
 
@@ -214,7 +215,7 @@ static int phase_timeout(void)
 	fd = open_dev(0);
 	memset(&st, 0xff, sizeof(st));
 	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status");
-	check(st.id == 0x504c5a52u && st.max_width == 640 && st.max_height == 480 && st.taps == 15 &&
+	check(st.id == PLAZER_ID_MAGIC && st.max_width == 640 && st.max_height == 480 && st.taps == 15 &&
 	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[3] == 0, "status reports the seeded caps");
 	check_errno(fd, PLAZER_IOC_STATUS, (void *)16, EFAULT, "status into page 0");
 	check_errno(fd, PLAZER_IOC_STATUS, (void *)0xc0000000u, EFAULT, "status into kernel space");
@@ -247,7 +248,7 @@ static int phase_timeout(void)
 	check_errno(fd, _IOR(PLAZER_IOC_MAGIC, 1, struct plazer_ioc_config), &c, ENOTTY,
 		    "configure with a wrong direction");
 	check_errno(fd, PLAZER_IOC_CLEAR_ERRORS, NULL, EFAULT, "clear errors NULL");
-	mask = 0x80;
+	mask = (PLAZER_ERRORS_W1C_MASK + 1u) & ~PLAZER_ERRORS_W1C_MASK; /* the first bit above the flags */
 	check_errno(fd, PLAZER_IOC_CLEAR_ERRORS, &mask, EINVAL, "clear errors unknown bit");
 	check(write(fd, "x", 1) == -1 && errno == EINVAL, "write() is not supported");
 	check(lseek(fd, 0, SEEK_SET) == -1 && errno == ESPIPE, "lseek() is not supported");
@@ -305,7 +306,7 @@ static int phase_timeout(void)
 		check(good == 64, "64 files open at once, each works and closes");
 	}
 	/* last: on RAM the W1C write leaves every error bit set, which would fail the frames above */
-	mask = 0x7f;
+	mask = PLAZER_ERRORS_W1C_MASK;
 	check(ioctl(fd, PLAZER_IOC_CLEAR_ERRORS, &mask) == 0, "clear errors");
 	check(ioctl(fd, PLAZER_IOC_RESET, NULL) == 0, "soft reset");
 	close(fd);

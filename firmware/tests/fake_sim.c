@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#include "plazer_regs.h"
 #include "regmodel.h"
 
 struct fake {
@@ -64,7 +65,7 @@ int plazer_sim_wait_irq(void *sim, uint64_t max_cycles)
 
 	for (c = 0; c < max_cycles; c += 1500) {
 		rm_tick(&f->m);
-		if (rm_read32(&f->m, 0x14) & 0x8u)
+		if (rm_read32(&f->m, PLAZER_STATUS_ADDR) & PLAZER_STATUS_IRQ_MASK)
 			return 1;
 	}
 	return 0;

@@ -107,7 +107,7 @@ int main(int argc, char **argv)
 	good_frame(dev, 5);
 
 	/* a stale error from an unmapped access does not fail the next frame */
-	if (dev->io.read32(dev->io.ctx, 0x7fc) != PLAZER_UNMAPPED_VALUE)
+	if (dev->io.read32(dev->io.ctx, PLAZER_CSR_BYTES - 4u) != PLAZER_UNMAPPED_VALUE)
 		expect(PLAZER_E_HW, PLAZER_OK, "unmapped read returns the defined value");
 	plazer_read_errors(dev, &errors);
 	expect((errors & PLAZER_ERRORS_UNMAPPED_MASK) ? PLAZER_OK : PLAZER_E_HW, PLAZER_OK, "UNMAPPED flagged");

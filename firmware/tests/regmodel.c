@@ -6,12 +6,13 @@
 
 #include "plazer_regs.h"
 
-#define ALL_ERRORS 0x7fu
+#define ALL_ERRORS PLAZER_ERRORS_W1C_MASK
 #define LOCKED_CTRL (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK)
 
 static uint32_t rm_caps(uint32_t w, uint32_t h, uint32_t taps)
 {
-	return w | h << 12 | taps << 24;
+	return plazer_caps_taps_replace(plazer_caps_max_height_replace(plazer_caps_max_width_replace(0u, w), h),
+					taps);
 }
 
 void rm_soft_reset(struct regmodel *m)
@@ -181,8 +182,8 @@ static void rm_start(struct regmodel *m)
 		m->errors |= PLAZER_ERRORS_START_BUSY_MASK;
 		return;
 	}
-	if (m->width < 1 || m->width > (m->caps & 0xfffu) || m->height < 1 ||
-	    m->height > ((m->caps >> 12) & 0xfffu)) {
+	if (m->width < 1 || m->width > plazer_caps_max_width_extract(m->caps) || m->height < 1 ||
+	    m->height > plazer_caps_max_height_extract(m->caps)) {
 		m->errors |= PLAZER_ERRORS_BAD_CONFIG_MASK;
 		return;
 	}
@@ -221,6 +222,10 @@ void rm_write32(void *ctx, uint32_t addr, uint32_t value)
 	uint32_t keep;
 
 	m->writes++;
+	if (!plazer_write_accepted(addr, value)) { /* a value that does not fit: refused whole, never cut */
+		m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
+		return;
+	}
 	if (addr >= PLAZER_COEF0_ADDR && addr <= PLAZER_COEF7_ADDR && addr % 4 == 0) {
 		rm_locked(m, &m->coef[(addr - PLAZER_COEF0_ADDR) / 4], value, PLAZER_COEF0_VALUE_MASK);
 		return;

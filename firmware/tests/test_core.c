@@ -39,6 +39,9 @@ static int passed, failed;
 /* a 16 x 8 frame in bytes, as a size_t so no int multiplication is ever widened */
 static const size_t FRAME_16x8 = 384;
 
+#define CAPS(w, h, taps) \
+	plazer_caps_taps_replace(plazer_caps_max_height_replace(plazer_caps_max_width_replace(0u, w), h), taps)
+
 static struct regmodel M; /* big (a full frame of bytes): static, not on the stack */
 static uint8_t frame[640 * 480 * 3];
 static uint16_t cols[641], rows[481];
@@ -93,16 +96,16 @@ static void test_probe(void)
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_NODEV);
 	CHECK_EQ(plazer_configure(&dev, &dev.cfg), PLAZER_E_STATE); /* a failed probe leaves it unusable */
 	M.id = PLAZER_ID_MAGIC;
-	M.version = (PLAZER_SPEC_VERSION_MAJOR + 1) << 8;
+	M.version = plazer_version_major_replace(0u, PLAZER_SPEC_VERSION_MAJOR + 1u);
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_VERSION);
-	M.version = PLAZER_VERSION_RESET | 7; /* a newer minor is compatible */
+	M.version = plazer_version_minor_replace(PLAZER_VERSION_RESET, 7u); /* a newer minor is compatible */
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
 	CHECK_EQ(dev.info.version_minor, 7);
-	M.caps = 641 | 480 << 12 | 15u << 24;
+	M.caps = CAPS(PLAZER_MAX_WIDTH + 1u, PLAZER_MAX_HEIGHT, PLAZER_MAX_TAPS);
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
-	M.caps = 640 | 480 << 12 | 14u << 24;
+	M.caps = CAPS(PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, PLAZER_MAX_TAPS - 1u);
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
-	M.caps = 640 | 480 << 12 | 15u << 24;
+	M.caps = CAPS(PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, PLAZER_MAX_TAPS);
 	M.fifo_depth = 0;
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_E_RANGE);
 
@@ -111,7 +114,7 @@ static void test_probe(void)
 	M.width = 4;
 	M.height = 4;
 	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK);
-	M.errors = 0x7f;
+	M.errors = PLAZER_ERRORS_W1C_MASK;
 	CHECK(M.busy);
 	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
 	CHECK(!M.busy);
@@ -140,10 +143,10 @@ static void test_config_check(void)
 	BAD(height, 0, PLAZER_E_INVAL);
 	BAD(width, 641, PLAZER_E_RANGE);
 	BAD(height, 481, PLAZER_E_RANGE);
-	BAD(threshold, 256, PLAZER_E_INVAL);
-	BAD(min_weight, 1u << 18, PLAZER_E_INVAL);
-	BAD(shift, 16, PLAZER_E_INVAL);
-	BAD(weight_mode, 2, PLAZER_E_INVAL);
+	BAD(threshold, PLAZER_THRESHOLD_VALUE_LIMIT + 1u, PLAZER_E_INVAL);
+	BAD(min_weight, PLAZER_MIN_WEIGHT_VALUE_LIMIT + 1u, PLAZER_E_INVAL);
+	BAD(shift, PLAZER_COEF_SHIFT_VALUE_LIMIT + 1u, PLAZER_E_INVAL);
+	BAD(weight_mode, PLAZER_CTRL_WEIGHT_MODE_LIMIT + 1u, PLAZER_E_INVAL);
 	BAD(segment_mode, 2, PLAZER_E_INVAL);
 	BAD(channel_weights[1], 257, PLAZER_E_INVAL);
 	BAD(taps, 8, PLAZER_E_INVAL);
@@ -186,12 +189,13 @@ static void test_configure_registers(void)
 	CHECK_EQ(M.height, 17);
 	CHECK_EQ(M.threshold, 99);
 	CHECK_EQ(M.min_weight, 0x3ffff);
-	CHECK_EQ(M.channel_weights, 77u | 150u << 10 | 256u << 20);
+	CHECK_EQ(M.channel_weights, 77u << PLAZER_CHANNEL_WEIGHTS_R_OFFSET | 150u << PLAZER_CHANNEL_WEIGHTS_G_OFFSET |
+				    256u << PLAZER_CHANNEL_WEIGHTS_B_OFFSET);
 	CHECK_EQ(M.coef_shift, 11);
 	CHECK_EQ(M.ctrl & PLAZER_CTRL_WEIGHT_MODE_MASK, PLAZER_CTRL_WEIGHT_MODE_MASK);
 	CHECK_EQ(M.ctrl & PLAZER_CTRL_SEGMENT_MODE_MASK, 0);
 	/* COEFd = distance d from the centre; the 7-tap kernel zero padded on a 15-tap device */
-	for (d = 0; d < 8; d++)
+	for (d = 0; d < PLAZER_N_COEF; d++)
 		CHECK_EQ(M.coef[d], d <= 3 ? c.coef[3 + d] : 0);
 	CHECK_EQ(M.errors, 0);
 	CHECK_EQ(plazer_configure(&dev, NULL), PLAZER_E_INVAL);
@@ -206,6 +210,32 @@ static void test_configure_registers(void)
 	CHECK(M.busy);
 	CHECK_EQ(plazer_configure(&dev, &c), PLAZER_E_BUSY);
 	CHECK_EQ(M.errors & PLAZER_ERRORS_BUSY_WRITE_MASK, 0);
+}
+
+/* The model refuses what the SoC refuses: a value that does not fit its field is never cut. */
+static void test_values_that_do_not_fit(void)
+{
+	rm_init(&M);
+	rm_write32(&M, PLAZER_THRESHOLD_ADDR, 80);
+	rm_write32(&M, PLAZER_THRESHOLD_ADDR, 300);
+	CHECK_EQ(M.threshold, 80);
+	CHECK_EQ(M.errors, PLAZER_ERRORS_BAD_VALUE_MASK);
+	CHECK(!plazer_threshold_accepts(300) && plazer_threshold_accepts(PLAZER_THRESHOLD_VALUE_LIMIT));
+	rm_write32(&M, PLAZER_ERRORS_ADDR, PLAZER_ERRORS_W1C_MASK);
+	/* a stray bit refuses the whole CTRL write: no START */
+	M.width = 4;
+	M.height = 4;
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK | ~PLAZER_CTRL_FIELDS_MASK);
+	CHECK(!M.busy);
+	CHECK_EQ(M.errors, PLAZER_ERRORS_BAD_VALUE_MASK);
+	rm_write32(&M, PLAZER_ERRORS_ADDR, PLAZER_ERRORS_W1C_MASK);
+	/* an oversized frame is stored as written and START refuses it against CAPS */
+	rm_write32(&M, PLAZER_FRAME_WIDTH_ADDR, 4736);
+	CHECK_EQ(M.width, 4736);
+	CHECK_EQ(M.errors, 0);
+	rm_write32(&M, PLAZER_CTRL_ADDR, PLAZER_CTRL_START_MASK);
+	CHECK(!M.busy);
+	CHECK_EQ(M.errors, PLAZER_ERRORS_BAD_CONFIG_MASK);
 }
 
 /* Run a frame in chunks of `chunk` pixels (0 = one call) and check bytes in, results out. */
@@ -311,7 +341,7 @@ static void test_order_and_bounds(void)
 	CHECK_EQ(M.errors, 0);
 	CHECK_EQ(plazer_read_status(&dev, NULL), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_read_errors(&dev, NULL), PLAZER_E_INVAL);
-	CHECK_EQ(plazer_clear_errors(&dev, 0x80), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_clear_errors(&dev, (PLAZER_ERRORS_W1C_MASK + 1u) & ~PLAZER_ERRORS_W1C_MASK), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_abort(NULL), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_soft_reset(NULL), PLAZER_E_INVAL);
 	CHECK_EQ(plazer_set_irq(NULL, 1), PLAZER_E_INVAL);
@@ -485,6 +515,7 @@ int main(void)
 	test_probe();
 	test_config_check();
 	test_configure_registers();
+	test_values_that_do_not_fit();
 	test_frames();
 	test_order_and_bounds();
 	test_timeouts_and_errors();

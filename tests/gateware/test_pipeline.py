@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from plazer.gateware.layouts import ErrorLayout
 from plazer.sim.pipeline import (
     Abort,
     ClearErrors,
@@ -21,7 +22,7 @@ from plazer.sim.pipeline import (
 
 from plazer import model, spec
 
-NO_ERRORS = dict.fromkeys(("short_line", "long_line", "no_sof", "extra_line", "sof_mid_frame", "bad_config"), 0)
+NO_ERRORS = dict.fromkeys(ErrorLayout.members, 0)
 
 
 def laser_frame(rng: np.random.Generator, height: int, width: int, *, reflection: bool = True) -> np.ndarray:

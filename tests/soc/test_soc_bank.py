@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from amaranth.sim import Simulator
 from plazer.gateware.bus import Decoder
-from plazer.gateware.csr import CSRBank, port_name
+from plazer.gateware.csr import CSRBank
 from plazer.sim import busmaster as wb
 
+from plazer import spec
 from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
 
 
@@ -35,7 +36,12 @@ def test_reset_values_of_every_register() -> None:
     run(bank, bench)
 
 
-def test_rw_fields_store_masked_values_and_ro_ignore_writes() -> None:
+def _largest(r: object) -> int:
+    """Every writable field at the largest value it accepts (every bit set where the width is the limit)."""
+    return sum(f.limit << f.lsb for f in r.fields if f.access is not Access.RO)
+
+
+def test_rw_fields_store_their_largest_values_and_ro_ignore_writes() -> None:
     bank = CSRBank()
 
     async def bench(ctx: object) -> None:
@@ -43,11 +49,15 @@ def test_rw_fields_store_masked_values_and_ro_ignore_writes() -> None:
             if not _readable(r):
                 continue
             before, _ = await wb.read(ctx, bank.bus, r.offset)
-            assert not await wb.write(ctx, bank.bus, r.offset, 0xFFFFFFFF)
+            big = 0xFFFFFFFF if not r.checked else _largest(r) & ~sum(f.mask for f in r.fields
+                                                                        if f.access is Access.PULSE)
+            assert r.accepts(big)
+            assert not await wb.write(ctx, bank.bus, r.offset, big)
             after, _ = await wb.read(ctx, bank.bus, r.offset)
             rw = sum(f.mask for f in r.fields if f.access is Access.RW)
             w1c = sum(f.mask for f in r.fields if f.access is Access.W1C)
-            assert after == (before & ~rw & ~w1c) | rw, r.name  # RW all ones; RO unchanged; W1C cleared
+            assert after == (before & ~rw & ~w1c) | (big & rw), r.name  # RW stored; RO unchanged; W1C cleared
+            assert not ctx.get(bank.bad_value), r.name
             assert not await wb.write(ctx, bank.bus, r.offset, 0)
             after, _ = await wb.read(ctx, bank.bus, r.offset)
             assert after & rw == 0, r.name
@@ -55,37 +65,78 @@ def test_rw_fields_store_masked_values_and_ro_ignore_writes() -> None:
     run(bank, bench)
 
 
-def test_w1c_set_clear_and_set_wins_over_clear() -> None:
+def test_values_that_do_not_fit_are_refused_whole_and_flagged() -> None:
+    """THRESHOLD 300 is not cut to 44, a channel weight above 256 is not stored, a stray bit in CTRL does not
+    start a frame: the old value stays and ``bad_value`` pulses (the SoC makes it ERRORS.BAD_VALUE)."""
     bank = CSRBank()
-    reg = REGMAP["ERRORS"]
-    f = reg.field("FIFO_OVERFLOW")
-    n = port_name(reg, f)
+    thr, cw, ctrl = REGMAP.threshold, REGMAP.channel_weights, REGMAP.ctrl
 
     async def bench(ctx: object) -> None:
-        ctx.set(getattr(bank, n + "_set"), 1)
+        strobes = []
+
+        async def refused(reg: object, value: int) -> int:
+            assert not reg.accepts(value)
+            before, _ = await wb.read(ctx, bank.bus, reg.offset)
+            ctx.set(bank.bus.cyc, 1)
+            ctx.set(bank.bus.stb, 1)
+            ctx.set(bank.bus.we, 1)
+            ctx.set(bank.bus.adr, reg.offset >> 2)
+            ctx.set(bank.bus.dat_w, value)
+            assert ctx.get(bank.bus.ack) and not ctx.get(bank.bus.err)  # the bus does not hang or fault
+            strobes.append(ctx.get(bank.ctrl.start.strobe))
+            await ctx.tick()
+            wb.idle(ctx, bank.bus)
+            assert ctx.get(bank.bad_value)
+            await ctx.tick()
+            assert not ctx.get(bank.bad_value)  # one pulse per refused write
+            after, _ = await wb.read(ctx, bank.bus, reg.offset)
+            assert after == before, f"{reg.name}: {before:#x} became {after:#x}"
+            return after
+
+        await wb.write(ctx, bank.bus, thr.offset, 80)
+        assert await refused(thr, 300) == 80
+        await refused(cw, (spec.CHANNEL_WEIGHT_MAX + 1) << cw.g.lsb)
+        await refused(ctrl, ctrl.start.mask | 1 << 5)
+        assert strobes == [0, 0, 0]
+        # What fits is taken, with no flag: the limits are inclusive.
+        await wb.write(ctx, bank.bus, thr.offset, thr.value.max)
+        assert not ctx.get(bank.bad_value)
+        assert (await wb.read(ctx, bank.bus, thr.offset))[0] == thr.value.max
+
+    run(bank, bench)
+
+
+def test_w1c_set_clear_and_set_wins_over_clear() -> None:
+    bank = CSRBank()
+    reg = REGMAP.errors
+    f = reg.fifo_overflow
+    port = bank.errors.fifo_overflow
+
+    async def bench(ctx: object) -> None:
+        ctx.set(port.set, 1)
         await ctx.tick()
-        ctx.set(getattr(bank, n + "_set"), 0)
+        ctx.set(port.set, 0)
         v, _ = await wb.read(ctx, bank.bus, reg.offset)
         assert v == f.mask
         await wb.write(ctx, bank.bus, reg.offset, ~f.mask)  # writing 0 to it: no effect
         v, _ = await wb.read(ctx, bank.bus, reg.offset)
         assert v == f.mask
         # A hardware set in the very cycle of the clearing write wins: no event is lost.
-        ctx.set(getattr(bank, n + "_set"), 1)
+        ctx.set(port.set, 1)
         await wb.write(ctx, bank.bus, reg.offset, f.mask)
-        ctx.set(getattr(bank, n + "_set"), 0)
+        ctx.set(port.set, 0)
         v, _ = await wb.read(ctx, bank.bus, reg.offset)
         assert v == f.mask
         await wb.write(ctx, bank.bus, reg.offset, f.mask)
         v, _ = await wb.read(ctx, bank.bus, reg.offset)
         assert v == 0
         # The hardware clear input clears too.
-        ctx.set(getattr(bank, n + "_set"), 1)
+        ctx.set(port.set, 1)
         await ctx.tick()
-        ctx.set(getattr(bank, n + "_set"), 0)
-        ctx.set(getattr(bank, n + "_clr"), 1)
+        ctx.set(port.set, 0)
+        ctx.set(port.clr, 1)
         await ctx.tick()
-        ctx.set(getattr(bank, n + "_clr"), 0)
+        ctx.set(port.clr, 0)
         v, _ = await wb.read(ctx, bank.bus, reg.offset)
         assert v == 0
 
@@ -103,11 +154,11 @@ def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
         ctx.set(bank.bus.we, 1)
         ctx.set(bank.bus.adr, ctrl.offset >> 2)
         ctx.set(bank.bus.dat_w, ctrl.field("START").mask | ctrl.field("IRQ_EN").mask)
-        seen.append((ctx.get(bank.ctrl_start), ctx.get(bank.ctrl_abort), ctx.get(bank.bus.ack)))
+        seen.append((ctx.get(bank.ctrl.start.strobe), ctx.get(bank.ctrl.abort.strobe), ctx.get(bank.bus.ack)))
         await ctx.tick()
         wb.idle(ctx, bank.bus)
         for _ in range(3):
-            seen.append((ctx.get(bank.ctrl_start), ctx.get(bank.ctrl_abort), ctx.get(bank.bus.ack)))
+            seen.append((ctx.get(bank.ctrl.start.strobe), ctx.get(bank.ctrl.abort.strobe), ctx.get(bank.bus.ack)))
             await ctx.tick()
         assert seen == [(1, 0, 1), (0, 0, 0), (0, 0, 0), (0, 0, 0)]
         v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
@@ -134,8 +185,8 @@ def test_wo_port_strobes_each_word_back_to_back() -> None:
         for v in [10, 11, 12, 13]:
             ctx.set(bank.bus.dat_w, v)
             assert ctx.get(bank.bus.ack)
-            if ctx.get(bank.pixel_data_we):
-                got.append(ctx.get(bank.pixel_data))
+            if ctx.get(bank.pixel.strobe):
+                got.append(ctx.get(bank.pixel.data))
             await ctx.tick()
         wb.idle(ctx, bank.bus)
         assert got == [10, 11, 12, 13]
@@ -238,3 +289,69 @@ def test_decoder_routes_and_flags_unmapped() -> None:
             assert not any(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c))
 
     run(dec, bench, clock=False)
+
+
+# ---- the same rules on the whole SoC, over its bus ---------------------------------------------------------------
+def _soc_device() -> object:
+    from plazer.sim.pysim_backend import AmaranthTransport
+
+    from plazer.device import Device
+
+    return Device(AmaranthTransport(taps=5, max_width=24, max_height=16, fifo_depth=16))
+
+
+def test_soc_refuses_values_that_do_not_fit_and_flags_bad_value() -> None:
+    dev = _soc_device()
+    regs = dev.regs
+    try:
+        regs.threshold.write(80)
+        assert regs.errors.read().flags() == set()
+        regs.threshold.write(300)  # 0x12C: not cut to 44
+        assert regs.threshold.read() == 80
+        assert regs.errors.read().flags() == {"BAD_VALUE"} and regs.status.read().error
+        regs.errors.bad_value.clear()
+        assert regs.errors.read().flags() == set()
+        regs.channel_weights.write(r=256, g=0, b=0)
+        regs.channel_weights.write(REGMAP.channel_weights.g.mask)  # G = 511 > 256
+        assert regs.channel_weights.read().as_dict() == {"R": 256, "G": 0, "B": 0}
+        assert regs.errors.bad_value.read() == 1
+        regs.errors.clear_all()
+        # A CTRL write with a stray bit is refused whole: no START, no mode change.
+        regs.frame_width.write(4)
+        regs.frame_height.write(4)
+        regs.ctrl.write(REGMAP.ctrl.start.mask | REGMAP.ctrl.weight_mode.mask | 1 << 30)
+        st = regs.status.read()
+        assert not st.busy and regs.ctrl.read().weight_mode is spec.WeightMode.SUBPIXEL
+        assert regs.errors.read().flags() == {"BAD_VALUE"}
+    finally:
+        dev.t.close()
+
+
+def test_soc_start_refuses_a_frame_larger_than_the_build() -> None:
+    """FRAME_WIDTH 4736 is stored as written (not cut to 640 or to the build's 24), and START refuses it."""
+    dev = _soc_device()
+    regs = dev.regs
+    try:
+        info = dev.probe()
+        for w, h in ((4736, 4), (4, 4736), (info.max_width + 1, 1), (1, info.max_height + 1)):
+            regs.errors.clear_all()
+            regs.frame_width.write(w)
+            regs.frame_height.write(h)
+            assert (regs.frame_width.read(), regs.frame_height.read()) == (w, h)
+            assert regs.errors.read().flags() == set()
+            regs.ctrl.write(start=1)
+            assert not regs.status.busy.read()
+            assert regs.errors.read().flags() == {"BAD_CONFIG"}
+        # A width no field can hold is refused at the write and the old width stays.
+        regs.errors.clear_all()
+        regs.frame_width.write(1 << REGMAP.frame_width.value.width)
+        assert regs.frame_width.read() == 1 and regs.errors.read().flags() == {"BAD_VALUE"}
+        # The largest frame of the build is taken.
+        regs.errors.clear_all()
+        regs.frame_width.write(info.max_width)
+        regs.frame_height.write(info.max_height)
+        regs.ctrl.write(start=1)
+        assert regs.status.busy.read() and regs.errors.read().flags() == set()
+        regs.ctrl.write(abort=1)
+    finally:
+        dev.t.close()

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import random
+import re
 import shutil
 import subprocess
 import sys
@@ -9,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from plazer import codegen
-from plazer.regmap import REGMAP, Access
+from plazer import codegen, spec
+from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
 
 ROOT = Path(__file__).resolve().parents[2]
 HEADER = ROOT / "firmware" / "include" / "plazer_regs.h"
@@ -25,6 +28,7 @@ def test_check_fails_on_a_stale_file(tmp_path: Path) -> None:
     (tmp_path / "firmware" / "include").mkdir(parents=True)
     (tmp_path / "docs").mkdir()
     codegen.write(tmp_path)
+    assert {p.name for p in (tmp_path / "firmware" / "include").iterdir()} == {"plazer_regs.h", "plazer_regs.json"}
     assert codegen.stale(tmp_path) == []
     h = tmp_path / codegen.HEADER
     h.write_text(h.read_text().replace("0x504c5a52u", "0x504c5a53u"))
@@ -82,3 +86,95 @@ def test_header_compiles_as_cpp(tmp_path: Path) -> None:
     subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", f"-I{HEADER.parent}", str(src),
                     "-o", str(tmp_path / "t")], check=True)
     assert any(f.access is Access.PULSE for f in REGMAP["CTRL"].fields)
+
+
+def _header_facts() -> tuple[dict, dict]:
+    """Registers (name -> address) and fields (REG.FIELD -> (offset, size, mask)) as the C header defines them,
+    read back from the header text rather than from the map."""
+    text = HEADER.read_text()
+    defs = dict(re.findall(r"^#define (PLAZER_\w+) (0x[0-9a-f]+|\d+)u?\b", text, re.M))
+    value = {k: int(v, 0) for k, v in defs.items()}
+    regs = {m.group(1): value[f"PLAZER_{m.group(1)}_ADDR"]
+            for m in re.finditer(r"^/\* (\w+) \([A-Z0-9/]+\): ", text, re.M)}
+    fields = {}
+    for reg in regs:
+        for k in value:
+            m = re.fullmatch(rf"PLAZER_{reg}_(\w+)_OFFSET", k)
+            if m:
+                f = m.group(1)
+                fields[f"{reg}.{f}"] = (value[k], value[f"PLAZER_{reg}_{f}_SIZE"], value[f"PLAZER_{reg}_{f}_MASK"])
+    return regs, fields
+
+
+def test_header_json_and_python_accessors_list_the_same_registers_and_fields() -> None:
+    from plazer.regs import Registers
+
+    h_regs, h_fields = _header_facts()
+    j = json.loads((ROOT / codegen.JSON_MAP).read_text())
+    j_regs = {r["name"]: r["addr"] for r in j["registers"]}
+    j_fields = {f"{r['name']}.{f['name']}": (f["lsb"], f["width"], f["mask"]) for r in j["registers"]
+                for f in r["fields"]}
+
+    class NoBus:
+        def read32(self, addr: int) -> int:
+            raise AssertionError("listing the accessors must not touch the bus")
+
+        write32 = read32
+
+    py = Registers(NoBus())
+    p_regs = {r.register.name: r.addr for r in py}
+    p_fields = {f"{r.register.name}.{fa.field.name}": (fa.lsb, fa.width, fa.mask) for r in py
+                for fa in r.fields.values()}
+    m_regs = {r.name: r.offset for r in REGMAP}
+    m_fields = {f"{r.name}.{f.name}": (f.lsb, f.width, f.mask) for r in REGMAP for f in r.fields}
+
+    assert h_regs == j_regs == p_regs == m_regs
+    assert h_fields == j_fields == p_fields == m_fields
+    # Every error bit has a name everywhere, and the W1C mask covers exactly them.
+    errs = REGMAP.errors
+    assert {k for k in h_fields if k.startswith("ERRORS.")} == {f"ERRORS.{f.name}" for f in errs.fields}
+    assert next(r for r in j["registers"] if r["name"] == "ERRORS")["w1c_mask"] == errs.w1c_mask
+    assert f"#define PLAZER_ERRORS_W1C_MASK 0x{errs.w1c_mask:08x}u" in HEADER.read_text()
+    # Enum fields carry their members in every output.
+    ctrl = next(r for r in j["registers"] if r["name"] == "CTRL")
+    wm = next(f for f in ctrl["fields"] if f["name"] == "WEIGHT_MODE")
+    assert wm["enum"] == {m.name: int(m) for m in spec.WeightMode}
+    for m in spec.WeightMode:
+        assert f"#define PLAZER_CTRL_WEIGHT_MODE_{m.name} {int(m)}u" in HEADER.read_text()
+    assert py.ctrl.weight_mode.field.enum is spec.WeightMode
+
+
+def test_json_map_is_what_plazer_prints() -> None:
+    assert json.loads((ROOT / codegen.JSON_MAP).read_text()) == json.loads(codegen.json_map())
+    d = REGMAP.as_dict()
+    assert d["schema"] == "plazer-regmap/1" and d["bus"]["unmapped_value"] == UNMAPPED_VALUE
+
+
+def test_accepts_in_c_matches_the_map(tmp_path: Path) -> None:
+    """The header's plazer_write_accepted is the bank's rule (Register.accepts) for a sweep of values."""
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc")
+    rng = random.Random(1)
+    cases = []
+    for r in REGMAP:
+        if not r.writable:
+            continue
+        for _ in range(40):
+            kind = rng.randrange(3)
+            if kind == 0:
+                v = rng.getrandbits(32)
+            elif kind == 1:
+                v = sum(rng.randint(0, f.max) << f.lsb for f in r.fields)
+            else:
+                v = sum(rng.randint(0, f.limit) << f.lsb for f in r.fields if f.access is not Access.RO)
+            cases.append((r.offset, v))
+    body = "\n".join(f'\tprintf("%d\\n", plazer_write_accepted({a}u, {v}u));' for a, v in cases)
+    src = tmp_path / "a.c"
+    src.write_text(f'#include <stdio.h>\n#include "plazer_regs.h"\nint main(void)\n{{\n{body}\n\treturn 0;\n}}\n')
+    exe = tmp_path / "a"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Wconversion", "-Wtype-limits",
+                    f"-I{HEADER.parent}", str(src), "-o", str(exe)], check=True)
+    got = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+    want = [str(int(REGMAP.at(a).accepts(v))) for a, v in cases]
+    assert got == want
+    assert "0" in want and "1" in want

@@ -9,18 +9,12 @@ from plazer.sim.pysim_backend import AmaranthTransport
 from plazer.sim.system import backend_available, run_frame
 
 from plazer import spec
-from plazer.device import Device, DeviceError, Transport, addr
+from plazer.device import Device, DeviceError, Transport
 from plazer.model import Config, process
 from plazer.regmap import ID_MAGIC, REGMAP, UNMAPPED_VALUE, Access, pack_pixels, pixel_words
 
 W, H, TAPS, DEPTH = 24, 16, 7, 16  # a small SoC: fast to simulate, same RTL with smaller parameters
-ERR = REGMAP["ERRORS"]
-ST = REGMAP["STATUS"]
-CTRL = REGMAP["CTRL"]
-
-
-def bit(reg: object, name: str) -> int:
-    return reg.field(name).mask
+R = REGMAP
 
 
 def frame(h: int = H, w: int = W, seed: int = 0) -> np.ndarray:
@@ -57,7 +51,7 @@ def good_frame_is_exact(d: Device, seed: int = 7, cfg: Config | None = None) -> 
 
 
 def test_probe_reads_id_version_and_capabilities(dev: Device) -> None:
-    assert dev.t.read32(addr("ID")) == ID_MAGIC
+    assert dev.regs.id.read() == ID_MAGIC
     assert dev.info.version == (spec.SPEC_VERSION_MAJOR, spec.SPEC_VERSION_MINOR)
     assert (dev.info.max_width, dev.info.max_height, dev.info.taps, dev.info.fifo_depth) == (W, H, TAPS, DEPTH)
 
@@ -65,7 +59,7 @@ def test_probe_reads_id_version_and_capabilities(dev: Device) -> None:
 def test_reset_values_after_soft_reset(dev: Device) -> None:
     t = dev.t
     dev.configure(Config.from_sigma(2.0, 7, threshold=3, min_weight=9, channel_weights=(1, 2, 3)))
-    t.write32(addr("FRAME_WIDTH"), 5)
+    dev.regs.frame_width.write(5)
     dev.soft_reset()
     t.tick(2)
     for r in REGMAP.registers:
@@ -92,7 +86,7 @@ def test_small_frames_bit_exact_amaranth(dev: Device, seed: int, mode: spec.Weig
 def test_unmapped_reads_and_writes(dev: Device) -> None:
     t = dev.t
     used = {r.offset for r in REGMAP.registers}
-    cols, rows = REGMAP.window("COLS"), REGMAP.window("ROWS")
+    cols, rows = R.cols, R.rows
     targets = [0x0F0, 0x7FC, [a for a in range(0x70, 0x80, 4) if a not in used][0],
                cols.offset + 4 * ((W + 1) // 2), rows.offset + 4 * ((H + 1) // 2), 0x1400, 0x1FFC]
     for a in targets:
@@ -104,23 +98,22 @@ def test_unmapped_reads_and_writes(dev: Device) -> None:
         assert t.last_err == 1 and dev.errors() == {"UNMAPPED"}
         dev.clear_errors()
     # Mapped accesses terminate with ack; the bus keeps working.
-    assert t.read32(addr("ID")) == ID_MAGIC and t.last_err == 0
+    assert dev.regs.id.read() == ID_MAGIC and t.last_err == 0
     good_frame_is_exact(dev)
 
 
 def test_start_without_configuration_is_refused(dev: Device) -> None:
-    t = dev.t
-    t.write32(addr("CTRL"), bit(CTRL, "START"))  # FRAME_WIDTH/HEIGHT are 0 after reset
-    st = t.read32(addr("STATUS"))
-    assert not st & bit(ST, "BUSY") and st & bit(ST, "ERROR")
+    dev.regs.ctrl.write(start=1)  # FRAME_WIDTH/HEIGHT are 0 after reset
+    st = dev.regs.status.read()
+    assert not st.busy and st.error
     assert dev.errors() == {"BAD_CONFIG"}
-    t.write32(addr("FRAME_WIDTH"), W + 1)  # beyond CAPS
-    t.write32(addr("FRAME_HEIGHT"), 1)
-    t.write32(addr("CTRL"), bit(CTRL, "START"))
-    assert not t.read32(addr("STATUS")) & bit(ST, "BUSY")
-    t.write32(addr("PIXEL"), 0xAABBCCDD)  # no frame armed: dropped
+    dev.regs.frame_width.write(W + 1)  # beyond CAPS
+    dev.regs.frame_height.write(1)
+    dev.regs.ctrl.write(start=1)
+    assert not dev.regs.status.busy.read()
+    dev.regs.pixel.write(0xAABBCCDD)  # no frame armed: dropped
     assert dev.errors() == {"BAD_CONFIG", "PIXEL_IDLE"}
-    assert t.read32(addr("FIFO_LEVEL")) == 0
+    assert dev.regs.fifo_level.read() == 0
     dev.clear_errors()
     assert dev.errors() == set()
     good_frame_is_exact(dev)
@@ -130,19 +123,19 @@ def test_writes_while_busy_are_refused_and_flagged(dev: Device) -> None:
     t = dev.t
     cfg = dev.configure(Config.from_sigma(1.5, 5, threshold=60))
     f = frame(seed=3)
-    t.write32(addr("FRAME_WIDTH"), W)
-    t.write32(addr("FRAME_HEIGHT"), H)
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) | bit(CTRL, "START"))
-    t.write32(addr("THRESHOLD"), 1)  # would change the frame: refused
-    t.write32(addr("FRAME_WIDTH"), W - 1)
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) ^ bit(CTRL, "WEIGHT_MODE"))  # mode change: refused
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) | bit(CTRL, "START"))  # START while busy: ignored
-    assert t.read32(addr("THRESHOLD")) == 60 and t.read32(addr("FRAME_WIDTH")) == W
+    dev.regs.frame_width.write(W)
+    dev.regs.frame_height.write(H)
+    dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)
+    dev.regs.threshold.write(1)  # would change the frame: refused
+    dev.regs.frame_width.write(W - 1)
+    dev.regs.ctrl.write(**{**dev.ctrl_fields(cfg), "weight_mode": 1 - cfg.weight_mode})  # mode change: refused
+    dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)  # START while busy: ignored
+    assert dev.regs.threshold.read() == 60 and dev.regs.frame_width.read() == W
     assert dev.errors() == {"BUSY_WRITE", "START_BUSY"}
     dev.clear_errors()
-    t.push_fifo(addr("PIXEL"), addr("FIFO_LEVEL"), DEPTH, pack_pixels(f))
+    t.push_fifo(R.pixel.offset, R.fifo_level.offset, DEPTH, pack_pixels(f))
     assert t.wait_irq(1e-3)
-    assert t.read32(addr("STATUS")) & bit(ST, "DONE")
+    assert dev.regs.status.done.read()
     dev._shape = (W, H)
     assert dev.results() == process(f, cfg)  # the frame ran with the configuration it was started with
     assert dev.errors() == set()
@@ -155,14 +148,14 @@ def test_wrong_frame_sizes(dev: Device) -> None:
     words = pack_pixels(f)
     # Too many words: the frame completes from the first pixel_words(W, H); the rest are dropped and flagged.
     dev.start(f)
-    t.push_fifo(addr("PIXEL"), addr("FIFO_LEVEL"), DEPTH, words[:5])
+    t.push_fifo(R.pixel.offset, R.fifo_level.offset, DEPTH, words[:5])
     t.tick(600)
     assert dev.errors() == {"PIXEL_IDLE"}
     assert dev.results() == process(f, cfg)
     dev.clear_errors()
     # Too few: the frame never completes, BUSY stays; the driver times out, ABORT recovers.
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) | bit(CTRL, "START"))
-    t.push_fifo(addr("PIXEL"), addr("FIFO_LEVEL"), DEPTH, words[: len(words) // 2])
+    dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)
+    t.push_fifo(R.pixel.offset, R.fifo_level.offset, DEPTH, words[: len(words) // 2])
     t.tick(600)
     st = dev.status()
     assert st.busy and not st.done and not st.errors
@@ -182,10 +175,10 @@ def test_fifo_overflow_aborts_the_frame(dev: Device) -> None:
     f = frame(seed=6)
     words = pack_pixels(f)
     assert len(words) == pixel_words(W, H) > 4 * DEPTH  # one unpaced burst must overflow
-    t.write32(addr("FRAME_WIDTH"), W)
-    t.write32(addr("FRAME_HEIGHT"), H)
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) | bit(CTRL, "START"))
-    t.write_burst(addr("PIXEL"), words)  # no pacing by FIFO_LEVEL
+    dev.regs.frame_width.write(W)
+    dev.regs.frame_height.write(H)
+    dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)
+    t.write_burst(R.pixel.offset, words)  # no pacing by FIFO_LEVEL
     errs = dev.errors()
     assert "FIFO_OVERFLOW" in errs and errs <= {"FIFO_OVERFLOW", "PIXEL_IDLE"}
     st = dev.status()
@@ -206,9 +199,9 @@ def test_irq_follows_done_and_errors(dev: Device) -> None:
     f = frame(seed=8)
     dev.start(f)
     assert t.wait_irq(1e-3)
-    assert t.read32(addr("STATUS")) & bit(ST, "DONE")
+    assert dev.regs.status.done.read()
     assert dev.results() == process(f, cfg)
-    t.write32(addr("STATUS"), bit(ST, "DONE"))  # W1C
+    dev.regs.status.done.clear()  # W1C
     t.tick(2)
     assert not t.irq()
     t.read32(0x7F0)  # an error raises the line too
@@ -228,10 +221,10 @@ def test_abort_mid_frame_then_good_frame(dev: Device) -> None:
     t = dev.t
     cfg = dev.configure(Config.from_sigma(1.5, 5, threshold=60))
     f = frame(seed=9)
-    t.write32(addr("FRAME_WIDTH"), W)
-    t.write32(addr("FRAME_HEIGHT"), H)
-    t.write32(addr("CTRL"), dev._ctrl_bits(cfg) | bit(CTRL, "START"))
-    t.push_fifo(addr("PIXEL"), addr("FIFO_LEVEL"), DEPTH, pack_pixels(f)[:100])
+    dev.regs.frame_width.write(W)
+    dev.regs.frame_height.write(H)
+    dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)
+    t.push_fifo(R.pixel.offset, R.fifo_level.offset, DEPTH, pack_pixels(f)[:100])
     dev.abort()
     t.tick(600)
     st = dev.status()
@@ -317,20 +310,20 @@ def test_access_right_after_soft_reset_is_held_off_not_lost(dev: Device) -> None
     from plazer.sim import busmaster as wb
 
     t = dev.t
-    t.write32(addr("THRESHOLD"), 99)
+    dev.regs.threshold.write(99)
 
     async def op(ctx: object, bus: object) -> list:
         c0 = t.cycles
-        await wb.write(ctx, bus, addr("CTRL"), bit(CTRL, "SOFT_RESET"), keep=True)
+        await wb.write(ctx, bus, R.ctrl.offset, R.ctrl.soft_reset.mask, keep=True)
         c1 = t.cycles
-        err = await wb.write(ctx, bus, addr("THRESHOLD"), 42, keep=True)  # presented in the reset cycle
+        err = await wb.write(ctx, bus, R.threshold.offset, 42, keep=True)  # presented in the reset cycle
         c2 = t.cycles
-        v, _ = await wb.read(ctx, bus, addr("THRESHOLD"))
+        v, _ = await wb.read(ctx, bus, R.threshold.offset)
         return [c1 - c0, c2 - c1, err, v]
 
     # The write after SOFT_RESET waits one clock (2 instead of 1) and then lands in the freshly reset bank.
     assert t._call(op) == [1, 2, 0, 42]
-    assert t.read32(addr("ID")) == ID_MAGIC
+    assert dev.regs.id.read() == ID_MAGIC
 
 
 class _PlainTransport(Transport):
