@@ -22,6 +22,7 @@ make -s -C "$FW" build/plazer-capture.armhf
 cp "$FW/build/plazer-capture.armhf" "$B/root/bin/plazer-capture"
 cp "$BUSYBOX_ARMHF" "$B/root/bin/busybox"
 cp "$HERE/init" "$B/root/init"
+cp "$FW/include/plazer_regs.sh" "$B/root/plazer_regs.sh"
 chmod +x "$B/root/init"
 cp "$KO" "$B/root/plazer.ko"
 (cd "$B/root" && find . | cpio -o -H newc --quiet) | gzip -1 > "$B/initrd.gz"

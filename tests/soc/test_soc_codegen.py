@@ -28,7 +28,8 @@ def test_check_fails_on_a_stale_file(tmp_path: Path) -> None:
     (tmp_path / "firmware" / "include").mkdir(parents=True)
     (tmp_path / "docs").mkdir()
     codegen.write(tmp_path)
-    assert {p.name for p in (tmp_path / "firmware" / "include").iterdir()} == {"plazer_regs.h", "plazer_regs.json"}
+    assert {p.name for p in (tmp_path / "firmware" / "include").iterdir()} == {"plazer_regs.h", "plazer_regs.json",
+                                                                               "plazer_regs.sh"}
     assert codegen.stale(tmp_path) == []
     h = tmp_path / codegen.HEADER
     h.write_text(h.read_text().replace("0x504c5a52u", "0x504c5a53u"))
@@ -128,7 +129,10 @@ def test_header_json_and_python_accessors_list_the_same_registers_and_fields() -
     m_regs = {r.name: r.offset for r in REGMAP}
     m_fields = {f"{r.name}.{f.name}": (f.lsb, f.width, f.mask) for r in REGMAP for f in r.fields}
 
-    assert h_regs == j_regs == p_regs == m_regs
+    sh = dict(re.findall(r"^(PLAZER_\w+)=(\w+)$", (ROOT / codegen.SHELL).read_text(), re.M))
+    s_regs = {k[len("PLAZER_"):-len("_ADDR")]: int(v, 0) for k, v in sh.items() if k.endswith("_ADDR")}
+    s_regs = {k: v for k, v in s_regs.items() if k not in {w.name for w in REGMAP.windows}}
+    assert h_regs == j_regs == p_regs == m_regs == s_regs
     assert h_fields == j_fields == p_fields == m_fields
     # Every error bit has a name everywhere, and the W1C mask covers exactly them.
     errs = REGMAP.errors
