@@ -58,6 +58,8 @@ def kernel_from_sigma(sigma: float, taps: int = spec.DEFAULT_TAPS, shift: int = 
     _check_taps(taps)
     if not (isinstance(sigma, (int, float)) and math.isfinite(sigma) and sigma > 0):
         raise ConfigError(f"sigma must be a finite number > 0, got {sigma!r}")
+    if 2.0 * sigma * sigma == 0.0:  # below ~1e-154 the square underflows and the Gaussian divides by zero
+        raise ConfigError(f"sigma must be a finite number > 0 that can be squared, got {sigma!r}")
     if not (isinstance(shift, int) and spec.KERNEL_SHIFT_MIN <= shift <= spec.KERNEL_SHIFT_MAX):
         raise ConfigError(
             f"shift must be an integer in {spec.KERNEL_SHIFT_MIN}..{spec.KERNEL_SHIFT_MAX}, got {shift!r}"

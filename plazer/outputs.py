@@ -1,15 +1,35 @@
-"""Writers for a :class:`~plazer.ranging.RangeScan`: CSV, JSON and binary PLY.
+"""Where results go: output folders and files written whole or not at all, and the scan writers.
 
-Range conventions carry through: in CSV a missing value is written ``nan`` and a no-return range ``inf``
-(Python's ``float()`` reads both back); JSON has neither, so invalid values become ``null`` and each column
-gets a ``status`` of ``"ok"``, ``"no_return"`` or ``"invalid"``.  The PLY holds only the valid points.
+Output folders (:class:`OutputSet`, the ``--out DIR`` of ``demo`` and ``detect``, ``--plots DIR``): the whole
+set is written into a hidden sibling folder, then swapped with the old folder in one rename
+(``renameat2(RENAME_EXCHANGE)`` on Linux), so a reader, an interrupted run or a failed one only ever sees the
+previous set whole or the new set whole, never a mix.  Runs on the same folder take turns for that swap (a lock
+on the parent folder), so concurrent runs never mix either: the last one to finish wins.  Files in the folder
+that plazer did not write are carried over into the new set.  Single files (:class:`OutputFile`: ``--vcd``,
+the calibration file, ``--write``) are written beside their target and renamed over it.
+
+Every path is checked when the set is opened, which each command does before its real work, so a path that
+cannot be written is exit code 2 before anything was computed or changed.
+
+Range conventions carry through the writers: in CSV a missing value is written ``nan`` and a no-return range
+``inf`` (Python's ``float()`` reads both back); JSON has neither, so invalid values become ``null`` and each
+column gets a ``status`` of ``"ok"``, ``"no_return"`` or ``"invalid"``.  The PLY holds only the valid points.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import ctypes
+import errno
+import fcntl
 import json
 import math
+import os
+import re
+import secrets
+import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +37,270 @@ import numpy as np
 from .errors import ConfigError, InputFileError
 from .ranging import RangeScan
 
-__all__ = ["write_csv", "write_json", "write_ply", "read_ply", "scan_status", "CSV_FIELDS"]
+__all__ = ["write_csv", "write_json", "write_ply", "read_ply", "scan_status", "CSV_FIELDS", "OutputSet",
+           "OutputFile", "OUTPUT_NAMES", "MANIFEST"]
+
+# Every file name a plazer verb writes into an output folder: with the folder's manifest, what marks a file
+# as one of plazer's (replaced by the next run) rather than the user's (carried over).
+OUTPUT_NAMES = frozenset({
+    "columns.csv", "rows.csv", "overlay.png", "difference.png", "ranges.csv", "ranges.json", "points.ply",
+    "scan.png", "laser_residuals.png", "wall_fit.png",
+})
+MANIFEST = ".plazer-outputs"  # the names of the set in this folder, one per line
+
+
+def _fs_error(what: str, e: OSError) -> InputFileError:
+    return InputFileError(f"{what}: {e.strerror or e}")
+
+
+def _is_inside_cwd(p: Path) -> bool:
+    try:
+        here = Path.cwd().resolve()
+    except OSError:
+        return False
+    target = p.resolve()
+    return target == here or target in here.parents
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two directory entries in one step; False where the system cannot (then the caller renames twice)."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    if fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class OutputSet:
+    """An output folder written as one whole set (see the module docstring).
+
+    ::
+
+        out = OutputSet(args.out, "--out", names=("columns.csv", "overlay.png"))   # checks the paths
+        with out:                                    # makes the hidden staging folder (or exit 2)
+            write_csv(out.path("columns.csv"), ...)  # every file goes into the staging folder
+            out.commit()                             # swaps it into place; without commit nothing changes
+    """
+
+    def __init__(self, path: Path | str, option: str = "--out", names: Iterable[str] = ()) -> None:
+        self.target = Path(path)
+        if self.target.is_symlink() and self.target.is_dir():  # swap the folder the link points to
+            self.target = self.target.resolve()
+        self.option = option
+        self.names = set(names)
+        self.staging: Path | None = None
+        self.written: list[str] = []
+        self.check()
+
+    def _where(self) -> str:
+        return f"{self.option} {self.target}"
+
+    def check(self, names: Iterable[str] = ()) -> None:
+        """The folder can become the output set: not a file, not a folder holding the current one, and no
+        folder stands where one of the set's files will go."""
+        t = self.target
+        self.names.update(names)
+        if t.exists() and not t.is_dir():
+            raise InputFileError(f"{self._where()}: exists and is not a folder")
+        if t.exists() and _is_inside_cwd(t):
+            raise InputFileError(f"{self._where()}: is the current folder or holds it; the whole folder is "
+                                 "replaced by the new set, so give a folder of its own")
+        if t.is_dir():
+            for n in sorted(self.names):
+                q = t / n
+                if q.is_dir() and not q.is_symlink():
+                    raise InputFileError(f"{self._where()}: {q} is a folder, where this command writes a file")
+        for anc in t.parents:
+            if anc.exists():
+                if not anc.is_dir():
+                    raise InputFileError(f"{self._where()}: {anc} is not a folder")
+                break
+
+    def __enter__(self) -> OutputSet:
+        t = self.target
+        try:
+            t.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise _fs_error(f"{self._where()}: cannot create {t.parent}", e) from None
+        self._sweep()
+        try:
+            self.staging = Path(os.fspath(t.parent / f".{t.name}.plazer-{os.getpid()}-{secrets.token_hex(4)}"))
+            self.staging.mkdir()
+        except OSError as e:
+            self.staging = None
+            raise _fs_error(f"{self._where()}: cannot write in {t.parent}", e) from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+
+    def path(self, name: str) -> Path:
+        """Where file ``name`` of the set is written now (inside the staging folder)."""
+        if self.staging is None:
+            raise RuntimeError("OutputSet.path() outside its with-block")
+        if name not in self.written:
+            self.written.append(name)
+        return self.staging / name
+
+    def final(self, name: str) -> Path:
+        """Where file ``name`` will be once the set is committed (for messages and JSON)."""
+        return self.target / name
+
+    def _sweep(self) -> None:
+        """Staging folders of runs that died before cleaning up (killed, power cut) go now."""
+        pat = re.compile(rf"^\.{re.escape(self.target.name)}\.plazer-(\d+)-[0-9a-f]+$")
+        with contextlib.suppress(OSError):
+            for e in self.target.parent.iterdir():
+                m = pat.match(e.name)
+                if m and not _pid_alive(int(m.group(1))):
+                    shutil.rmtree(e, ignore_errors=True)
+
+    def _ours(self, old: Path) -> set[str]:
+        names = set(OUTPUT_NAMES) | {MANIFEST}
+        with contextlib.suppress(OSError, UnicodeDecodeError):
+            names.update(x for x in (old / MANIFEST).read_text(encoding="utf-8").splitlines() if x)
+        return names
+
+    def _carry_over(self, old: Path) -> None:
+        """Hard-link the user's own files of the old folder into the new set, so the swap keeps them."""
+        ours = self._ours(old) | set(self.written)
+        assert self.staging is not None
+        for e in old.iterdir():
+            if e.name in ours or (self.staging / e.name).exists():
+                continue
+            dst = self.staging / e.name
+            if e.is_symlink():
+                os.symlink(os.readlink(e), dst)
+            elif e.is_dir():
+                shutil.copytree(e, dst, symlinks=True, copy_function=_link_or_copy)
+            else:
+                _link_or_copy(e, dst)
+
+    def commit(self) -> None:
+        """Swap the staging folder into place (one rename); the old set, if any, is deleted afterwards."""
+        if self.staging is None:
+            raise RuntimeError("OutputSet.commit() outside its with-block")
+        t, st = self.target, self.staging
+        try:
+            (st / MANIFEST).write_text("".join(f"{n}\n" for n in self.written), encoding="utf-8")
+            mode = 0o777 & ~_umask()
+            fd = os.open(t.parent, os.O_RDONLY)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)  # runs on the same folder take turns to swap
+                if t.is_dir() and not t.is_symlink():
+                    mode = t.stat().st_mode & 0o7777
+                    self._carry_over(t)
+                    os.chmod(st, mode)
+                    if not _exchange(st, t):
+                        old = t.parent / f"{st.name}-old"
+                        os.rename(t, old)
+                        os.rename(st, t)
+                        os.rename(old, st)
+                else:
+                    os.chmod(st, mode)
+                    if t.is_symlink() or t.exists():
+                        raise InputFileError(f"{self._where()}: exists and is not a folder")
+                    os.rename(st, t)
+                    self.staging = None
+                    return
+            finally:
+                os.close(fd)  # also releases the lock
+        except OSError as e:
+            raise _fs_error(f"{self._where()}: cannot put the new files in place", e) from None
+        # The staging path now holds the old set.
+        shutil.rmtree(st, ignore_errors=True)
+        self.staging = None
+
+
+def _umask() -> int:
+    m = os.umask(0)
+    os.umask(m)
+    return m
+
+
+def _link_or_copy(src: str | Path, dst: str | Path) -> None:
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
+class OutputFile:
+    """One output file (``--vcd``, the calibration file, ``--write``), replaced whole by a rename.
+
+    The folder it goes in must exist (a mistyped path should not create folders); the path must not be a
+    folder.  The temporary file is made when the block opens, which proves the folder is writable before the
+    real work starts.
+    """
+
+    def __init__(self, path: Path | str, option: str) -> None:
+        self.target = Path(path)
+        self.option = option
+        t = self.target
+        if t.is_dir():
+            raise InputFileError(f"{option} {t}: is a folder")
+        parent = t.parent
+        if not parent.is_dir():
+            what = "does not exist" if not parent.exists() else "is not a folder"
+            raise InputFileError(f"{option} {t}: folder {parent} {what}")
+        self.tmp: Path | None = None
+
+    def __enter__(self) -> OutputFile:
+        t = self.target
+        self.tmp = t.parent / f".{t.name}.plazer-{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            os.close(fd)
+        except OSError as e:
+            self.tmp = None
+            raise _fs_error(f"{self.option} {t}: cannot write in {t.parent}", e) from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.tmp is not None:
+            with contextlib.suppress(OSError):
+                self.tmp.unlink()
+            self.tmp = None
+
+    @property
+    def path(self) -> Path:
+        """Where to write now."""
+        if self.tmp is None:
+            raise RuntimeError("OutputFile.path outside its with-block")
+        return self.tmp
+
+    def commit(self) -> None:
+        if self.tmp is None:
+            raise RuntimeError("OutputFile.commit() outside its with-block")
+        try:
+            os.chmod(self.tmp, 0o666 & ~_umask())
+            os.replace(self.tmp, self.target)
+        except OSError as e:
+            raise _fs_error(f"{self.option} {self.target}: cannot put it in place", e) from None
+        self.tmp = None
 
 CSV_FIELDS = ("column", "row_px", "x_m", "y_m", "z_m", "range_camera_m", "range_laser_m")
 

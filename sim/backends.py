@@ -9,7 +9,6 @@ always-available fallback (much slower: minutes for a 640x480 frame, with a prog
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -17,6 +16,7 @@ import numpy as np
 from plazer import model
 from plazer.backends import Backend, BackendResult, register
 from plazer.model import Config
+from plazer.progress import Progress
 from plazer.regmap import pixel_words
 
 from .fullframe import run_fullframe
@@ -29,15 +29,9 @@ def _run_verilator(frame: np.ndarray, config: Config) -> BackendResult:
 
 
 def _run_amaranth(frame: np.ndarray, config: Config) -> BackendResult:
-    from tqdm import tqdm
-
     h, w = frame.shape[:2]
-    with tqdm(total=pixel_words(w, h), desc="amaranth sim", unit="word", unit_scale=True, file=sys.stderr,
-              disable=None, leave=False) as bar:
-        def progress(done: int) -> None:
-            bar.update(done - bar.n)
-
-        r = run_frame(frame, config, backend="amaranth", progress=progress)
+    with Progress(pixel_words(w, h), "amaranth sim", "words") as bar:  # a line per 10 % when not on a terminal
+        r = run_frame(frame, config, backend="amaranth", progress=bar.update_to)
     return BackendResult(positions=r.positions, stats=r.stats)
 
 

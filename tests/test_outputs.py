@@ -97,3 +97,138 @@ def test_scan_plot_puts_points_where_they_are(scan: ranging.RangeScan) -> None:
     u, v = int(round(200 + p[0] * ppm)), int(round(370 - p[2] * ppm))
     patch = img[v - 2: v + 3, u - 2: u + 3]
     assert (patch[..., 1] > 150).any()
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Output folders: the old set whole or the new set whole, never a mix
+
+
+def _snapshot(d: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
+
+
+def _write_set(d: Path, tag: str, names: tuple[str, ...] = ("columns.csv", "rows.csv")) -> None:
+    out = outputs.OutputSet(d, "--out", names)
+    with out:
+        for n in names:
+            out.path(n).write_text(f"{tag} {n}\n")
+        out.commit()
+
+
+def test_output_set_replaces_the_whole_set(tmp_path: Path) -> None:
+    d = tmp_path / "D"
+    _write_set(d, "one", ("columns.csv", "rows.csv", "ranges.csv"))
+    (d / "mine.txt").write_text("the user's\n")
+    (d / "sub").mkdir()
+    (d / "sub" / "x").write_text("also the user's\n")
+    _write_set(d, "two")
+    snap = _snapshot(d)
+    # ranges.csv belonged to the previous set: it goes with it, so no old file sits beside the new ones.
+    assert snap == {"columns.csv": b"two columns.csv\n", "rows.csv": b"two rows.csv\n",
+                    "mine.txt": b"the user's\n", "sub/x": b"also the user's\n",
+                    outputs.MANIFEST: b"columns.csv\nrows.csv\n"}
+    assert [p.name for p in tmp_path.iterdir()] == ["D"]  # no staging folder left behind
+
+
+def test_output_set_failure_leaves_the_old_set(tmp_path: Path) -> None:
+    d = tmp_path / "D"
+    _write_set(d, "one")
+    before = _snapshot(d)
+    out = outputs.OutputSet(d, "--out", ("columns.csv",))
+    with pytest.raises(KeyboardInterrupt), out:
+        out.path("columns.csv").write_text("half")
+        raise KeyboardInterrupt
+    assert _snapshot(d) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["D"]
+
+
+def test_output_set_refuses_bad_targets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(InputFileError, match="not a folder"):
+        outputs.OutputSet(tmp_path / "f")
+    with pytest.raises(InputFileError, match="not a folder"):
+        outputs.OutputSet(tmp_path / "f" / "sub")
+    (tmp_path / "D" / "overlay.png").mkdir(parents=True)
+    with pytest.raises(InputFileError, match="overlay.png is a folder"):
+        outputs.OutputSet(tmp_path / "D", names=("overlay.png",))
+    monkeypatch.chdir(tmp_path / "D")
+    with pytest.raises(InputFileError, match="current folder"):
+        outputs.OutputSet(".")
+    with pytest.raises(InputFileError, match="current folder"):
+        outputs.OutputSet(tmp_path)
+
+
+def test_stale_staging_folders_are_swept(tmp_path: Path) -> None:
+    dead = tmp_path / ".D.plazer-999999999-0badf00d"  # no such process
+    dead.mkdir()
+    (dead / "columns.csv").write_text("left by a killed run")
+    _write_set(tmp_path / "D", "one")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
+
+
+_WRITER = """
+import sys, time
+from plazer import outputs
+d, tag = sys.argv[1], sys.argv[2]
+for i in range(15):
+    out = outputs.OutputSet(d, "--out", ("a.txt", "b.txt", "c.txt"))
+    with out:
+        for n in ("a.txt", "b.txt", "c.txt"):
+            out.path(n).write_text(f"{tag}-{i}\\n" * 2000)
+        out.commit()
+"""
+
+
+def test_concurrent_runs_never_mix(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    d = tmp_path / "D"
+    _write_set(d, "seed", ("a.txt", "b.txt", "c.txt"))
+    procs = [subprocess.Popen([sys.executable, "-c", _WRITER, str(d), f"w{k}"]) for k in range(3)]
+    seen = 0
+    while any(p.poll() is None for p in procs):
+        try:
+            texts = {(d / n).read_text() for n in ("a.txt", "b.txt", "c.txt")}
+        except FileNotFoundError:  # read across a swap: the folder moved under us, which is no mix
+            continue
+        # each file is read once, so a swap between two reads can show two sets; a file is never partial
+        assert all(len(set(t.splitlines())) == 1 for t in texts)
+        seen += 1
+    assert all(p.wait() == 0 for p in procs)
+    final = {(d / n).read_text() for n in ("a.txt", "b.txt", "c.txt")}
+    assert len(final) == 1  # one run's set, whole
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
+    assert seen > 0
+
+
+def test_sigint_during_detect_leaves_old_or_new_set(tmp_path: Path) -> None:
+    """SIGINT at spread-out moments of ``plazer detect --out D``: D is always one run's whole set."""
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    img = np.full((120, 160, 3), 10, np.uint8)
+    img[60:63, :, 0] = 250
+    src = tmp_path / "img.npy"
+    np.save(src, img)
+
+    def detect(out: Path, threshold: int) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "plazer", "detect", str(src), "--out", str(out),
+                                 "--threshold", str(threshold)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    assert detect(tmp_path / "A", 30).wait() == 0 and detect(tmp_path / "B", 90).wait() == 0
+    set_a, set_b = _snapshot(tmp_path / "A"), _snapshot(tmp_path / "B")
+    assert set_a != set_b
+    for k, delay in enumerate((0.3, 0.8, 1.1, 1.4, 2.5)):
+        d = tmp_path / f"D{k}"
+        shutil.copytree(tmp_path / "A", d)
+        p = detect(d, 90)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        rc = p.wait()
+        snap = _snapshot(d)
+        assert snap in (set_a, set_b), (delay, rc, sorted(snap))
+        assert sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(f".D{k}.")) == []

@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import datetime
 import math
+import re
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
 import yaml
 
 from .. import __version__
@@ -28,10 +30,54 @@ from ..camera import Camera, LaserPlane
 from ..errors import ConfigError, InputFileError
 from .wall import WallModel
 
-__all__ = ["FORMAT", "VERSION", "Calibration", "load", "save", "update", "to_dict", "from_dict", "stamp"]
+__all__ = ["FORMAT", "VERSION", "Calibration", "load", "save", "update", "to_dict", "from_dict", "stamp",
+           "check_geometry", "MIN_BASELINE_M", "MAX_RANGE_M"]
 
 FORMAT = "plazer-calibration"
 VERSION = 1
+
+# A laser plane closer than this to the camera centre leaves no baseline to triangulate with: every camera ray
+# in the plane sees the same image line whatever the distance.
+MIN_BASELINE_M = 1e-3
+# A plane that no pixel of the image sees closer than this is (nearly) parallel to every camera ray.
+MAX_RANGE_M = 1000.0
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML as plazer reads it: PyYAML's safe loader, plus every number form YAML writers emit.
+
+    PyYAML follows YAML 1.1, where a float needs a dot: ``1e3``, ``-2E-5`` and ``+1e3`` are strings to it, so a
+    hand-edited or other-tool ``fx: 1e3`` would be refused as "must be a number".  YAML 1.2 (and every other
+    writer) reads them as floats; so does this loader.  The resolvers are copied so PyYAML's own loader is
+    unchanged.
+    """
+
+
+_Loader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
+
+
+def check_geometry(camera: Camera, laser: LaserPlane, where: str) -> None:
+    """Refuse a laser plane the camera cannot range with: through (or within a millimetre of) the camera centre,
+    or so nearly parallel to the camera's rays that no pixel sees it within :data:`MAX_RANGE_M`."""
+    if abs(laser.offset) < MIN_BASELINE_M:
+        raise ConfigError(f"{where}: the laser plane passes {abs(laser.offset) * 1e3:.3g} mm from the camera "
+                          f"centre (offset_m {laser.offset:g}); it must be at least {MIN_BASELINE_M * 1e3:g} mm "
+                          "away, or every range is unknown")
+    us = np.linspace(0.0, camera.width - 1.0, 33)
+    vs = np.linspace(0.0, camera.height - 1.0, 25)
+    px = np.stack(np.meshgrid(us, vs), axis=-1).reshape(-1, 2)
+    pts = laser.intersect(camera.rays(px))
+    rng = np.linalg.norm(pts, axis=1)
+    ok = np.isfinite(rng) & (rng <= MAX_RANGE_M)
+    if not ok.any():
+        raise ConfigError(f"{where}: the laser plane (normal {tuple(round(x, 6) for x in laser.normal)}, offset_m "
+                          f"{laser.offset:g}) is nearly parallel to every camera ray or behind the camera: no "
+                          f"pixel of the {camera.width}x{camera.height} image sees it within {MAX_RANGE_M:g} m")
 
 
 class Calibration(NamedTuple):
@@ -133,6 +179,8 @@ def from_dict(doc: Any, where: str = "calibration", image_size: tuple[int, int] 
     size = []
     for key in ("width", "height"):
         v = sz.get(key)
+        if isinstance(v, float) and v.is_integer():  # 6.4e2 is 640 too
+            v = int(v)
         if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
             raise ck.fail(f"image_size.{key} must be a positive integer, got {v!r}")
         size.append(v)
@@ -158,6 +206,8 @@ def from_dict(doc: Any, where: str = "calibration", image_size: tuple[int, int] 
             s = ck.section(doc, "wall")
             wall = WallModel(rpc=ck.num(s, "wall", "rpc"), ro=ck.num(s, "wall", "ro"), h_m=ck.num(s, "wall", "h_m"),
                              centre_row=ck.num(s, "wall", "centre_row"), kind=str(s.get("model", "angle")))
+        if camera is not None and laser is not None:
+            check_geometry(camera, laser, where)
     except ConfigError as e:
         if str(e).startswith(where):
             raise
@@ -180,7 +230,7 @@ def load(path: str | Path, image_size: tuple[int, int] | None = None) -> Calibra
     except (OSError, UnicodeDecodeError) as e:
         raise InputFileError(f"{p}: cannot read calibration file ({e})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_Loader)  # noqa: S506 - a safe loader with YAML 1.2 floats
     except yaml.YAMLError as e:
         raise ConfigError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
     return from_dict(doc, str(p), image_size)
@@ -196,14 +246,17 @@ _HEADER = """\
 def save(cal: Calibration, path: str | Path) -> None:
     doc = to_dict(cal)
     from_dict(doc, str(path))  # never write a file that would not load back
+    from ..outputs import OutputFile
+
     p = Path(path)
     text = _HEADER + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110)
-    tmp = p.with_name(p.name + ".tmp")
-    try:
-        tmp.write_text(text)
-        tmp.replace(p)
-    except OSError as e:
-        raise InputFileError(f"{p}: cannot write calibration file ({e.strerror or e})") from None
+    out = OutputFile(p, "calibration file")
+    with out:
+        try:
+            out.path.write_text(text, encoding="utf-8")
+        except OSError as e:
+            raise InputFileError(f"{p}: cannot write calibration file ({e.strerror or e})") from None
+        out.commit()
 
 
 def update(path: str | Path, image_size: tuple[int, int], *, camera: Camera | None = None,

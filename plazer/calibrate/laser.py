@@ -87,14 +87,18 @@ def subtract_background(frame: np.ndarray, background: np.ndarray | None) -> np.
     return cv2.subtract(frame, background)
 
 
-def extract_points(camera: Camera, view: LaserView, config: model.Config | None = None
+def extract_points(camera: Camera, view: LaserView, config: model.Config | None = None,
+                   process: Callable[[np.ndarray, model.Config], model.Positions] | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Pipeline positions of one view -> (pixels (N, 2), 3D points on the target plane (N, 3))."""
+    """Pipeline positions of one view -> (pixels (N, 2), 3D points on the target plane (N, 3)).
+
+    ``process`` runs the pipeline (default the model; a device gives the same positions bit for bit).
+    """
     frame = subtract_background(model.check_frame(view.frame), view.background)
     h, w = frame.shape[:2]
     if (w, h) != (camera.width, camera.height):
         raise FrameError(f"{view.name}: frame is {w}x{h}, the camera calibration is {camera.width}x{camera.height}")
-    rows = model.process(frame, config).column_rows()
+    rows = (process or model.process)(frame, config or model.Config()).column_rows()
     cols = np.flatnonzero(np.isfinite(rows))
     px = np.stack([cols.astype(np.float64), rows[cols]], axis=1)
     if not len(px):
@@ -221,14 +225,16 @@ def fit_plane(points: np.ndarray, view_index: np.ndarray, *, names: Sequence[str
 
 
 def calibrate_laser(camera: Camera, views: Sequence[LaserView], config: model.Config | None = None, *,
-                    progress: Callable | None = None, **fit_kw: object) -> LaserFit:
+                    progress: Callable | None = None,
+                    process: Callable[[np.ndarray, model.Config], model.Positions] | None = None,
+                    **fit_kw: object) -> LaserFit:
     """Extract every view's line with the pipeline, back-project it, fit the plane."""
     if not views:
         raise ConfigError("no laser views given")
     all_pts, all_vi = [], []
     it = progress(views) if progress else views
     for i, v in enumerate(it):
-        _, pts = extract_points(camera, v, config)
+        _, pts = extract_points(camera, v, config, process)
         all_pts.append(pts)
         all_vi.append(np.full(len(pts), i))
     return fit_plane(np.concatenate(all_pts), np.concatenate(all_vi), names=[v.name for v in views], **fit_kw)

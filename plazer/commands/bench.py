@@ -5,7 +5,25 @@ from __future__ import annotations
 import argparse
 import json
 
-from .. import benchmarks
+from .. import benchmarks, outputs
+from ..errors import InputFileError
+from . import options
+
+
+def _update(target: outputs.OutputFile, result: dict) -> None:
+    """Rewrite the file's model section through a copy, so the file is never seen half-written."""
+    path = target.target
+    try:
+        old = path.read_text(encoding="utf-8") if path.exists() else None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputFileError(f"--write {path}: cannot read it ({e})") from None
+    with target:
+        if old is not None:
+            target.path.write_text(old, encoding="utf-8")
+        else:
+            target.path.unlink()
+        benchmarks.update_section(target.path, benchmarks.SECTION, benchmarks.markdown(result))
+        target.commit()
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,19 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         description=benchmarks.__doc__.split("\n\n")[0],
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--reps", type=int, default=30, help="repetitions over the frame set (default 30)")
+    p.add_argument("--reps", type=options.integer(1, 1_000_000), default=30,
+                   help="repetitions over the frame set (default 30)")
     p.add_argument("--write", metavar="FILE", help="also update FILE's model section (docs/benchmarks.md)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.reps < 1:
-        from ..errors import ConfigError
-
-        raise ConfigError(f"--reps must be >= 1, got {args.reps}")
+    target = outputs.OutputFile(args.write, "--write") if args.write else None  # checked before the timing runs
     result = benchmarks.run_bench(reps=args.reps)
-    if args.write:
-        benchmarks.update_section(args.write, benchmarks.SECTION, benchmarks.markdown(result))
+    if target is not None:
+        _update(target, result)
     if args.json:
         print(json.dumps(result))
     else:

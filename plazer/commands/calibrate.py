@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -19,12 +20,13 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from .. import model, spec
+from .. import model, outputs
 from ..calibrate import calfile
 from ..calibrate import camera as ccam
 from ..calibrate import laser as claser
 from ..calibrate import wall as cwall
-from ..errors import ConfigError
+from ..errors import ConfigError, InputFileError
+from . import options
 
 DEFAULT_OUT = Path("plazer-calibration.yml")
 
@@ -35,62 +37,69 @@ def _progress(args: argparse.Namespace, desc: str):  # noqa: ANN202 - returns a 
     return wrap
 
 
-def _mm(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of millimetres, got {text!r}") from None
-    return v
+_mm = options.number(0.0, 1e9, lo_open=True, unit="millimetres")  # a length: above 0, at most 1000 km
 
 
 def _window(text: str) -> int | str:
     if text == "auto":
         return text
     try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or a pixel count, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError("subpix window must be >= 1")
-    return v
+        return options.integer(1, 1000)(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"must be 'auto' or a whole number of pixels from 1 to 1000, got {text!r}"
+                                         ) from None
 
 
 def _pipeline_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("line extraction (the pipeline's own settings)")
-    g.add_argument("--threshold", type=int, default=spec.DEFAULT_THRESHOLD,
-                   help="weight threshold (default %(default)s)")
-    g.add_argument("--min-weight", type=int, default=spec.DEFAULT_MIN_WEIGHT, help="minimum column weight")
-    g.add_argument("--sigma", type=float, default=spec.DEFAULT_SIGMA, help="Gaussian sigma in pixels")
-    g.add_argument("--taps", type=int, default=spec.DEFAULT_TAPS, help="Gaussian taps (odd, 3..15)")
+    options.add_device_option(p, default_note="default model")
+    g = options.add_pipeline_options(p, title="line extraction (the pipeline's own settings)")
     g.add_argument("--background", nargs="+", type=Path, metavar="IMAGE",
                    help="laser-off images, one per laser image, subtracted before extraction")
 
 
 def _pipeline_config(args: argparse.Namespace) -> model.Config:
-    return model.Config.from_sigma(args.sigma, args.taps, threshold=args.threshold, min_weight=args.min_weight)
+    return options.pipeline_config(args)
+
+
+def _processor(args: argparse.Namespace):  # noqa: ANN202 - (frame, config) -> Positions
+    """The pipeline on the chosen device (default the model): the same positions the rangefinder reports."""
+    backend = options.resolve_device(args.device or "model")
+    return lambda frame, config: backend.run(frame, config).positions
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("calibrate", help="calibrate the camera, the laser plane or the wall model",
-                       description=__doc__.split("\n\n")[0])
+                       description="Fit the rig's geometry and write it to the calibration file, which "
+                                   "plazer demo, detect and sim read back with --calibration FILE. camera: "
+                                   "chessboard images give the intrinsics and distortion; laser: laser-on images "
+                                   "of a flat target at two or more poses give the laser plane; wall: the "
+                                   "upstream single-angle model from a wall at known distances.")
     s = p.add_subparsers(dest="what", metavar="WHAT")
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
-    c = s.add_parser("camera", help="intrinsics and distortion from chessboard images")
-    c.add_argument("images", nargs="+", type=Path, metavar="IMAGE")
+    c = s.add_parser("camera", help="intrinsics and distortion from chessboard images",
+                     description="Find the chessboard in every image and fit the camera's intrinsics and "
+                                 "distortion (OpenCV), then write the camera section of the calibration file.")
+    c.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="chessboard pictures, one per pose")
     c.add_argument("--pattern", required=True, type=ccam.parse_pattern, metavar="COLSxROWS",
                    help="inner corners of the chessboard, e.g. 9x6")
     c.add_argument("--square", required=True, type=_mm, metavar="MM", help="square size in millimetres")
     c.add_argument("--fix-aspect", action="store_true", help="square pixels (OpenCV CALIB_FIX_ASPECT_RATIO)")
     c.add_argument("--subpix-window", type=_window, default="auto", metavar="auto|N",
                    help="corner refinement half-window; 'auto' fits it to the corner spacing, 11 is OpenCV's sample")
-    c.add_argument("--subpix-eps", type=float, default=ccam.SUBPIX_EPS, metavar="PX",
-                   help="stop refining corners below this step (default %(default)s; OpenCV's sample uses 0.1)")
-    c.add_argument("--min-views", type=int, default=ccam.MIN_VIEWS, help="minimum usable views (default %(default)s)")
+    c.add_argument("--subpix-eps", type=options.number(0.0, 10.0, lo_open=True, unit="pixels"),
+                   default=ccam.SUBPIX_EPS, metavar="PX",
+                   help="stop refining corners below this step, above 0 and at most 10 px (default %(default)s; "
+                        "OpenCV's sample uses 0.1)")
+    c.add_argument("--min-views", type=options.integer(1, 10000), default=ccam.MIN_VIEWS, metavar="N",
+                   help="least number of usable views (default %(default)s)")
     _common(c)
     c.set_defaults(func=run_camera)
 
-    la = s.add_parser("laser", help="the laser plane from laser lines on a flat target at two or more poses")
+    la = s.add_parser("laser", help="the laser plane from laser lines on a flat target at two or more poses",
+                      description="Extract the laser line with the pipeline in each image, place it on the "
+                                  "target plane (a chessboard or a wall at a known distance) and fit the laser "
+                                  "plane, then write the laser section of the calibration file.")
     la.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="laser-on images, one per target pose")
     la.add_argument("--calibration", type=Path, metavar="FILE", required=True,
                     help="calibration file with the camera section (also the default --out)")
@@ -101,21 +110,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     pose.add_argument("--board", nargs="+", type=Path, metavar="IMAGE", help="board images, one per pose")
     pose.add_argument("--wall-distance", nargs="+", type=_mm, metavar="MM",
                       help="instead of a board: a wall facing the camera at these distances, one per image")
-    la.add_argument("--laser-origin", type=str, metavar="X,Y,Z", default="0,0,0",
+    la.add_argument("--laser-origin", type=_xyz_mm, metavar="X,Y,Z", default="0,0,0",
                     help="laser position in mm in the camera frame (projected onto the plane); default 0,0,0")
-    la.add_argument("--inlier-mm", type=float, default=2.0, help="RANSAC inlier distance (default %(default)s mm)")
+    la.add_argument("--inlier-mm", type=_mm, default=2.0, metavar="MM",
+                    help="RANSAC inlier distance (default %(default)s mm)")
     _pipeline_args(la)
     _common(la, default_out=None)
     la.set_defaults(func=run_laser)
 
-    w = s.add_parser("wall", help="the upstream single-angle model from known distances")
+    w = s.add_parser("wall", help="the upstream single-angle model from known distances",
+                     description="Fit the single-angle model of the upstream laser-range-finder project to "
+                                 "laser rows at known wall distances (or read its calibrate.yml), then write "
+                                 "the wall section of the calibration file.")
     src = w.add_argument_group("data (one of)")
     src.add_argument("--upstream-yml", type=Path, metavar="FILE", help="an upstream laser-range-finder calibrate.yml")
     src.add_argument("images", nargs="*", type=Path, metavar="IMAGE", default=[],
                      help="laser-on images of a wall, one per --distances entry")
     src.add_argument("--distances", nargs="+", type=_mm, metavar="MM", help="wall distance of each image")
     w.add_argument("--baseline", type=_mm, metavar="MM", help="camera-to-laser distance (from the yml if given)")
-    w.add_argument("--model", choices=cwall.KINDS, default="angle", help="theta = rpc*pfc+ro (angle) or h/D (inverse)")
+    w.add_argument("--model", choices=cwall.KINDS, default="angle",
+                   help="angle: theta = rpc * pfc + ro (the upstream model); inverse: h / D")
     w.add_argument("--weighting", choices=cwall.WEIGHTINGS, default="relative",
                    help="relative: minimise relative range error (default); angle: upstream's fit")
     _pipeline_args(w)
@@ -126,7 +140,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _common(p: argparse.ArgumentParser, default_out: Path | None = DEFAULT_OUT) -> None:
     p.add_argument("--out", type=Path, default=default_out, metavar="FILE",
                    help=f"calibration file to write/update (default {default_out or 'the --calibration file'})")
-    p.add_argument("--plots", type=Path, metavar="DIR", help="write pictures (overlays, residual plot) into DIR")
+    p.add_argument("--plots", type=Path, metavar="DIR",
+                   help="write pictures (overlays, residual plot) into DIR; the folder is replaced as a whole set")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -139,18 +154,32 @@ def _emit(args: argparse.Namespace, result: dict, lines: list[str], notes: list[
         print("\n".join(lines))
 
 
-def _write_png(path: Path, rgb: np.ndarray) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), rgb[:, :, ::-1] if rgb.ndim == 3 else rgb):
-        raise ConfigError(f"{path}: cannot write picture")
+def _check_outputs(args: argparse.Namespace, out: Path) -> outputs.OutputSet | None:
+    """Before any work: the calibration file can be replaced (and, if it exists, reads back), and --plots can
+    become a folder of pictures."""
+    outputs.OutputFile(out, "--out")
+    if out.exists():
+        calfile.load(out)  # a broken file would otherwise only fail once the fit is done
+    return outputs.OutputSet(args.plots, "--plots") if args.plots else None
+
+
+def _write_plots(plots: outputs.OutputSet | None, pictures: dict[str, np.ndarray]) -> None:
+    """Every picture of the run as one set in --plots (the previous run's pictures go as a whole)."""
+    if plots is None:
+        return
+    with plots:
+        for name, rgb in pictures.items():
+            path = plots.path(name)
+            if not cv2.imwrite(str(path), rgb[:, :, ::-1] if rgb.ndim == 3 else rgb):
+                raise InputFileError(f"--plots {plots.target}: cannot write {name}")
+        plots.commit()
 
 
 # --------------------------------------------------------------------------------------------------------------
 
 
 def run_camera(args: argparse.Namespace) -> int:
-    if args.square <= 0:
-        raise ConfigError(f"--square must be > 0 mm, got {args.square}")
+    plots = _check_outputs(args, args.out)
     names = [str(p) for p in args.images]
     cal = ccam.calibrate_camera(args.images, args.pattern, args.square / 1e3, names=names,
                                 fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
@@ -161,11 +190,11 @@ def run_camera(args: argparse.Namespace) -> int:
                          fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
                          subpix_eps=args.subpix_eps, rms_px=cal.rms,
                          views_used=len(cal.views_used), views_rejected=cal.views_rejected)
-    _, notes = calfile.update(args.out, (c.width, c.height), camera=c, provenance={"camera": prov})
-    if args.plots:
+    if plots is not None:
         imgs = [ccam.read_image(n) for n in cal.views_used]
-        for name, ov in zip(cal.views_used, ccam.reprojection_overlays(cal, imgs)):
-            _write_png(args.plots / f"reprojection_{Path(name).stem}.png", ov)
+        _write_plots(plots, {f"reprojection_{Path(name).stem}.png": ov
+                             for name, ov in zip(cal.views_used, ccam.reprojection_overlays(cal, imgs))})
+    _, notes = calfile.update(args.out, (c.width, c.height), camera=c, provenance={"camera": prov})
     res = cal.summary()
     res.update(out=str(args.out), board_distance_m=[cal.board_distance(i) for i in range(len(cal.views_used))])
     lines = [
@@ -180,11 +209,14 @@ def run_camera(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_xyz_mm(text: str) -> tuple[float, float, float]:
+def _xyz_mm(text: str) -> tuple[float, float, float]:
+    """An argparse type: X,Y,Z in millimetres -> metres."""
     try:
         x, y, z = (float(v) / 1e3 for v in text.split(","))
     except ValueError:
-        raise ConfigError(f"--laser-origin must be X,Y,Z in mm, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be X,Y,Z in mm, got {text!r}") from None
+    if not all(math.isfinite(v) and abs(v) <= 1e3 for v in (x, y, z)):
+        raise argparse.ArgumentTypeError(f"must be three finite numbers of mm, each within 1000 km, got {text!r}")
     return x, y, z
 
 
@@ -212,8 +244,12 @@ def run_laser(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.calibration}: no camera section; run `plazer calibrate camera` first")
     cam = cal.camera
     out = args.out or args.calibration
+    plots = _check_outputs(args, out)
+    config = _pipeline_config(args)
+    process = _processor(args)
     frames = _load_frames(args.images)
     bgs = _backgrounds(args, len(frames))
+    origin = args.laser_origin
     if args.wall_distance and args.pattern:
         raise ConfigError("give either --pattern/--square (board on the target) or --wall-distance, not both")
     targets: list[claser.TargetPlane] = []
@@ -222,8 +258,8 @@ def run_laser(args: argparse.Namespace) -> int:
             raise ConfigError(f"{len(args.wall_distance)} --wall-distance values for {len(frames)} images")
         targets = [claser.TargetPlane.wall(d / 1e3) for d in args.wall_distance]
     elif args.pattern:
-        if not args.square or args.square <= 0:
-            raise ConfigError("--pattern needs --square MM (> 0)")
+        if args.square is None:
+            raise ConfigError("--pattern needs --square MM")
         boards = args.board or args.images
         if len(boards) != len(frames):
             raise ConfigError(f"{len(boards)} --board images for {len(frames)} laser images; give one per pose")
@@ -234,15 +270,15 @@ def run_laser(args: argparse.Namespace) -> int:
     else:
         raise ConfigError("the target pose is needed: --pattern COLSxROWS --square MM, or --wall-distance MM...")
     views = [claser.LaserView(str(p), f, t, b) for p, f, t, b in zip(args.images, frames, targets, bgs)]
-    fit = claser.calibrate_laser(cam, views, _pipeline_config(args), progress=_progress(args, "laser lines"),
-                                 inlier_mm=args.inlier_mm, origin_hint=_parse_xyz_mm(args.laser_origin))
+    fit = claser.calibrate_laser(cam, views, config, progress=_progress(args, "laser lines"), process=process,
+                                 inlier_mm=args.inlier_mm, origin_hint=origin)
+    calfile.check_geometry(cam, fit.laser, "fitted laser plane")
     prov = calfile.stamp(images=[str(p) for p in args.images], residual_rms_mm=fit.residual_rms_mm,
                          inliers=fit.inliers, outliers=fit.outliers, spread_mm=fit.spread_mm,
-                         pose="wall" if args.wall_distance else "chessboard", threshold=args.threshold,
-                         sigma=args.sigma, taps=args.taps, min_weight=args.min_weight)
+                         pose="wall" if args.wall_distance else "chessboard",
+                         **options.config_summary(config, args.sigma))
+    _write_plots(plots, {"laser_residuals.png": claser.residual_plot(fit)})
     _, notes = calfile.update(out, cal.image_size, laser=fit.laser, provenance={"laser": prov})
-    if args.plots:
-        _write_png(args.plots / "laser_residuals.png", claser.residual_plot(fit))
     n = fit.laser.normal
     res = fit.summary()
     res["out"] = str(out)
@@ -275,6 +311,9 @@ def _wall_report(rows: np.ndarray, dist: np.ndarray, h: float, centre: float, ki
 def run_wall(args: argparse.Namespace) -> int:
     if args.upstream_yml and args.images:
         raise ConfigError("give either --upstream-yml or wall images, not both")
+    plots = _check_outputs(args, args.out)
+    cfg = _pipeline_config(args)
+    process = _processor(args)
     if args.upstream_yml:
         up = cwall.load_upstream(args.upstream_yml)
         cols, rows, dist = up.points()
@@ -287,11 +326,10 @@ def run_wall(args: argparse.Namespace) -> int:
             raise ConfigError("wall images need --baseline MM (camera-to-laser distance)")
         frames = _load_frames(args.images)
         bgs = _backgrounds(args, len(frames))
-        cfg = _pipeline_config(args)
         rows_l = []
         for p, f, b in tqdm(list(zip(args.images, frames, bgs)), desc="wall lines", unit="img", file=sys.stderr,
                             disable=args.json or None):
-            r = model.process(claser.subtract_background(f, b), cfg).column_rows()
+            r = process(claser.subtract_background(f, b), cfg).column_rows()
             if not np.isfinite(r).any():
                 raise ConfigError(f"{p}: no laser line found (try a lower --threshold or a --background image)")
             rows_l.append(float(np.nanmedian(r)))
@@ -309,9 +347,8 @@ def run_wall(args: argparse.Namespace) -> int:
     upstream.pop("_fit")
     prov = calfile.stamp(source=source, model=args.model, weighting=args.weighting, mae_mm=rep["mae_mm"],
                          loo_mae_mm=rep["loo_mae_mm"], points=len(dist))
+    _write_plots(plots, {"wall_fit.png": _wall_plot(fit, upstream)})
     _, notes = calfile.update(args.out, size, wall=fit.model, provenance={"wall": prov})
-    if args.plots:
-        _write_png(args.plots / "wall_fit.png", _wall_plot(fit, upstream))
     res = dict(rep, upstream=upstream, distances_mm=(dist * 1e3).tolist(), rows=rows.tolist(), out=str(args.out),
                columns=None if cols is None else cols.tolist())
     lines = [

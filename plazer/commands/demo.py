@@ -1,9 +1,10 @@
-"""``plazer demo``: the built-in scene through a backend to ranges, pictures and an error report.
+"""``plazer demo``: the built-in scene through a device to ranges, pictures and an error report.
 
 Renders :func:`plazer.scene.render_demo` (fixed geometry, seeded noise), runs the frame through the chosen
-backend (default: the best available one; gateware backends register themselves in :mod:`plazer.backends`),
-triangulates the positions and compares them with the scene's exact truth.  The frame is also run with the
-other segment mode, so the report shows what strongest-segment does in the columns a reflection falls in.
+device (default: the fastest one installed; the gateware devices register themselves in
+:mod:`plazer.backends`), triangulates the positions and compares them with the scene's exact truth.  The frame
+is also run on the model with the other segment mode, so the report shows what strongest-segment does in the
+columns a reflection falls in, without running a slow simulation twice.
 """
 
 from __future__ import annotations
@@ -13,50 +14,57 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-from .. import backends, calibrate, outputs, pictures, ranging, scene, spec
-from ..camera import DEMO_CAMERA, DEMO_LASER
-from ..errors import ConfigError
+from .. import backends, calibrate, model, outputs, pictures, ranging, scene, spec
+from ..camera import DEMO_CAMERA, DEMO_LASER, Camera, LaserPlane
+from ..model import Config
+from . import options
 
-# What the issue asks of the demo (model backend, noise on): checked with --check and by tests/test_demo.py.
+# Minutes one demo frame takes in Amaranth's simulator (the SoC driven over its bus), rounded up; measured with
+# `time plazer demo --device amaranth --no-compare` (see docs/benchmarks.md).
+AMARANTH_DEMO_MINUTES = 8
+
+# The demo's accuracy targets (noise on), checked with --check and by tests/test_demo.py.
 ACCEPT_MEDIAN = 0.001
 ACCEPT_P95 = 0.005
 ACCEPT_RETURNED = 0.95
-BINARY_MIN_WEIGHT = 2  # binary weights count pixels: 32 lit pixels in one column would never happen
+
+
+DEMO_DEFAULTS = options.PipelineDefaults(threshold=scene.DEMO_THRESHOLD)
+OUTPUTS = ("overlay.png", "scan.png", "ranges.csv", "ranges.json", "points.ply")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
         help="render the demo scene, detect, range, and write pictures and ranges",
-        description=__doc__.split("\n\n")[1].replace("\n", " "),
+        description=(
+            "Render the built-in demo scene (fixed geometry, seeded noise), run the frame through a device "
+            "(by default the fastest one installed), triangulate the positions and compare the ranges with the "
+            "scene's exact truth. The report also shows what the strongest-segment mode does in the columns a "
+            "reflection falls in."
+        ),
     )
     p.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
-                   help="output folder (default out/demo)")
-    p.add_argument("--backend", default=None, metavar="NAME",
-                   help=f"pipeline backend (default: best available; known: {', '.join(backends.names())})")
+                   help="output folder, replaced as a whole set (default out/demo)")
+    options.add_device_option(p, default_note="default: the fastest one installed: verilator, else amaranth")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
-    p.add_argument("--seed", type=int, default=0, help="noise/speckle seed of the render (default 0)")
-    p.add_argument("--sigma", type=float, default=spec.DEFAULT_SIGMA,
-                   help=f"Gaussian sigma, px (default {spec.DEFAULT_SIGMA})")
-    p.add_argument("--taps", type=int, default=spec.DEFAULT_TAPS, help=f"kernel taps (default {spec.DEFAULT_TAPS})")
-    p.add_argument("--threshold", type=int, default=scene.DEMO_THRESHOLD,
-                   help=f"weight threshold, DN (default {scene.DEMO_THRESHOLD}: above the demo's ambient)")
-    p.add_argument("--min-weight", type=int, default=None,
-                   help=f"minimum column weight for a return (default {spec.DEFAULT_MIN_WEIGHT}; with --binary "
-                        f"{BINARY_MIN_WEIGHT}, since a binary weight is a pixel count)")
-    p.add_argument("--segment", choices=("strongest", "all"), default="strongest",
-                   help="which lit pixels count per column (default strongest)")
-    p.add_argument("--binary", action="store_true", help="the original binary weight (I >= threshold)")
+    p.add_argument("--seed", type=options.integer(0, 2**63 - 1), default=0,
+                   help="noise and speckle seed of the rendered scene (default 0)")
     p.add_argument("--no-compare", action="store_true",
-                   help="skip the second run with the other segment mode (no reflection report)")
+                   help="skip the reflection report (the frame run again with the other segment mode, on the "
+                        "model)")
     p.add_argument("--check", action="store_true",
-                   help="exit 1 unless the issue's accuracy targets are met (median, p95, returned fraction)")
+                   help=f"exit 1 unless the accuracy targets are met: median range error at most "
+                        f"{ACCEPT_MEDIAN * 100:g} %%, 95th percentile at most {ACCEPT_P95 * 100:g} %%, at least "
+                        f"{ACCEPT_RETURNED * 100:g} %% of the true-surface columns returned")
     calibrate.add_calibration_argument(p)
+    options.add_pipeline_options(p, DEMO_DEFAULTS)
     p.set_defaults(func=run)
 
 
@@ -75,19 +83,40 @@ def _clean(x: object) -> object:
     return x
 
 
+def _announce(backend: backends.Backend, asked: str | None) -> None:
+    """Say so when the frame goes through Amaranth's simulator: minutes instead of a fraction of a second."""
+    if backend.name != "amaranth":
+        return
+    why = "" if asked else "the compiled simulator (verilator) is not installed, so "
+    hint = options.install_hint("verilator")
+    print(f"plazer demo: {why}the frame runs in Amaranth's simulator, which takes about "
+          f"{AMARANTH_DEMO_MINUTES} minutes (progress below)" + ("" if asked else f"; to {hint}"),
+          file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
-    if args.seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
-    segment = spec.SegmentMode.STRONGEST if args.segment == "strongest" else spec.SegmentMode.ALL
-    weight = spec.WeightMode.BINARY if args.binary else spec.WeightMode.SUBPIXEL
-    min_weight = args.min_weight
-    if min_weight is None:
-        min_weight = BINARY_MIN_WEIGHT if args.binary else spec.DEFAULT_MIN_WEIGHT
-    config = scene.demo_config(sigma=args.sigma, taps=args.taps, threshold=args.threshold,
-                               min_weight=min_weight, segment_mode=segment, weight_mode=weight)
-    backend = backends.get(args.backend)
+    config = options.pipeline_config(args, DEMO_DEFAULTS)
+    sigma = DEMO_DEFAULTS.sigma if args.sigma is None else args.sigma
+    backend = options.resolve_device(args.device)
     camera, laser = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER)
+    out = outputs.OutputSet(args.out, "--out", OUTPUTS)
+    with out:
+        _announce(backend, args.device)
+        summary, report, refl = _demo(args, config, sigma, backend, camera, laser, out, t_start)
+        out.commit()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary, report, refl)
+    if args.check and not all(summary["accept"].values()):
+        return 1
+    return 0
+
+
+def _demo(args: argparse.Namespace, config: Config, sigma: float, backend: backends.Backend, camera: Camera,
+          laser: LaserPlane, out: outputs.OutputSet, t_start: float) -> tuple[dict, dict, dict]:
+    segment = config.segment_mode
     steps = 4 if args.no_compare else 5
     bar = tqdm(total=steps, desc="demo", file=sys.stderr, disable=None, leave=False)
 
@@ -97,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     render_s = time.perf_counter() - t
     bar.update()
 
-    bar.set_postfix_str(f"backend {backend.name}")
+    bar.set_postfix_str(f"device {backend.name}")
     t = time.perf_counter()
     result = backend.run(rendered.frame, config)
     backend_s = time.perf_counter() - t
@@ -113,34 +142,38 @@ def run(args: argparse.Namespace) -> int:
 
     refl: dict = {}
     if not args.no_compare:
-        bar.set_postfix_str("other segment mode")
+        # The other segment mode runs on the model: it is bit-exact with every device (the tests prove it), so
+        # the reflection report is the same as on the device while the device runs the frame only once.
+        bar.set_postfix_str("other segment mode (model)")
         other_mode = spec.SegmentMode.ALL if segment is spec.SegmentMode.STRONGEST else spec.SegmentMode.STRONGEST
-        other = tri.scan(backend.run(rendered.frame, config.__class__(**{**config.__dict__,
-                                                                         "segment_mode": other_mode})).positions)
+        other_cfg = replace(config, segment_mode=other_mode)
+        if border_taps > other_cfg.taps:
+            other_cfg = other_cfg.padded(border_taps)
+        other = tri.scan(model.process(rendered.frame, other_cfg))
         pair = (scan, other) if segment is spec.SegmentMode.ALL else (other, scan)
         refl = ranging.reflection_bias(pair[0], pair[1], truth, taps=border_taps)
         bar.update()
 
     bar.set_postfix_str("write")
-    out: Path = args.out
-    label = f"plazer demo: backend {backend.name}, seed {args.seed}"
-    pictures.save_png(out / "overlay.png", pictures.overlay(
+    label = f"plazer demo: device {backend.name}, seed {args.seed}"
+    pictures.save_png(out.path("overlay.png"), pictures.overlay(
         rendered.frame, scan.rows, truth.row, truth.reflection_row, taps=border_taps, label=label))
     summary_lines = [
         f"returned {report['columns_returned_true_surface']}/{report['columns_true_surface']} true-surface columns",
         f"range error median {_pct(report['range_rel_err_median'])}, p95 {_pct(report['range_rel_err_p95'])}",
     ]
     hfov = math.degrees(2 * math.atan2(camera.width / 2, camera.fx))
-    pictures.save_png(out / "scan.png", pictures.scan_plot(scan, truth.point, hfov_deg=hfov,
-                                                           laser_origin=laser.origin, lines=summary_lines))
-    outputs.write_csv(out / "ranges.csv", scan, extra={
+    pictures.save_png(out.path("scan.png"), pictures.scan_plot(scan, truth.point, hfov_deg=hfov,
+                                                               laser_origin=laser.origin, lines=summary_lines))
+    outputs.write_csv(out.path("ranges.csv"), scan, extra={
         "true_row_px": truth.row, "true_range_camera_m": truth.range_camera, "reflection_row_px": truth.reflection_row})
-    n_points = outputs.write_ply(out / "points.ply", scan)
+    n_points = outputs.write_ply(out.path("points.ply"), scan)
     bar.update()
 
     wall_s = time.perf_counter() - t_start
     summary: dict = {
-        "backend": backend.name,
+        "device": backend.name,
+        "backend": backend.name,  # the older name of "device", kept for scripts that read it
         **report,
         **refl,
         "wall_s": wall_s,
@@ -148,12 +181,11 @@ def run(args: argparse.Namespace) -> int:
         "backend_s": backend_s,
         "seed": args.seed,
         "border_taps": border_taps,
-        "config": {"sigma": args.sigma, "taps": config.taps, "kernel": list(config.kernel),
-                   "threshold": config.threshold, "min_weight": config.min_weight,
-                   "segment_mode": config.segment_mode.name.lower(), "weight_mode": config.weight_mode.name.lower()},
+        "config": options.config_summary(config, sigma),
+        "compare_device": None if args.no_compare else "model",
         "calibration": str(args.calibration) if args.calibration else None,
         "points_written": n_points,
-        "out": str(out),
+        "out": str(out.target),
         "backend_stats": dict(result.stats),
     }
     for k, v in result.stats.items():  # e.g. bit_exact, cycles: also at top level where they do not collide
@@ -165,16 +197,9 @@ def run(args: argparse.Namespace) -> int:
     }
     summary["accept"] = accept
     summary = _clean(summary)
-    outputs.write_json(out / "ranges.json", scan, meta={"summary": summary})
+    outputs.write_json(out.path("ranges.json"), scan, meta={"summary": summary})
     bar.close()
-
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        _print_summary(summary, report, refl)
-    if args.check and not all(accept.values()):
-        return 1
-    return 0
+    return summary, report, refl
 
 
 def _pct(x: float | None) -> str:
@@ -183,7 +208,7 @@ def _pct(x: float | None) -> str:
 
 def _print_summary(s: dict, report: dict, refl: dict) -> None:
     ok = "ok" if all(s["accept"].values()) else "NOT MET"
-    print(f"plazer demo  backend={s['backend']}  seed={s['seed']}  "
+    print(f"plazer demo  device={s['device']}  seed={s['seed']}  "
           f"config: sigma {s['config']['sigma']} taps {s['config']['taps']} threshold {s['config']['threshold']} "
           f"min_weight {s['config']['min_weight']} {s['config']['segment_mode']}")
     print(f"  columns {s['columns']}: {report['columns_true_surface']} with a true surface "
@@ -200,6 +225,6 @@ def _print_summary(s: dict, report: dict, refl: dict) -> None:
               f"{refl['reflection_columns_pulled_all']} -> {refl['reflection_columns_pulled_strongest']}")
     stats = s.get("backend_stats") or {}
     if stats:
-        print("  backend: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
-    print(f"  time: render {s['render_s']:.2f} s, backend {s['backend_s']:.3f} s, total {s['wall_s']:.2f} s")
+        print("  device: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    print(f"  time: render {s['render_s']:.2f} s, device {s['backend_s']:.3f} s, total {s['wall_s']:.2f} s")
     print(f"  wrote {s['out']}/overlay.png scan.png ranges.csv ranges.json points.ply ({s['points_written']} points)")

@@ -23,6 +23,7 @@ changed between the two captures (sample 1) and harmless for the rest.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -37,13 +38,7 @@ from ..camera import DEMO_CAMERA, DEMO_LASER
 from ..errors import ConfigError, InputFileError
 from ..model import Config, Positions
 from ..ranging import Triangulator
-
-_CHANNELS = {
-    "r": (256, 0, 0),
-    "g": (0, 256, 0),
-    "b": (0, 0, 256),
-    "luma": spec.LUMA_CHANNEL_WEIGHTS,
-}
+from . import options
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,62 +57,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     src = p.add_argument_group("input (one of)")
     src.add_argument("image", nargs="?", metavar="IMAGE", help="picture file (any OpenCV format, or .npy RGB array)")
     src.add_argument("--video", metavar="FILE", help="process a video file frame after frame")
-    src.add_argument("--camera", metavar="N", type=int, help="process OpenCV camera N frame after frame")
+    src.add_argument("--camera", metavar="N", type=options.integer(0),
+                     help="process camera N (OpenCV's numbering) frame after frame")
     p.add_argument("--background", "-b", metavar="IMAGE", help="laser-off picture to subtract (same pose and size)")
     p.add_argument(
         "--match-exposure",
         action="store_true",
         help="tone-map the background to the image's exposure first (auto-exposure changed between captures)",
     )
-    p.add_argument("--max-frames", metavar="N", type=int, help="stop a video/camera after N frames")
+    p.add_argument("--max-frames", metavar="N", type=options.integer(1), help="stop a video or camera after N frames")
     p.add_argument(
         "--resize", action="store_true", help=f"shrink pictures larger than {spec.MAX_WIDTH}x{spec.MAX_HEIGHT} to fit"
     )
     p.add_argument("--json", action="store_true", help="JSON on stdout (one object; one line per frame for video)")
     p.add_argument("--csv", action="store_true", help="print the per-column positions as CSV instead of a summary")
-    p.add_argument("--out", metavar="DIR", help="write columns.csv, rows.csv and overlay.png into DIR")
-    p.add_argument("--backend", default="model", help="pipeline backend (default: model)")
+    p.add_argument("--out", metavar="DIR",
+                   help="write columns.csv, rows.csv and overlay.png (and ranges.csv, ranges.json with "
+                        "--calibration) into DIR; the folder is replaced as a whole set")
+    options.add_device_option(p, default_note="default model")
     calibrate.add_calibration_argument(p)  # with it, an image's columns are also ranged (ranges.csv, ranges.json)
-    cfg = p.add_argument_group("pipeline configuration")
-    cfg.add_argument("--threshold", type=int, default=spec.DEFAULT_THRESHOLD, help="weight threshold 0..255")
-    cfg.add_argument("--sigma", type=float, default=spec.DEFAULT_SIGMA, help="Gaussian sigma in pixels")
-    cfg.add_argument("--taps", type=int, default=spec.DEFAULT_TAPS, help=f"kernel taps, odd, up to {spec.MAX_TAPS}")
-    cfg.add_argument("--min-weight", type=int, default=spec.DEFAULT_MIN_WEIGHT, help="least weight sum per column")
-    cfg.add_argument(
-        "--channel", default="r", help="intensity from r, g, b, luma, or weights WR,WG,WB (0..256 each; default r)"
-    )
-    cfg.add_argument("--binary", action="store_true", help="binary weights (I >= threshold) instead of sub-pixel")
-    cfg.add_argument(
-        "--all-segments", action="store_true", help="use every lit pixel, not only each column's strongest run"
-    )
+    options.add_pipeline_options(p)
     p.set_defaults(func=run)
-
-
-def channel_weights(text: str) -> tuple:
-    """``r``/``g``/``b``/``luma`` or three comma-separated integer weights."""
-    key = text.strip().lower()
-    if key in _CHANNELS:
-        return tuple(_CHANNELS[key])
-    parts = key.split(",")
-    try:
-        weights = tuple(int(x) for x in parts)
-    except ValueError:
-        weights = ()
-    if len(weights) != 3:
-        raise ConfigError(f"--channel must be r, g, b, luma or three integers WR,WG,WB, got {text!r}")
-    return weights
-
-
-def config_from_args(args: argparse.Namespace) -> Config:
-    return Config.from_sigma(
-        args.sigma,
-        args.taps,
-        threshold=args.threshold,
-        min_weight=args.min_weight,
-        channel_weights=channel_weights(args.channel),
-        weight_mode=spec.WeightMode.BINARY if args.binary else spec.WeightMode.SUBPIXEL,
-        segment_mode=spec.SegmentMode.ALL if args.all_segments else spec.SegmentMode.STRONGEST,
-    )
 
 
 def _floats(a: np.ndarray) -> list:
@@ -145,18 +105,6 @@ def _summary_text(s: dict) -> str:
     if "row_median" in s:
         text += f", row min {s['row_min']:.2f} median {s['row_median']:.2f} max {s['row_max']:.2f}"
     return text
-
-
-def _config_dict(config: Config) -> dict:
-    return {
-        "threshold": config.threshold,
-        "min_weight": config.min_weight,
-        "channel_weights": list(config.channel_weights),
-        "kernel": list(config.kernel),
-        "shift": config.shift,
-        "weight_mode": config.weight_mode.name.lower(),
-        "segment_mode": config.segment_mode.name.lower(),
-    }
 
 
 def _columns_csv(pos: Positions, frame_index: int | None = None) -> Iterator[str]:
@@ -209,69 +157,70 @@ def _load_background(args: argparse.Namespace) -> np.ndarray | None:
     return imageio.fit_frame(bg, f"background {args.background}", args.resize)[0]
 
 
-def _out_dir(args: argparse.Namespace) -> Path | None:
-    if not args.out:
-        return None
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputFileError(f"--out {out}: cannot create it ({e.strerror or e})") from None
-    return out
+IMAGE_OUTPUTS = ("columns.csv", "rows.csv", "overlay.png", "difference.png", "ranges.csv", "ranges.json")
+STREAM_OUTPUTS = ("columns.csv", "overlay.png")
+
+
+def _output_set(args: argparse.Namespace, names: tuple[str, ...]) -> outputs.OutputSet | None:
+    return outputs.OutputSet(args.out, "--out", names) if args.out else None
 
 
 def run(args: argparse.Namespace) -> int:
     sources = [s for s in (args.image, args.video, args.camera) if s is not None]
     if len(sources) != 1:
         raise ConfigError("give exactly one input: IMAGE, --video FILE or --camera N")
-    if args.max_frames is not None and args.max_frames < 1:
-        raise ConfigError(f"--max-frames must be at least 1, got {args.max_frames}")
     if args.match_exposure and not args.background:
         raise ConfigError("--match-exposure needs --background")
     if args.json and args.csv:
         raise ConfigError("--json and --csv both choose stdout's format; give one")
-    config = config_from_args(args)
-    backend = backends.get(args.backend)
+    if args.calibration is not None and args.image is None:
+        raise ConfigError("--calibration ranges a single IMAGE; it does not apply to --video or --camera")
+    config = options.pipeline_config(args)
+    backend = options.resolve_device(args.device or "model")
     if args.image is not None:
         return _run_image(args, config, backend)
     return _run_stream(args, config, backend)
 
 
 def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backend) -> int:
+    out = _output_set(args, IMAGE_OUTPUTS)
     image = imageio.load_image(args.image, "image")
     background = _load_background(args)
     shown, frame, scale = _prepare(image, background, f"image {args.image}", args)
-    t0 = time.perf_counter()
-    result = backend.run(frame, config)
-    wall = time.perf_counter() - t0
-    pos = result.positions
-    summary = _summary(pos)
-    files: dict = {}
-    out = _out_dir(args)
-    if out is not None:
-        (out / "columns.csv").write_text("column,row_px,q10_6\n" + "\n".join(_columns_csv(pos)) + "\n")
-        (out / "rows.csv").write_text("row,column_px,q10_6\n" + "\n".join(_rows_csv(pos)) + "\n")
-        imageio.write_png(out / "overlay.png", _overlay(shown, pos, config, Path(args.image).name))
-        files = {k: str(out / f) for k, f in (("columns", "columns.csv"), ("rows", "rows.csv"),
-                                              ("overlay", "overlay.png"))}
-        if background is not None:
-            imageio.write_png(out / "difference.png", frame)
-            files["difference"] = str(out / "difference.png")
     h, w = frame.shape[:2]
-    ranged: dict = {}
+    rig = None
     if args.calibration is not None:
-        camera, laser = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER, image_size=(w, h))
-        scan = Triangulator(camera, laser).scan(pos)
-        finite = scan.range_camera[np.isfinite(scan.range_camera)]
-        ranged = {
-            "calibration": str(args.calibration),
-            "range_m": [outputs.json_number(x) for x in scan.range_camera.tolist()],
-            "range_median_m": float(np.median(finite)) if finite.size else None,
-        }
+        rig = calibrate.camera_and_laser(args, DEMO_CAMERA, DEMO_LASER, image_size=(w, h))
+    with out or contextlib.nullcontext():
+        t0 = time.perf_counter()
+        result = backend.run(frame, config)
+        wall = time.perf_counter() - t0
+        pos = result.positions
+        summary = _summary(pos)
+        files: dict = {}
         if out is not None:
-            outputs.write_csv(out / "ranges.csv", scan)
-            outputs.write_json(out / "ranges.json", scan, meta={"image": str(args.image)})
-            files.update(ranges=str(out / "ranges.csv"), ranges_json=str(out / "ranges.json"))
+            _write_text(out.path("columns.csv"), "column,row_px,q10_6", _columns_csv(pos))
+            _write_text(out.path("rows.csv"), "row,column_px,q10_6", _rows_csv(pos))
+            imageio.write_png(out.path("overlay.png"), _overlay(shown, pos, config, Path(args.image).name))
+            if background is not None:
+                imageio.write_png(out.path("difference.png"), frame)
+        ranged: dict = {}
+        if rig is not None:
+            scan = Triangulator(*rig).scan(pos)
+            finite = scan.range_camera[np.isfinite(scan.range_camera)]
+            ranged = {
+                "calibration": str(args.calibration),
+                "range_m": [outputs.json_number(x) for x in scan.range_camera.tolist()],
+                "range_median_m": float(np.median(finite)) if finite.size else None,
+            }
+            if out is not None:
+                outputs.write_csv(out.path("ranges.csv"), scan)
+                outputs.write_json(out.path("ranges.json"), scan, meta={"image": str(args.image)})
+        if out is not None:
+            keys = {"columns.csv": "columns", "rows.csv": "rows", "overlay.png": "overlay",
+                    "difference.png": "difference", "ranges.csv": "ranges", "ranges.json": "ranges_json"}
+            files = {keys[n]: str(out.final(n)) for n in out.written}
+            out.commit()
     if args.json:
         doc = {
             "image": str(args.image),
@@ -280,7 +229,7 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
             "width": w,
             "height": h,
             "scale": scale,
-            "config": _config_dict(config),
+            "config": options.config_summary(config),
             **summary,
             "column_rows": _floats(pos.column_rows()),
             "row_columns": _floats(pos.row_columns()),
@@ -303,10 +252,26 @@ def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backe
     return 0
 
 
+def _write_text(path: Path, header: str, lines: Iterator[str]) -> None:
+    try:
+        with open(path, "w", encoding="utf-8", newline="\n") as f:
+            f.write(header + "\n")
+            for line in lines:
+                f.write(line + "\n")
+    except OSError as e:
+        raise InputFileError(f"cannot write {path}: {e.strerror or e}") from None
+
+
 def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Backend) -> int:
+    out = _output_set(args, STREAM_OUTPUTS)
     source = imageio.open_video(args.video) if args.video is not None else imageio.open_camera(args.camera)
     background = _load_background(args)
-    out = _out_dir(args)
+    with out or contextlib.nullcontext():  # the staging folder exists from here on: its folder is writable
+        return _stream_frames(args, config, backend, source, background, out)
+
+
+def _stream_frames(args: argparse.Namespace, config: Config, backend: backends.Backend, source: imageio.VideoSource,
+                   background: np.ndarray | None, out: outputs.OutputSet | None) -> int:
     csv_lines: list[str] = []
     total = args.max_frames if source.frame_count is None else min(source.frame_count, args.max_frames or 1 << 62)
     frames = 0
@@ -349,15 +314,16 @@ def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Back
     elapsed = time.perf_counter() - t_start
     files: dict = {}
     if out is not None and last is not None:
-        (out / "columns.csv").write_text("frame,column,row_px,q10_6\n" + "\n".join(csv_lines) + "\n")
-        imageio.write_png(out / "overlay.png", _overlay(*last, config, f"{source.name}, frame {frames - 1}"))
-        files = {"columns": str(out / "columns.csv"), "overlay": str(out / "overlay.png")}
+        _write_text(out.path("columns.csv"), "frame,column,row_px,q10_6", iter(csv_lines))
+        imageio.write_png(out.path("overlay.png"), _overlay(*last, config, f"{source.name}, frame {frames - 1}"))
+        out.commit()
+        files = {"columns": str(out.final("columns.csv")), "overlay": str(out.final("overlay.png"))}
     fps = frames / elapsed if elapsed > 0 else float("nan")
     process_fps = frames / process_s if process_s > 0 else float("nan")
     if args.json:
         print(json.dumps({"type": "summary", "source": source.name, "backend": backend.name, "frames": frames,
                           "fps": fps, "process_fps": process_fps, "wall_s": elapsed,
-                          "nominal_fps": source.nominal_fps, "config": _config_dict(config),
+                          "nominal_fps": source.nominal_fps, "config": options.config_summary(config),
                           "interrupted": interrupted, "outputs": files}))
     elif not args.csv:
         print(f"{frames} frames in {elapsed:.3f} s: {fps:.1f} frames/s overall, {process_fps:.1f} frames/s "

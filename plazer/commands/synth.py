@@ -5,9 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from plazer import spec
 from plazer.errors import ConfigError
+
+from . import options
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,16 +20,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Build the laser-line pipeline (every mode built in, 640x480 max) for an ECP5 LFE5U-85F "
         "speed 6 with YoWASP yosys and nextpnr and report Fmax, LUTs, FFs, DSPs and block RAMs.",
     )
-    p.add_argument("--taps", type=int, default=spec.MAX_TAPS, help="kernel taps built in (odd, 3..15)")
+    p.add_argument("--taps", type=options.odd_taps, default=spec.MAX_TAPS, metavar="N",
+                   help=f"kernel taps built in (odd, {spec.MIN_TAPS} to {spec.MAX_TAPS}; default {spec.MAX_TAPS})")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--workdir", help="keep the build files (RTLIL, netlist, logs, report) here")
-    p.add_argument("--seed", type=int, default=1, help="nextpnr placement seed")
+    p.add_argument("--workdir", metavar="DIR", help="keep the build files (RTLIL, netlist, logs, report) here")
+    p.add_argument("--seed", type=options.integer(0, 2**31 - 1), default=1, help="nextpnr placement seed (default 1)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.taps % 2 == 0 or not spec.MIN_TAPS <= args.taps <= spec.MAX_TAPS:
-        raise ConfigError(f"--taps must be odd and in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {args.taps}")
+    if args.workdir and Path(args.workdir).exists() and not Path(args.workdir).is_dir():
+        raise ConfigError(f"--workdir {args.workdir}: exists and is not a folder")
     from tqdm import tqdm
 
     from plazer.build.synthesis import synthesize
