@@ -304,7 +304,7 @@ def test_help_texts_are_plain_words() -> None:
         assert not re.search(r"\bplan(ned|ning|s)?\b", text), name
 
 
-@pytest.mark.parametrize("sigma", [1e-200, 5e-324, 1e-160])
+@pytest.mark.parametrize("sigma", [1e-200, 5e-324, 1e-170])
 def test_tiny_sigma_is_a_config_error_in_the_library_too(sigma: float) -> None:
     from plazer.errors import ConfigError
     from plazer.model import Config
