@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import enum
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 SYNC_REQ = 0xA5
@@ -117,25 +118,23 @@ class Response:
 
 
 class ResponseParser:
-    """Incremental decoder of the device's byte stream; bytes before a SYNC_RSP are skipped and counted.
+    """Incremental decoder of the device's byte stream that resynchronises after noise.
 
     The length of a response depends on the request (READ data is only present when STATUS is OK), so the
-    caller says which command it expects; a response with a bad CRC raises ``ValueError``.
+    caller says which command it expects.  Bytes before a SYNC_RSP are skipped; a candidate frame that fails
+    its checks (CRC, a STATUS code that does not exist, a COUNT that does not fit the request) costs one byte:
+    its SYNC is dropped and the search starts again at the next SYNC_RSP, so a stray 0x5A in front of a
+    response, or a response cut short, never hides the responses behind it.  ``skipped`` counts bytes
+    discarded, ``resyncs`` candidate frames rejected.
     """
 
     def __init__(self) -> None:
         self.buf = bytearray()
         self.skipped = 0
+        self.resyncs = 0
 
     def feed(self, data: bytes) -> None:
         self.buf += data
-
-    def needed(self, cmd: int, words: int) -> int:
-        """How many more bytes must arrive before :meth:`pop` can decide (0: ready)."""
-        self._skip_to_sync()
-        if len(self.buf) < 2:
-            return max(1, 2 - len(self.buf))
-        return max(0, response_bytes(cmd, words, self.buf[1]) - len(self.buf))
 
     def _skip_to_sync(self) -> None:
         i = self.buf.find(SYNC_RSP)
@@ -144,15 +143,81 @@ class ResponseParser:
             self.skipped += drop
             del self.buf[:drop]
 
+    def drop_sync(self) -> bool:
+        """Give up on the candidate frame at the head (its SYNC was noise); False if nothing was buffered."""
+        self._skip_to_sync()
+        if not self.buf:
+            return False
+        del self.buf[:1]
+        self.skipped += 1
+        self.resyncs += 1
+        self._skip_to_sync()
+        return True
+
+    def needed(self, cmd: int, words: int) -> int:
+        """How many more bytes must arrive before :meth:`next` can decide on the head candidate (0: ready)."""
+        return self._needed(lambda _tag: (cmd, words))
+
+    def next(self, cmd: int, words: int) -> Response | None:
+        """The next well-formed response to ``cmd`` (any tag) in the buffer, or None until more bytes arrive."""
+        return self._next(lambda _tag: (cmd, words))
+
+    def needed_for(self, expected: dict[int, tuple[int, int]]) -> int:
+        """:meth:`needed` when several frames are in flight: ``expected`` maps each TAG to ``(cmd, words)``."""
+        return self._needed(expected.get)
+
+    def next_for(self, expected: dict[int, tuple[int, int]]) -> Response | None:
+        """The next well-formed response to one of the ``expected`` frames (TAG -> ``(cmd, words)``).
+
+        A NAK is accepted with any TAG (the bridge sends TAG 0 for a frame cut before its TAG); an OK response
+        with a TAG not in flight is treated as noise.
+        """
+        return self._next(expected.get)
+
+    def _length(self, lookup: Callable[[int], tuple[int, int] | None]) -> tuple[int, int, int] | None:
+        """``(bytes, cmd, words)`` of the head candidate (whose first 4 bytes are buffered), None if it cannot be
+        a response to anything expected."""
+        status, tag = self.buf[1], self.buf[2]
+        if status not in _STATUS_CODES:
+            return None
+        exp = lookup(tag)
+        if exp is None:
+            if status == Status.OK:
+                return None
+            return response_bytes(Cmd.WRITE, 1, status), Cmd.WRITE, 1  # a NAK's length does not depend on cmd
+        return response_bytes(exp[0], exp[1], status), exp[0], exp[1]
+
+    def _needed(self, lookup: Callable[[int], tuple[int, int] | None]) -> int:
+        while True:
+            self._skip_to_sync()
+            if len(self.buf) < 4:
+                return 4 - len(self.buf)
+            shape = self._length(lookup)
+            if shape is not None:
+                return max(0, shape[0] - len(self.buf))
+            self.drop_sync()
+
+    def _next(self, lookup: Callable[[int], tuple[int, int] | None]) -> Response | None:
+        while not self._needed(lookup):
+            n, cmd, words = self._length(lookup)
+            frame = bytes(self.buf[:n])
+            status, tag, count = frame[1], frame[2], frame[3]
+            want = (STATUS_WORDS if cmd == Cmd.STATUS else words) - 1 if status == Status.OK else 0
+            if crc16(frame[1:]) != 0 or count != want:
+                self.drop_sync()
+                continue
+            del self.buf[:n]
+            payload = frame[4:-3]
+            data = list(struct.unpack(f"<{len(payload) // 4}I", payload))
+            return Response(status=status, tag=tag, count=count, data=data, flags=frame[-3])
+        return None
+
     def pop(self, cmd: int, words: int) -> Response:
-        if self.needed(cmd, words):
+        """The next response, which must be complete in the buffer (``ValueError`` otherwise)."""
+        r = self.next(cmd, words)
+        if r is None:
             raise ValueError("incomplete response")
-        n = response_bytes(cmd, words, self.buf[1])
-        frame = bytes(self.buf[:n])
-        del self.buf[:n]
-        if crc16(frame[1:]) != 0:
-            raise ValueError(f"response CRC mismatch: {frame.hex()}")
-        status, tag, count = frame[1], frame[2], frame[3]
-        payload = frame[4:-3]
-        data = list(struct.unpack(f"<{len(payload) // 4}I", payload))
-        return Response(status=status, tag=tag, count=count, data=data, flags=frame[-3])
+        return r
+
+
+_STATUS_CODES = frozenset(int(s) for s in Status)

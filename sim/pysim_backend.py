@@ -15,7 +15,7 @@ import numpy as np
 from amaranth.sim import Simulator
 
 from plazer import spec
-from plazer.device import Transport
+from plazer.device import Transport, fifo_timeout
 from plazer.regmap import FIFO_DEPTH
 
 from . import busmaster as wb
@@ -85,20 +85,20 @@ class AmaranthTransport(Transport):
             self.sim.advance()
         return self._result
 
-    def read32(self, addr: int) -> int:
+    def _read32(self, addr: int) -> int:
         async def op(ctx: object, bus: object) -> int:
             data, self.last_err = await wb.read(ctx, bus, addr)
             return data
 
         return self._call(op)
 
-    def write32(self, addr: int, value: int) -> None:
+    def _write32(self, addr: int, value: int) -> None:
         async def op(ctx: object, bus: object) -> None:
             self.last_err = await wb.write(ctx, bus, addr, value)
 
         self._call(op)
 
-    def write_burst(self, addr: int, words: object) -> None:
+    def _write_burst(self, addr: int, words: object) -> None:
         vals = [int(w) for w in np.asarray(words, dtype=np.uint32)]
 
         async def op(ctx: object, bus: object) -> None:
@@ -106,7 +106,7 @@ class AmaranthTransport(Transport):
 
         self._call(op)
 
-    def read_block(self, addr: int, n: int) -> np.ndarray:
+    def _read_block(self, addr: int, n: int) -> np.ndarray:
         async def op(ctx: object, bus: object) -> list[int]:
             out = []
             for i in range(n):
@@ -117,12 +117,14 @@ class AmaranthTransport(Transport):
 
         return np.array(self._call(op), dtype=np.uint32)
 
-    def push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray) -> None:
+    def _push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray, timeout_s: float) -> None:
         vals = [int(w) for w in np.asarray(words, dtype=np.uint32)]
+        limit = int(timeout_s * CLOCK_HZ)
 
-        async def op(ctx: object, bus: object) -> None:
+        async def op(ctx: object, bus: object) -> tuple[int, int]:
             # The same loop as Transport.push_fifo, in the testbench so each word costs one clock only.
             i, n = 0, len(vals)
+            since = self.cycles
             while i < n:
                 level, _ = await wb.read(ctx, bus, level_addr)
                 self.polls += 1
@@ -131,10 +133,16 @@ class AmaranthTransport(Transport):
                     k = min(free, n - i)
                     await wb.write_burst(ctx, bus, data_addr, vals[i:i + k])
                     i += k
+                    since = self.cycles
                     if self.progress:
                         self.progress(i)
+                elif self.cycles - since > limit:
+                    return i, level
+            return i, 0
 
-        self._call(op)
+        pushed, level = self._call(op)
+        if pushed < len(vals):
+            raise fifo_timeout(level_addr, level, depth, pushed, len(vals), f"{limit} clocks ({timeout_s} s)")
 
     def wait_irq(self, timeout_s: float) -> bool:
         limit = int(timeout_s * CLOCK_HZ)

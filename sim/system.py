@@ -1,6 +1,6 @@
 """Full-system simulation: one frame through the simulated SoC, driven as firmware drives it, checked bit-exact.
 
-:func:`run_frame` opens a backend's transport, then uses the ordinary host driver (:class:`plazer.device.Device`):
+:func:`run_frame` opens a simulator's transport, then uses the ordinary host driver (:class:`plazer.device.Device`):
 check ID and version, configure, START, push the frame through the pixel port paced by the FIFO level, wait
 for the IRQ, read the results windows.  The positions are compared with :func:`plazer.model.process` on the
 same (device-padded) configuration.
@@ -20,12 +20,12 @@ from plazer.errors import ConfigError
 from plazer.model import Config, Positions, check_frame, process
 from plazer.regmap import pixel_words
 
-__all__ = ["BACKENDS", "open_transport", "run_frame", "SimRun", "backend_available"]
+__all__ = ["SIMULATORS", "open_transport", "run_frame", "SimRun", "simulator_available", "backend_available"]
 
-BACKENDS = ("verilator", "amaranth")
+SIMULATORS = ("verilator", "amaranth")
 
 
-def backend_available(name: str) -> bool:
+def simulator_available(name: str) -> bool:
     if name == "amaranth":
         return True
     if name == "verilator":
@@ -35,19 +35,22 @@ def backend_available(name: str) -> bool:
     return False
 
 
-def open_transport(backend: str, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
+backend_available = simulator_available  # the --backend spelling, for callers written against it
+
+
+def open_transport(simulator: str, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
                    max_height: int = spec.MAX_HEIGHT, vcd: str | None = None,
                    progress: Callable[[int], None] | None = None) -> Transport:
-    if backend == "amaranth":
+    if simulator == "amaranth":
         from .pysim_backend import AmaranthTransport
 
         return AmaranthTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd, progress=progress)
-    if backend == "verilator":
+    if simulator == "verilator":
         from .verilator_backend import VerilatorTransport
 
         return VerilatorTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd,
                                   progress=progress is not None)
-    raise ConfigError(f"unknown simulation backend {backend!r}; choose from {', '.join(BACKENDS)}")
+    raise ConfigError(f"unknown simulator {simulator!r}; choose from {', '.join(SIMULATORS)}")
 
 
 @dataclass
@@ -61,9 +64,10 @@ class SimRun:
         return self.positions == self.expected
 
 
-def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str = "verilator",
+def run_frame(frame: np.ndarray, config: Config | None = None, *, simulator: str = "verilator",
               taps: int = spec.MAX_TAPS, vcd: str | None = None,
-              progress: Callable[[int], None] | None = None, transport: Transport | None = None) -> SimRun:
+              progress: Callable[[int], None] | None = None, transport: Transport | None = None,
+              backend: str | None = None) -> SimRun:
     """One frame through the simulated SoC; ``stats`` holds the JSON facts of ``plazer sim``.
 
     ``cycles`` is the SoC's CYCLES register (START to DONE: the pixel path plus the pipeline's latency) and
@@ -71,11 +75,12 @@ def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str =
     whole firmware sequence (configuration, push, wait, result read-out), so ``bus_cycles - cycles`` is the bus
     overhead around the frame.
     """
+    simulator = backend or simulator  # ``backend=``: the --backend spelling of ``simulator=``
     frame = check_frame(frame)
     h, w = frame.shape[:2]
     own = transport is None
     t_build = time.perf_counter()
-    t = transport or open_transport(backend, taps=taps, vcd=vcd, progress=progress)
+    t = transport or open_transport(simulator, taps=taps, vcd=vcd, progress=progress)
     build_s = time.perf_counter() - t_build
     try:
         dev = Device.open(t)
@@ -93,7 +98,8 @@ def run_frame(frame: np.ndarray, config: Config | None = None, *, backend: str =
     run = SimRun(pos, expected)
     pixels = w * h
     run.stats = {
-        "backend": t.name,
+        "device": t.name,
+        "backend": t.name,  # the same, under the name of the --backend alias
         "bit_exact": run.bit_exact,
         "width": w,
         "height": h,

@@ -27,8 +27,8 @@ def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 @pytest.mark.parametrize(
     "argv, needle",
     [
-        (["--backend", "no-such-backend"], "unknown backend"),
-        (["--device", "no-such-backend"], "unknown backend"),
+        (["--backend", "no-such-backend"], "unknown device"),
+        (["--device", "no-such-backend"], "unknown device"),
         (["--taps", "8"], "taps"),
         (["--taps", "17"], "taps"),
         (["--sigma", "0"], "sigma"),

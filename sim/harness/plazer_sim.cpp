@@ -11,8 +11,15 @@
 #include "verilated_vcd_c.h"
 #endif
 
+// The register window and the value an unmapped read returns come from plazer.regmap (compiler -D flags).
+#ifndef PLAZER_SIM_WINDOW_BYTES
+#error "build through plazer.sim.verilator_backend: it passes PLAZER_SIM_WINDOW_BYTES and PLAZER_SIM_UNMAPPED"
+#endif
+
 namespace {
 constexpr int kMaxWait = 64;  // clocks one access may take before the harness calls it a hang
+constexpr uint32_t kWindow = PLAZER_SIM_WINDOW_BYTES;
+constexpr uint32_t kUnmapped = PLAZER_SIM_UNMAPPED;
 }
 
 struct plazer_sim {
@@ -73,6 +80,14 @@ static inline void bus_request(plazer_sim *s, uint32_t addr, int we, uint32_t da
     s->top->wb_dat_w = data;
 }
 
+// An address beyond the SoC's window is answered with err and the unmapped value without a bus cycle, as the
+// bridges' adapter does: the SoC decodes only the window's address bits and would alias it onto a register.
+static inline bool outside(plazer_sim *s, uint32_t addr) {
+    if (addr < kWindow) return false;
+    s->last_err = 1;
+    return true;
+}
+
 // Clock until the current request terminates; returns the read data sampled with the termination.
 static inline uint32_t bus_finish(plazer_sim *s) {
     for (int i = 0; i < kMaxWait; i++) {
@@ -127,6 +142,7 @@ void plazer_sim_close(plazer_sim *s) {
 
 uint32_t plazer_sim_read32(void *sim, uint32_t addr) {
     auto *s = static_cast<plazer_sim *>(sim);
+    if (outside(s, addr)) return kUnmapped;
     bus_request(s, addr, 0, 0);
     const uint32_t v = bus_finish(s);
     bus_idle(s);
@@ -135,6 +151,7 @@ uint32_t plazer_sim_read32(void *sim, uint32_t addr) {
 
 void plazer_sim_write32(void *sim, uint32_t addr, uint32_t value) {
     auto *s = static_cast<plazer_sim *>(sim);
+    if (outside(s, addr)) return;
     bus_request(s, addr, 1, value);
     bus_finish(s);
     bus_idle(s);
@@ -143,6 +160,7 @@ void plazer_sim_write32(void *sim, uint32_t addr, uint32_t value) {
 int plazer_sim_last_err(const plazer_sim *s) { return s->last_err; }
 
 void plazer_sim_write_burst(plazer_sim *s, uint32_t addr, const uint32_t *words, size_t n) {
+    if (outside(s, addr)) return;
     for (size_t i = 0; i < n; i++) {
         bus_request(s, addr, 1, words[i]);
         bus_finish(s);
@@ -152,26 +170,37 @@ void plazer_sim_write_burst(plazer_sim *s, uint32_t addr, const uint32_t *words,
 
 void plazer_sim_read_block(plazer_sim *s, uint32_t addr, uint32_t *out, size_t n) {
     for (size_t i = 0; i < n; i++) {
-        bus_request(s, addr + 4u * static_cast<uint32_t>(i), 0, 0);
+        const uint32_t a = addr + 4u * static_cast<uint32_t>(i);
+        if (outside(s, a)) {
+            out[i] = kUnmapped;
+            continue;
+        }
+        bus_request(s, a, 0, 0);
         out[i] = bus_finish(s);
     }
     bus_idle(s);
 }
 
-uint64_t plazer_sim_push_fifo(plazer_sim *s, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
-                              const uint32_t *words, size_t n) {
-    uint64_t polls = 0;
+size_t plazer_sim_push_fifo(plazer_sim *s, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
+                            const uint32_t *words, size_t n, uint64_t max_wait_cycles, uint64_t *polls,
+                            uint32_t *last_level) {
     size_t i = 0;
+    uint64_t since = s->cycles;  // clock of the last progress
     while (i < n) {
         const uint32_t level = plazer_sim_read32(s, level_addr);
-        polls++;
-        if (level >= depth) continue;
+        if (polls) (*polls)++;
+        if (last_level) *last_level = level;
+        if (level >= depth) {
+            if (s->cycles - since > max_wait_cycles) break;
+            continue;
+        }
         size_t k = depth - level;
         if (k > n - i) k = n - i;
         plazer_sim_write_burst(s, data_addr, words + i, k);
         i += k;
+        since = s->cycles;
     }
-    return polls;
+    return i;
 }
 
 int plazer_sim_irq(plazer_sim *s) {

@@ -27,7 +27,10 @@ typedef struct plazer_sim plazer_sim;
 plazer_sim *plazer_sim_open(const char *vcd_path);
 void plazer_sim_close(plazer_sim *sim);
 
-/* One 32-bit access (sel = 0xF). */
+/*
+ * One 32-bit access (sel = 0xF). An address at or beyond the SoC's register window (PLAZER_ADDR_BYTES) ends
+ * with err and reads PLAZER_UNMAPPED_VALUE without a bus cycle: it never aliases onto a register.
+ */
 uint32_t plazer_sim_read32(void *sim, uint32_t addr);
 void plazer_sim_write32(void *sim, uint32_t addr, uint32_t value);
 /* Termination of the last access: 0 ack, 1 err (unmapped address), -1 no answer within 64 clocks (a hang). */
@@ -39,10 +42,12 @@ void plazer_sim_write_burst(plazer_sim *sim, uint32_t addr, const uint32_t *word
 void plazer_sim_read_block(plazer_sim *sim, uint32_t addr, uint32_t *out, size_t n);
 /*
  * The firmware's paced FIFO push: repeat { free = depth - read32(level_addr); write_burst(min(free, left)) }.
- * Returns the number of level reads made.
+ * Gives up when max_wait_cycles pass without progress. Returns the words pushed (n unless it gave up); adds
+ * the level reads made to *polls and leaves the last level read in *last_level (either may be NULL).
  */
-uint64_t plazer_sim_push_fifo(plazer_sim *sim, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
-			      const uint32_t *words, size_t n);
+size_t plazer_sim_push_fifo(plazer_sim *sim, uint32_t data_addr, uint32_t level_addr, uint32_t depth,
+			    const uint32_t *words, size_t n, uint64_t max_wait_cycles, uint64_t *polls,
+			    uint32_t *last_level);
 
 /* Run idle clocks until the IRQ line is high or max_cycles passed: 1 if it fired, 0 on timeout. */
 int plazer_sim_wait_irq(plazer_sim *sim, uint64_t max_cycles);

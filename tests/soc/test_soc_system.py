@@ -327,15 +327,15 @@ def test_access_right_after_soft_reset_is_held_off_not_lost(dev: Device) -> None
 
 
 class _PlainTransport(Transport):
-    """Only read32/write32: every optional method falls back to the base class (what a new link starts with)."""
+    """Only _read32/_write32: every other method falls back to the base class (what a new link starts with)."""
 
     def __init__(self, inner: AmaranthTransport) -> None:
         self.inner = inner
 
-    def read32(self, a: int) -> int:
+    def _read32(self, a: int) -> int:
         return self.inner.read32(a)
 
-    def write32(self, a: int, v: int) -> None:
+    def _write32(self, a: int, v: int) -> None:
         self.inner.write32(a, v)
 
 

@@ -1,0 +1,149 @@
+"""``kmod:/dev/plazer``: the kernel module's misc device, through its versioned ioctl ABI.
+
+The module owns the register window (it serialises frames between processes and waits on the interrupt), so
+this link is not a raw bus: frames go through ``PLAZER_IOC_CONFIGURE`` + ``PLAZER_IOC_PROCESS`` and the
+registers user space may see are the ones ``PLAZER_IOC_STATUS`` reports (ID, VERSION, CAPS, FIFO_DEPTH,
+STATUS, ERRORS, FRAME_COUNT, CYCLES, STALL_CYCLES, FIFO_LEVEL).  Writes are the two the ABI has: ERRORS
+(``PLAZER_IOC_CLEAR_ERRORS`` with the written mask) and CTRL.SOFT_RESET (``PLAZER_IOC_RESET``).  Any other
+register is reached with ``uio:`` or ``mem:`` instead.
+
+The structures and numbers come from :mod:`plazer.transports.kmod_abi`, generated from
+``firmware/include/uapi/plazer.h``.  ``ioctl`` and the opener are parameters so the tests can put a fake
+module (:class:`plazer.sim.kmod.FakePlazerModule`) behind the same code.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import errno
+import os
+from collections.abc import Callable
+
+import numpy as np
+
+from ..device import DeviceError, Transport, register_name
+from ..devices import FrameResult
+from ..model import Config, Positions, check_frame, process
+from ..regmap import REGMAP
+from . import kmod_abi as abi
+
+__all__ = ["KmodTransport", "config_struct", "READABLE"]
+
+_CAPS = REGMAP["CAPS"]
+_STATUS_FIELD = {"ID": "id", "VERSION": "version", "FIFO_DEPTH": "fifo_depth", "STATUS": "status",
+                 "ERRORS": "errors", "FRAME_COUNT": "frame_count", "CYCLES": "cycles",
+                 "STALL_CYCLES": "stall_cycles", "FIFO_LEVEL": "fifo_level"}
+#: Registers the ABI reports (by address).
+READABLE = frozenset(REGMAP.addr(n) for n in (*_STATUS_FIELD, "CAPS"))
+_SOFT_RESET = REGMAP["CTRL"].field("SOFT_RESET").mask
+_WHY = {errno.EINVAL: "bad value or not configured", errno.ERANGE: "exceeds what the device supports",
+        errno.ETIMEDOUT: "the frame did not finish in time", errno.EIO: "the device flagged an error",
+        errno.EAGAIN: "another user is processing a frame", errno.EFAULT: "bad buffer",
+        errno.ENOTTY: "not a PLazeR device (unknown ioctl)"}
+
+
+def config_struct(cfg: Config, width: int, height: int) -> abi.plazer_ioc_config:
+    """``struct plazer_ioc_config`` of a frame size and a pipeline configuration."""
+    c = abi.plazer_ioc_config()
+    c.width, c.height = width, height
+    c.threshold, c.taps, c.shift = cfg.threshold, cfg.taps, cfg.shift
+    c.weight_mode, c.segment_mode = int(cfg.weight_mode), int(cfg.segment_mode)
+    c.min_weight = cfg.min_weight
+    for i, w in enumerate(cfg.channel_weights):
+        c.channel_weights[i] = w
+    if cfg.taps > abi.PLAZER_IOC_MAX_TAPS:
+        raise DeviceError(f"a {cfg.taps}-tap kernel exceeds the ABI's {abi.PLAZER_IOC_MAX_TAPS} taps")
+    for i, k in enumerate(cfg.kernel):
+        c.coef[i] = k
+    return c
+
+
+class KmodTransport(Transport):
+    """``/dev/plazer`` (or ``path``); ``ioctl(fd, request, buffer)`` defaults to :func:`fcntl.ioctl`."""
+
+    name = "kmod"
+
+    def __init__(self, path: str = "/dev/plazer", *, ioctl: Callable | None = None,
+                 opener: Callable[[str, int], int] = os.open, closer: Callable[[int], None] = os.close) -> None:
+        if ioctl is None:
+            import fcntl
+
+            ioctl = fcntl.ioctl
+        self.path = path
+        self._ioctl = ioctl
+        self._closer = closer
+        try:
+            self._fd: int | None = opener(path, os.O_RDWR)
+        except OSError as e:
+            raise DeviceError(f"cannot open {path}: {e.strerror} (is the plazer module loaded?)") from e
+
+    # ---- the ABI --------------------------------------------------------------------------------------------------
+    def _call(self, name: str, arg: object) -> None:
+        try:
+            self._ioctl(self._fd, abi.IOCTLS[name], arg)
+        except OSError as e:
+            code = errno.errorcode.get(e.errno, str(e.errno))
+            why = _WHY.get(e.errno, e.strerror or "")
+            extra = ""
+            if e.errno in (errno.ETIMEDOUT, errno.EIO) and name != "PLAZER_IOC_STATUS":
+                st = self.status()
+                extra = f"; STATUS reads {st.status:#010x}, ERRORS {st.errors:#010x}"
+            raise DeviceError(f"{self.path}: {name} failed with {code} ({why}){extra}") from e
+
+    def status(self) -> abi.plazer_ioc_status:
+        st = abi.plazer_ioc_status()
+        self._call("PLAZER_IOC_STATUS", st)
+        return st
+
+    def run(self, frame: np.ndarray, config: Config, *, name: str = "kmod", timeout_ms: int = 0) -> FrameResult:
+        """One frame through ``PLAZER_IOC_CONFIGURE`` and ``PLAZER_IOC_PROCESS``; compared with the model on the
+        configuration the device runs (padded to its taps)."""
+        frame = np.ascontiguousarray(check_frame(frame))
+        h, w = frame.shape[:2]
+        info = self.status()
+        cfg = config if config.taps >= info.taps else config.padded(info.taps)
+        self._call("PLAZER_IOC_CONFIGURE", config_struct(cfg, w, h))
+        cols = np.zeros(w, dtype=np.uint16)
+        rows = np.zeros(h, dtype=np.uint16)
+        fr = abi.plazer_ioc_frame()
+        fr.pixels, fr.pixels_len = frame.ctypes.data, frame.nbytes
+        fr.columns, fr.columns_len = cols.ctypes.data, w
+        fr.rows, fr.rows_len = rows.ctypes.data, h
+        fr.timeout_ms = timeout_ms
+        self._call("PLAZER_IOC_PROCESS", fr)
+        pos = Positions(columns=cols, rows=rows)
+        st = self.status()
+        return FrameResult(positions=pos, stats={
+            "device": name, "bit_exact": bool(pos == process(frame, cfg)), "width": w, "height": h,
+            "pixels": w * h, "cycles": fr.cycles, "stall_cycles": st.stall_cycles, "frame_count": fr.frame_count,
+        })
+
+    # ---- registers, as far as the ABI shows them -----------------------------------------------------------------
+    def can_read(self, addr: int) -> bool:
+        return addr in READABLE
+
+    def _read32(self, addr: int) -> int:
+        if addr not in READABLE:
+            raise DeviceError(f"{register_name(addr)} is not reachable through {self.path}: the module reports "
+                              "only the PLAZER_IOC_STATUS registers; use uio: or mem: for the others")
+        st = self.status()
+        name = register_name(addr)
+        if name == "CAPS":
+            vals = {"MAX_WIDTH": st.max_width, "MAX_HEIGHT": st.max_height, "TAPS": st.taps}
+            return sum(v << _CAPS.field(k).lsb for k, v in vals.items())
+        return int(getattr(st, _STATUS_FIELD[name]))
+
+    def _write32(self, addr: int, value: int) -> None:
+        name = register_name(addr)
+        if name == "ERRORS":
+            self._call("PLAZER_IOC_CLEAR_ERRORS", ctypes.c_uint32(value))
+        elif name == "CTRL" and value == _SOFT_RESET:
+            self._call("PLAZER_IOC_RESET", 0)
+        else:
+            raise DeviceError(f"writing {name} is not possible through {self.path}: the module takes only ERRORS "
+                              "(clear) and CTRL.SOFT_RESET; use uio: or mem: for raw writes")
+
+    def close(self) -> None:
+        if self._fd is not None:
+            self._closer(self._fd)
+            self._fd = None

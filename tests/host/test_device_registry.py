@@ -1,0 +1,66 @@
+"""One registry resolves every --device string; the --backend spelling is the same registry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plazer import backends, devices, model
+from plazer.errors import ConfigError
+
+
+@pytest.mark.parametrize("text,name,arg", [
+    ("model", "model", None), ("amaranth", "amaranth", None), ("verilator", "verilator", None),
+    ("pipeline", "pipeline", None),
+    ("serial:/dev/ttyUSB0", "serial", "/dev/ttyUSB0"), ("serial:/dev/ttyUSB0@115200", "serial", "/dev/ttyUSB0@115200"),
+    ("uio:/dev/uio3", "uio", "/dev/uio3"), ("mem:0xFF200000", "mem", "0xFF200000"), ("mem", "mem", "0xff200000"),
+    ("kmod:/dev/plazer", "kmod", "/dev/plazer"), ("kmod", "kmod", "/dev/plazer"),
+])
+def test_every_documented_string_resolves(text: str, name: str, arg: str | None) -> None:
+    if name == "verilator" and "verilator" not in devices.available():
+        pytest.skip("the verilator device is not installed here")
+    ref = devices.get(text)
+    assert (ref.name, ref.arg, ref.text) == (name, arg, text)
+    assert ref.has_registers == (name not in ("model", "pipeline"))
+
+
+@pytest.mark.parametrize("text,msg", [
+    ("bogus", "unknown device 'bogus'; choose from"), ("model:x", "takes no argument"),
+    ("serial", r"needs an argument: serial:PORT\[@BAUD\]"), ("uio", "needs an argument"),
+])
+def test_bad_strings_are_config_errors(text: str, msg: str) -> None:
+    with pytest.raises(ConfigError, match=msg):
+        devices.get(text)
+
+
+@pytest.mark.parametrize("text,msg", [("serial:/dev/ttyUSB0@fast", "baud rate must be an integer"),
+                                      ("mem:somewhere", "physical address"),
+                                      ("serial:@9600", "expected serial:PORT")])
+def test_bad_arguments_fail_when_opened(text: str, msg: str) -> None:
+    with pytest.raises(ConfigError, match=msg):
+        devices.get(text).open()
+
+
+def test_model_has_no_registers() -> None:
+    with pytest.raises(ConfigError, match="has no registers"):
+        devices.get("model").open()
+
+
+def test_usages_list_every_form() -> None:
+    assert {"model", "amaranth", "serial:PORT[@BAUD]", "uio:/dev/uioN", "mem:0xADDR", "kmod:/dev/plazer"} <= set(
+        devices.usages())
+
+
+def test_backend_alias_runs_a_frame() -> None:
+    frame = np.zeros((4, 6, 3), dtype=np.uint8)
+    frame[2, :, 0] = 250
+    cfg = model.Config.from_sigma(1.0, 3)
+    r = backends.get("model").run(frame, cfg)
+    assert r.positions == model.process(frame, cfg) and r.stats["bit_exact"]
+    assert isinstance(backends.get("model"), backends.Backend)
+
+
+def test_default_is_the_best_available() -> None:
+    best = devices.get()
+    assert best.name == devices.available()[0]
+    assert devices.get(registers=True).has_registers

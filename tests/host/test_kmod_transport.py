@@ -1,0 +1,116 @@
+"""kmod:/dev/plazer: the ioctl ABI generated from the uapi header, and the transport against a fake module.
+
+The emulated ARM Linux that loads the real module (tests/test_firmware_kernel.py) has no Python, so the
+Python side runs here against :class:`plazer.sim.kmod.FakePlazerModule`, which answers the ioctls as
+plazer_drv.c does with the host driver on a simulated SoC behind it.  What keeps the two sides honest is the
+ABI itself: the structures and numbers are generated from the header, and a C program compiled against the
+header prints the sizes, offsets and numbers that the ctypes structures must have.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from plazer.sim.kmod import FakePlazerModule
+from plazer.sim.pysim_backend import AmaranthTransport
+
+from plazer import devices, model
+from plazer.device import DeviceError, addr
+from plazer.regmap import ID_MAGIC
+from plazer.transports import kmod_abi as abi
+from plazer.transports import uapi
+from plazer.transports.kmod import KmodTransport
+
+W, H, TAPS = 12, 8, 3
+
+
+def test_generated_abi_is_current() -> None:
+    assert uapi.main(["--check"]) == 0
+
+
+@pytest.mark.skipif(not shutil.which("gcc"), reason="needs gcc and the Linux uapi headers")
+def test_abi_matches_the_c_compiler(tmp_path: Path) -> None:
+    lines = ['#include <stdio.h>', '#include <stddef.h>', '#include "plazer.h"', "int main(void) {"]
+    expect = []
+    for name, struct in abi.STRUCTS.items():
+        lines.append(f'printf("%zu\\n", sizeof(struct {name}));')
+        expect.append(ctypes.sizeof(struct))
+        for fname, _ in struct._fields_:
+            lines.append(f'printf("%zu\\n", offsetof(struct {name}, {fname}));')
+            expect.append(getattr(struct, fname).offset)
+    for name, number in abi.IOCTLS.items():
+        lines.append(f'printf("%lu\\n", (unsigned long){name});')
+        expect.append(number)
+    lines += ["return 0;", "}"]
+    src = tmp_path / "abi.c"
+    src.write_text("\n".join(lines))
+    exe = tmp_path / "abi"
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{uapi.HEADER.parent}", str(src), "-o", str(exe)],
+                   check=True)
+    got = [int(x) for x in subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()]
+    assert got == expect
+
+
+@pytest.fixture(scope="module")
+def module() -> FakePlazerModule:
+    return FakePlazerModule(AmaranthTransport(taps=TAPS, max_width=W, max_height=H, fifo_depth=16))
+
+
+def kmod(module: FakePlazerModule, path: str = "/dev/plazer") -> KmodTransport:
+    return KmodTransport(path, ioctl=module.ioctl, opener=module.open, closer=module.close)
+
+
+def frame(seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    f = rng.integers(0, 50, size=(H, W, 3), dtype=np.uint8)
+    f[3, :, 0] = 240
+    f[:, 5, 0] = 220
+    return f
+
+
+def test_frame_through_the_ioctls_is_bit_exact(module: FakePlazerModule) -> None:
+    with kmod(module) as t:
+        cfg = model.Config.from_sigma(0.8, 3, threshold=40, min_weight=1)
+        r = t.run(frame(1), cfg)
+        assert r.stats["bit_exact"] and r.positions == model.process(frame(1), cfg)
+        assert r.stats["frame_count"] >= 1 and r.stats["cycles"] >= W * H
+    assert module.calls[-3:] == ["PLAZER_IOC_CONFIGURE", "PLAZER_IOC_PROCESS", "PLAZER_IOC_STATUS"]
+
+
+def test_registers_the_abi_shows(module: FakePlazerModule) -> None:
+    with kmod(module) as t:
+        assert t.read32(addr("ID")) == ID_MAGIC
+        caps = t.read32(addr("CAPS"))
+        assert caps & 0xFFF == W and (caps >> 12) & 0xFFF == H
+        assert t.can_read(addr("STATUS")) and not t.can_read(addr("THRESHOLD"))
+        with pytest.raises(DeviceError, match="THRESHOLD is not reachable through /dev/plazer"):
+            t.read32(addr("THRESHOLD"))
+        with pytest.raises(DeviceError, match="writing THRESHOLD is not possible"):
+            t.write32(addr("THRESHOLD"), 1)
+        t.write32(addr("ERRORS"), 0xFFFFFFFF)  # PLAZER_IOC_CLEAR_ERRORS
+        assert module.calls[-1] == "PLAZER_IOC_CLEAR_ERRORS"
+        with pytest.raises(DeviceError, match="bus error at 0x00002028"):
+            t.read32(0x2028)
+
+
+def test_errno_becomes_a_device_error(module: FakePlazerModule) -> None:
+    with kmod(module) as t:
+        with pytest.raises(DeviceError, match=r"PLAZER_IOC_PROCESS failed with EINVAL"):
+            fr = abi.plazer_ioc_frame()  # not configured on this file
+            t._call("PLAZER_IOC_PROCESS", fr)
+        too_big = np.zeros((H, W + 1, 3), dtype=np.uint8)
+        with pytest.raises(DeviceError, match="ERANGE"):
+            t.run(too_big, model.Config.from_sigma(0.8, 3))
+    with pytest.raises(DeviceError, match="cannot open /dev/nothing"):
+        kmod(module, "/dev/nothing")
+
+
+def test_registry_resolves_kmod() -> None:
+    ref = devices.get("kmod")
+    assert ref.arg == "/dev/plazer" and ref.has_registers
+    assert devices.get("kmod:/dev/plazer1").arg == "/dev/plazer1"
