@@ -15,7 +15,7 @@ import errno
 
 import numpy as np
 
-from plazer.device import Device, DeviceError, Transport, addr
+from plazer.device import Device, DeviceError, Transport
 from plazer.errors import PlazerError
 from plazer.model import Config
 from plazer.transports import kmod_abi as abi
@@ -127,19 +127,17 @@ class FakePlazerModule:
         return 0
 
     def _status(self, f: dict, us: abi.plazer_ioc_status) -> int:
-        info, st = self.dev.info, self.dev.status()
-        t = self.dev.t
-        us.id = t.read32(0)
-        us.version = t.read32(4)
-        us.max_width, us.max_height, us.taps, us.fifo_depth = info.max_width, info.max_height, info.taps, \
-            info.fifo_depth
-        us.status, us.errors = t.read32(addr("STATUS")), t.read32(addr("ERRORS"))
-        us.frame_count, us.cycles, us.stall_cycles, us.fifo_level = st.frame_count, st.cycles, st.stall_cycles, \
-            st.fifo_level
+        info, regs = self.dev.info, self.dev.regs
+        us.id, us.version = regs.id.read_raw(), regs.version.read_raw()
+        us.max_width, us.max_height, us.taps = info.max_width, info.max_height, info.taps
+        us.fifo_depth = info.fifo_depth
+        us.status, us.errors = regs.status.read_raw(), regs.errors.read_raw()
+        us.frame_count, us.cycles = regs.frame_count.read_raw(), regs.cycles.read_raw()
+        us.stall_cycles, us.fifo_level = regs.stall_cycles.read_raw(), regs.fifo_level.read_raw()
         return 0
 
     def _clear_errors(self, f: dict, mask: ctypes.c_uint32) -> int:
-        self.dev.t.write32(addr("ERRORS"), mask.value)
+        self.dev.regs.errors.write_raw(mask.value)
         return 0
 
     def _reset(self, f: dict, arg: object) -> int:

@@ -9,11 +9,13 @@ from plazer.sim.pysim_backend import AmaranthTransport
 from plazer.sim.system import simulator_available
 
 from plazer import protocol as P
-from plazer.device import BusError, DeviceError, addr
+from plazer.device import BusError, DeviceError
 from plazer.regmap import REGMAP, UNMAPPED_VALUE
 
 SOFT_RESET = REGMAP["CTRL"].field("SOFT_RESET").mask
 ALIASES = [(0x2028, 7), (0x10010, SOFT_RESET), (0xFFFFFFFC, 1)]
+
+addr = REGMAP.addr
 
 
 def check_no_alias(t: object) -> None:

@@ -20,13 +20,15 @@ from plazer.sim.kmod import FakePlazerModule
 from plazer.sim.pysim_backend import AmaranthTransport
 
 from plazer import devices, model
-from plazer.device import DeviceError, addr
-from plazer.regmap import ID_MAGIC
+from plazer.device import DeviceError
+from plazer.regmap import ID_MAGIC, REGMAP
 from plazer.transports import kmod_abi as abi
 from plazer.transports import uapi
 from plazer.transports.kmod import KmodTransport
 
 W, H, TAPS = 12, 8, 3
+
+addr = REGMAP.addr
 
 
 def test_generated_abi_is_current() -> None:

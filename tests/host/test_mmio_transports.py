@@ -17,9 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plazer.device import BusError, Device, DeviceError, addr
+from plazer.device import BusError, Device, DeviceError
 from plazer.regmap import ADDR_BYTES, FIFO_DEPTH, ID_MAGIC, REGMAP
 from plazer.transports.mmio import MemTransport, UioTransport, wait_uio_irq
+
+addr = REGMAP.addr
 
 
 def window_file(tmp_path: Path, size: int = ADDR_BYTES, name: str = "uio0") -> Path:
