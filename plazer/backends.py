@@ -6,9 +6,10 @@
 
 from __future__ import annotations
 
-from .devices import DeviceRef, FrameResult, available, get, names, usages
+from .devices import _REGISTRY, DeviceKind, FrameResult, available, get, names, register, usages  # noqa: F401
 
-__all__ = ["Backend", "BackendResult", "get", "available", "names", "usages"]
+__all__ = ["Backend", "BackendResult", "get", "available", "names", "usages", "register"]
 
-Backend = DeviceRef
+Backend = DeviceKind  # (name, description, run, available, priority), as before
 BackendResult = FrameResult
+# ``_REGISTRY`` is the same dict as plazer.devices': swapping an entry here swaps it in the one registry.

@@ -54,12 +54,12 @@ class DeviceKind:
 
     name: str
     description: str
-    usage: str = ""  # e.g. "serial:PORT[@BAUD]"; empty: the name alone
     run: Runner | None = None  # None: frames go through the transport with the ordinary driver
-    open: Opener | None = None  # None: no registers (the model, the bare pipeline)
     available: Callable[[], bool] = lambda: True
-    missing: str = "not available on this machine"  # what to install when ``available()`` is False
     priority: int | None = None  # the highest available one is the default; None: never chosen by default
+    usage: str = ""  # e.g. "serial:PORT[@BAUD]"; empty: the name alone
+    open: Opener | None = None  # None: no registers (the model, the bare pipeline)
+    missing: str = "not available on this machine"  # what to install when ``available()`` is False
     default_arg: str | None = None  # used when the string has no ":ARG"
 
     @property

@@ -11,7 +11,7 @@
 
 ADDR_OR_NAME is a register name (ID, CTRL, ...), a field as REGISTER.FIELD (a field write reads, changes the
 field and writes back), or a byte address (0x28).  An address outside the register window, or one the bus
-answers with a bus error, ends the command with exit code 1 and ``bus error at 0x...``.
+answers with a bus error, ends the command with exit code 1 and "bus error at 0x...".
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ EXIT_BUS_ERROR = 1
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("regs", help="read, write, dump and watch the SoC's registers by name",
-                              description=__doc__.split("\n\n")[0], epilog=__doc__.split("\n\n", 2)[2],
+                              description="The bring-up tool: a devmem that knows the register names.",
+                              epilog="examples:\n" + __doc__.split("::\n\n")[1],
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--device", "--backend", dest="device", default=None, metavar="NAME",
                    help="a device with registers: amaranth, verilator, serial:PORT[@BAUD], uio:/dev/uioN, "

@@ -57,7 +57,7 @@ def test_backend_alias_runs_a_frame() -> None:
     cfg = model.Config.from_sigma(1.0, 3)
     r = backends.get("model").run(frame, cfg)
     assert r.positions == model.process(frame, cfg) and r.stats["bit_exact"]
-    assert isinstance(backends.get("model"), backends.Backend)
+    assert backends.get("model").kind is devices.get("model").kind
 
 
 def test_default_is_the_best_available() -> None:
