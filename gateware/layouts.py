@@ -8,6 +8,7 @@ maximum frame size) are classes taking those parameters, so two pipelines built 
 from __future__ import annotations
 
 from amaranth.lib import data
+from amaranth.lib import enum as hdl_enum
 
 from plazer import spec
 
@@ -73,14 +74,14 @@ class ConfigLayout(data.StructLayout):
                 "weights": ChannelWeightsLayout,
                 "coef": data.ArrayLayout(spec.COEF_BITS, taps // 2 + 1),
                 "shift": spec.SHIFT_BITS,
-                "weight_mode": 1,  # spec.WeightMode
-                "segment_mode": 1,  # spec.SegmentMode
+                "weight_mode": spec.WeightMode,
+                "segment_mode": spec.SegmentMode,
             }
         )
 
 
-class Axis:
-    """Values of :data:`ResultLayout`'s ``axis`` field."""
+class Axis(hdl_enum.IntEnum, shape=1):
+    """Values of :data:`ResultLayout`'s ``axis`` field (an enum shape, so waveforms show COLUMN/ROW)."""
 
     COLUMN = 0  # pos is the laser row in column ``index``
     ROW = 1  # pos is the laser column in row ``index``
@@ -92,7 +93,7 @@ class Axis:
 ResultLayout = data.StructLayout(
     {
         "pos": spec.POS_BITS,
-        "axis": 1,
+        "axis": Axis,
         "index": INDEX_BITS,
         "last": 1,
     }
