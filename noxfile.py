@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import nox
 
-nox.options.sessions = ["lint", "tests", "firmware"]  # firmware: issue 5 wants it in the README test command
+nox.options.sessions = ["lint", "tests", "firmware"]  # firmware too: the README's test command covers the C side
 nox.options.reuse_existing_virtualenvs = True
 
 PY = {"venv_backend": "none"}
@@ -29,8 +29,8 @@ def tests(session: nox.Session) -> None:
 
 @nox.session(**PY)
 def demo(session: nox.Session) -> None:
-    """The README's main job: the demo scene through the default backend to ranges and pictures; ``--check``
-    fails the session unless the issue's accuracy targets (median/p95 range error, returned fraction) hold."""
+    """The README's main job: the demo scene through the default device to ranges and pictures; ``--check``
+    fails the session unless the demo's accuracy targets (median/p95 range error, returned fraction) hold."""
     session.run("plazer", "demo", "--out", "out/demo", "--check", *session.posargs)
 
 
@@ -40,7 +40,7 @@ def bench(session: nox.Session) -> None:
     session.run("python", "-m", "plazer.benchmarks", "--write", "docs/benchmarks.md", *session.posargs)
 
 
-# ---- SoC and full-system simulation (issue 4) ----------------------------------------------------------------
+# ---- SoC and full-system simulation ---------------------------------------------------------------------------
 @nox.session(**PY)
 def codegen(session: nox.Session) -> None:
     """Fails when firmware/include/plazer_regs.h, plazer_regs.json or docs/registers.md is stale against
@@ -52,7 +52,7 @@ def _sim_check(session: nox.Session, backend: str, max_cpp: float) -> None:
     import json
     import subprocess
 
-    out = subprocess.run(["plazer", "sim", "--scene", "demo", "--backend", backend, "--json", *session.posargs],
+    out = subprocess.run(["plazer", "sim", "--scene", "demo", "--device", backend, "--json", *session.posargs],
                          capture_output=True, text=True)
     session.log(out.stderr.strip()[-2000:])
     print(out.stdout, end="")

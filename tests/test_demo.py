@@ -1,4 +1,4 @@
-"""``plazer demo``: the issue's accuracy targets on the fixed demo scene, its outputs, and bad input.
+"""``plazer demo``: the accuracy targets on the fixed demo scene, its outputs, and bad input.
 
 The full 640x480 runs are marked slow (a few seconds each); the nox session ``demo`` runs the same check
 through the CLI (``plazer demo --check``).
@@ -63,7 +63,7 @@ def test_demo_meets_the_accuracy_targets(tmp_path: Path, capsys: pytest.CaptureF
     for key in ("backend", "columns", "columns_with_return", "range_rel_err_median", "range_rel_err_p95", "wall_s"):
         assert key in s
     assert s["backend"] == "model" and s["columns"] == 640 and s["bit_exact"] is True
-    # The issue's targets, over the columns with a true surface (only the 3-column border bands excluded).
+    # The demo's targets, over the columns with a true surface (only the 3-column border bands excluded).
     assert s["columns_excluded_border"] == 6
     assert s["range_rel_err_median"] <= 0.001
     assert s["range_rel_err_p95"] <= 0.005

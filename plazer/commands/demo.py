@@ -88,10 +88,9 @@ def _announce(backend: backends.Backend, asked: str | None) -> None:
     if backend.name != "amaranth":
         return
     why = "" if asked else "the compiled simulator (verilator) is not installed, so "
-    hint = options.install_hint("verilator")
-    print(f"plazer demo: {why}the frame runs in Amaranth's simulator, which takes about "
-          f"{AMARANTH_DEMO_MINUTES} minutes (progress below)" + ("" if asked else f"; to {hint}"),
-          file=sys.stderr, flush=True)
+    hint = "" if asked else f" For a run in seconds: {options.install_hint('verilator')}."
+    print(f"plazer demo: {why}the frame runs in Amaranth's simulator: about {AMARANTH_DEMO_MINUTES} minutes, "
+          f"progress below.{hint}", file=sys.stderr, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -71,7 +71,8 @@ def _device(args: argparse.Namespace) -> str:
     if name not in DEVICES:
         raise ConfigError(f"--device must be one of {', '.join(DEVICES)} (the simulated SoC), got {name!r}")
     if not backend_available(name):
-        raise ConfigError(f"device {name!r} is not available on this machine; {options.install_hint(name)}")
+        raise ConfigError(f"device {name!r} is not available on this machine; install it with "
+                          f"{options.install_hint(name)}")
     return name
 
 
