@@ -1,7 +1,7 @@
-"""Full-system simulation benchmark: frames/s per backend and the harness cost against a bare Verilator run.
+"""Full-system simulation benchmark: frames/s per simulator and the harness cost against a bare Verilator run.
 
 ``python -m plazer.sim.bench [--write docs/benchmarks.md] [--frames N] [--no-amaranth]`` runs the demo scene
-(640x480) through the simulated SoC on each backend, checks every frame bit-exact, and (with ``--write``)
+(640x480) through the simulated SoC on each simulator, checks every frame bit-exact, and (with ``--write``)
 replaces only the ``## Full-system simulation`` section of the file.  Wall time depends on what else the
 machine runs, so the CPU time of the simulating process is reported next to it.
 """
@@ -34,7 +34,7 @@ def _demo() -> tuple:
 
 
 def bench_verilator(frames: int) -> dict:
-    from .verilator_backend import VerilatorTransport, build, build_bare
+    from .verilator_soc import VerilatorTransport, build, build_bare
 
     t0 = time.perf_counter()
     b = build(progress=True)
@@ -113,7 +113,7 @@ def section(v: dict | None, a: dict | None) -> str:
                      f"{a['cycles']} | {a['cycles_per_pixel']:.4f} | {'yes' if a['bit_exact'] else 'NO'} |")
     lines.append("")
     if v:
-        lines.append(f"- Harness cost: the compiled backend through `plazer.device` + ctypes takes "
+        lines.append(f"- Harness cost: the compiled simulator through `plazer.device` + ctypes takes "
                      f"{v['wall_s_best'] / v['bare_wall_s_best']:.2f}x the wall time (best of {v['frames']}) and "
                      f"{v['cpu_s_best'] / v['bare_cpu_s']:.2f}x the CPU time (best of each) of a bare Verilator "
                      "main loop "

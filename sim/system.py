@@ -29,7 +29,7 @@ def simulator_available(name: str) -> bool:
     if name == "amaranth":
         return True
     if name == "verilator":
-        from .verilator_backend import available
+        from .verilator_soc import available
 
         return available()
     return False
@@ -42,11 +42,11 @@ def open_transport(simulator: str, *, taps: int = spec.MAX_TAPS, max_width: int 
                    max_height: int = spec.MAX_HEIGHT, vcd: str | None = None,
                    progress: Callable[[int], None] | None = None) -> Transport:
     if simulator == "amaranth":
-        from .pysim_backend import AmaranthTransport
+        from .amaranth_soc import AmaranthTransport
 
         return AmaranthTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd, progress=progress)
     if simulator == "verilator":
-        from .verilator_backend import VerilatorTransport
+        from .verilator_soc import VerilatorTransport
 
         return VerilatorTransport(taps=taps, max_width=max_width, max_height=max_height, vcd=vcd,
                                   progress=progress is not None)

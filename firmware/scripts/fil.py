@@ -110,13 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="write the per-frame results here")
     args = ap.parse_args(argv)
 
-    from plazer.sim import verilator_backend
+    from plazer.sim import verilator_soc
 
     from plazer.scene import demo_config, render_demo
 
     subprocess.run(["make", "-s", "--no-print-directory", "-C", str(FW), "tool"], check=True)
     t0 = time.perf_counter()
-    build = verilator_backend.build(taps=spec.MAX_TAPS, progress=True)
+    build = verilator_soc.build(taps=spec.MAX_TAPS, progress=True)
     print(f"FIL: simulation library {build.lib} ({'cached' if build.cached else f'built in {build.build_s:.0f} s'}"
           f", {time.perf_counter() - t0:.1f} s)")
     rng = np.random.default_rng(args.seed)

@@ -13,7 +13,7 @@
 
 // The register window and the value an unmapped read returns come from plazer.regmap (compiler -D flags).
 #ifndef PLAZER_SIM_WINDOW_BYTES
-#error "build through plazer.sim.verilator_backend: it passes PLAZER_SIM_WINDOW_BYTES and PLAZER_SIM_UNMAPPED"
+#error "build through plazer.sim.verilator_soc: it passes PLAZER_SIM_WINDOW_BYTES and PLAZER_SIM_UNMAPPED"
 #endif
 
 namespace {

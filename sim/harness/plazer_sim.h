@@ -8,7 +8,7 @@
  *
  * plazer_sim_read32/plazer_sim_write32 take the simulation as a void * first argument so they plug straight
  * into libplazer's struct plazer_io { read32, write32, wait, ctx } (firmware in the loop). Build with
- * `python -m plazer.sim.verilator_backend --print-build` which prints the include dir and the library to link.
+ * `python -m plazer.sim.verilator_soc --print-build` which prints the include dir and the library to link.
  * Not thread-safe: one simulation per thread.
  */
 #ifndef PLAZER_SIM_H

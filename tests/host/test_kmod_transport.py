@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from plazer.sim.amaranth_soc import AmaranthTransport
 from plazer.sim.kmod import FakePlazerModule
-from plazer.sim.pysim_backend import AmaranthTransport
 
 from plazer import devices, model
 from plazer.device import DeviceError

@@ -1,6 +1,6 @@
 """The Verilator build cache: where it lives, interrupted builds, and concurrent builds of the same RTL.
 
-:func:`cached_build` is the part of :func:`plazer.sim.verilator_backend.build` that owns the folders and the
+:func:`cached_build` is the part of :func:`plazer.sim.verilator_soc.build` that owns the folders and the
 lock; these tests give it a fake ``produce`` step, so they need neither Verilator nor a compiler.
 """
 
@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from plazer.sim import verilator_backend as vb
+from plazer.sim import verilator_soc as vb
 
 
 def test_cache_dir_precedence(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -293,7 +293,7 @@ def test_decoder_routes_and_flags_unmapped() -> None:
 
 # ---- the same rules on the whole SoC, over its bus ---------------------------------------------------------------
 def _soc_device() -> object:
-    from plazer.sim.pysim_backend import AmaranthTransport
+    from plazer.sim.amaranth_soc import AmaranthTransport
 
     from plazer.device import Device
 

@@ -1,10 +1,10 @@
-"""The reference backend: the SoC in Amaranth's own simulator, driven by the same bus transactions as firmware.
+"""The reference simulator: the SoC in Amaranth's own simulator, driven by the same bus transactions as firmware.
 
 The host driver (:class:`plazer.device.Device`) is ordinary synchronous code, while an Amaranth testbench is a
 coroutine.  This transport bridges the two without threads: each call queues one bus operation for a
 testbench that runs inside the simulator, then steps the simulator (``Simulator.advance``) until the operation
 is done.  The simulator only runs while an operation is pending, so the cycle count is the bus traffic and
-the hardware's own latency, exactly as on the compiled backend.
+the hardware's own latency, exactly as on the compiled simulator (plazer.sim.verilator_soc).
 """
 
 from __future__ import annotations
