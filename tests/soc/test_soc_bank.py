@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import random
+
 from amaranth.sim import Simulator
 from plazer.gateware.bus import Decoder
 from plazer.gateware.csr import CSRBank
@@ -145,7 +147,7 @@ def test_w1c_set_clear_and_set_wins_over_clear() -> None:
 
 def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
     bank = CSRBank()
-    ctrl = REGMAP["CTRL"]
+    ctrl = REGMAP.ctrl
 
     async def bench(ctx: object) -> None:
         seen = []
@@ -153,7 +155,7 @@ def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
         ctx.set(bank.bus.stb, 1)
         ctx.set(bank.bus.we, 1)
         ctx.set(bank.bus.adr, ctrl.offset >> 2)
-        ctx.set(bank.bus.dat_w, ctrl.field("START").mask | ctrl.field("IRQ_EN").mask)
+        ctx.set(bank.bus.dat_w, ctrl.start.mask | ctrl.irq_en.mask)
         seen.append((ctx.get(bank.ctrl.start.strobe), ctx.get(bank.ctrl.abort.strobe), ctx.get(bank.bus.ack)))
         await ctx.tick()
         wb.idle(ctx, bank.bus)
@@ -162,14 +164,14 @@ def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
             await ctx.tick()
         assert seen == [(1, 0, 1), (0, 0, 0), (0, 0, 0), (0, 0, 0)]
         v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
-        assert v & ctrl.field("START").mask == 0 and v & ctrl.field("IRQ_EN").mask
+        assert v & ctrl.start.mask == 0 and v & ctrl.irq_en.mask
 
     run(bank, bench)
 
 
 def test_wo_port_strobes_each_word_back_to_back() -> None:
     bank = CSRBank()
-    addr = REGMAP["PIXEL"].offset
+    addr = REGMAP.pixel.offset
 
     async def bench(ctx: object) -> None:
         got = []
@@ -198,8 +200,8 @@ def test_wo_port_strobes_each_word_back_to_back() -> None:
 
 def test_locked_fields_refuse_changes_while_busy() -> None:
     bank = CSRBank()
-    thr = REGMAP["THRESHOLD"]
-    ctrl = REGMAP["CTRL"]
+    thr = REGMAP.threshold
+    ctrl = REGMAP.ctrl
 
     async def bench(ctx: object) -> None:
         await wb.write(ctx, bank.bus, thr.offset, 100)
@@ -221,9 +223,9 @@ def test_locked_fields_refuse_changes_while_busy() -> None:
         assert v == 100
         # CTRL while busy: IRQ_EN and the strobes still act, the locked mode bits do not change.
         old, _ = await wb.read(ctx, bank.bus, ctrl.offset)
-        await wb.write(ctx, bank.bus, ctrl.offset, ctrl.field("IRQ_EN").mask)
+        await wb.write(ctx, bank.bus, ctrl.offset, ctrl.irq_en.mask)
         v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
-        assert v == old | ctrl.field("IRQ_EN").mask
+        assert v == old | ctrl.irq_en.mask
         ctx.set(bank.busy, 0)
         await wb.write(ctx, bank.bus, thr.offset, 7)
         v, _ = await wb.read(ctx, bank.bus, thr.offset)
@@ -254,7 +256,7 @@ def test_holes_terminate_with_err_and_defined_value() -> None:
 
 def test_back_to_back_mixed_transactions() -> None:
     bank = CSRBank()
-    a, b = REGMAP["THRESHOLD"].offset, REGMAP["MIN_WEIGHT"].offset
+    a, b = REGMAP.threshold.offset, REGMAP.min_weight.offset
 
     async def bench(ctx: object) -> None:
         for i in range(20):
@@ -289,6 +291,38 @@ def test_decoder_routes_and_flags_unmapped() -> None:
             assert not any(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c))
 
     run(dec, bench, clock=False)
+
+
+def test_bank_refuses_exactly_what_the_map_refuses() -> None:
+    """The bank's hardware check is ``Register.accepts`` (which the C header's plazer_write_accepted mirrors):
+    random words, words made of in-range fields and words made of in-width fields, on every checked register."""
+    rng = random.Random(5)
+    cases = []
+    for r in REGMAP:
+        if not r.checked:
+            continue
+        for _ in range(12):
+            kind = rng.randrange(3)
+            if kind == 0:
+                v = rng.getrandbits(32)
+            elif kind == 1:
+                v = sum(rng.randint(0, f.max) << f.lsb for f in r.fields)
+            else:
+                v = sum(rng.randint(0, f.limit) << f.lsb for f in r.fields if f.writable)
+            cases.append((r, v & ~sum(f.mask for f in r.fields if f.access is Access.PULSE)))
+    assert any(r.accepts(v) for r, v in cases) and any(not r.accepts(v) for r, v in cases)
+    bank = CSRBank()
+
+    async def bench(ctx: object) -> None:
+        for r, v in cases:
+            before, _ = await wb.read(ctx, bank.bus, r.offset)
+            await wb.write(ctx, bank.bus, r.offset, v)
+            assert ctx.get(bank.bad_value) == (not r.accepts(v)), f"{r.name} {v:#x}"
+            after, _ = await wb.read(ctx, bank.bus, r.offset)
+            rw = sum(f.mask for f in r.fields if f.access is Access.RW)
+            assert after & rw == ((v if r.accepts(v) else before) & rw), f"{r.name} {v:#x}"
+
+    run(bank, bench)
 
 
 # ---- the same rules on the whole SoC, over its bus ---------------------------------------------------------------

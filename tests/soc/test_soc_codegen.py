@@ -86,7 +86,7 @@ def test_header_compiles_as_cpp(tmp_path: Path) -> None:
     src.write_text('#include "plazer_regs.h"\nint main() { return (int)plazer_ctrl_start_extract(1u) - 1; }\n')
     subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", f"-I{HEADER.parent}", str(src),
                     "-o", str(tmp_path / "t")], check=True)
-    assert any(f.access is Access.PULSE for f in REGMAP["CTRL"].fields)
+    assert any(f.access is Access.PULSE for f in REGMAP.ctrl.fields)
 
 
 def _header_facts() -> tuple[dict, dict]:
