@@ -23,18 +23,31 @@ registers at START.
 from __future__ import annotations
 
 from amaranth import Cat, Module, Mux, ResetInserter, Signal
-from amaranth.lib import stream, wiring
+from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import regmap, spec
 
-from .bus import Decoder
+from .bus import Decoder, ReadWaitState
 from .bus import Signature as BusSignature
 from .csr import CSR_ADDR_WIDTH, CSRBank
+from .layouts import PixelLayout
+from .stream import BlockQueue, SkidBuffer
 
-__all__ = ["PlazerSoC", "PixelFIFO", "PixelUnpacker", "ResultsWindow", "ADDR_WIDTH"]
+__all__ = [
+    "PlazerSoC", "PixelUnpacker", "ResultsWindow", "FrameControl", "PixelPort", "PixelFraming", "Counters",
+    "ErrorBlock", "Interrupt", "frame_signature", "RGBLayout", "ErrorsLayout", "ADDR_WIDTH",
+]
 
 ADDR_WIDTH = (regmap.ADDR_BYTES // 4 - 1).bit_length()  # 11 word-address bits
+
+#: One pixel as the PIXEL port's byte stream carries it (byte 0 of a pixel is R).
+RGBLayout = data.StructLayout({"r": spec.PIXEL_BITS, "g": spec.PIXEL_BITS, "b": spec.PIXEL_BITS})
+
+#: The ERRORS register's fields by name, as the error block takes its events and sets the sticky bits.
+ErrorsLayout = data.StructLayout({f.attr: f.width for f in sorted(regmap.REGMAP.errors.fields, key=lambda f: f.lsb)})
+
+_SIZE_BITS = regmap.FRAME_SIZE_BITS  # FRAME_WIDTH/HEIGHT as the bank holds them
 
 
 class PixelUnpacker(wiring.Component):
@@ -47,7 +60,7 @@ class PixelUnpacker(wiring.Component):
     """
 
     def __init__(self) -> None:
-        super().__init__({"i": In(stream.Signature(32)), "o": Out(stream.Signature(24))})
+        super().__init__({"i": In(stream.Signature(32)), "o": Out(stream.Signature(RGBLayout))})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
@@ -77,15 +90,15 @@ class PixelUnpacker(wiring.Component):
 class ResultsWindow(wiring.Component):
     """Bus window onto one axis of the results buffer: word ``i`` = ``pos[2i] | pos[2i+1] << 16``.
 
-    The buffer port has one read per clock with one cycle of latency.  Both halves are caught in flip-flops
-    before they go onto the bus (the buffer's block RAM has no output register, and its 5.8 ns clock-to-out
-    plus the bus multiplexers was the SoC's worst path at 150 MHz), so a word takes four clocks (two reads,
-    the second half's register, then the acknowledge).  Reads past ``words`` terminate with ``err``
-    (unmapped); writes are ignored.
+    The buffer port takes one address per clock and answers ``latency`` clocks later (its block RAMs read
+    through their output register).  Both halves are caught in flip-flops before they go onto the bus, so a
+    word takes ``latency + 3`` clocks (the two addresses, the wait, the second half's register, then the
+    acknowledge).  Reads past ``words`` terminate with ``err`` (unmapped); writes are ignored.
     """
 
-    def __init__(self, addr_width: int, words: int, index_width: int) -> None:
+    def __init__(self, addr_width: int, words: int, index_width: int, latency: int) -> None:
         self.words = words
+        self.latency = latency
         super().__init__({
             "bus": In(BusSignature(addr_width)),
             "addr": Out(index_width),
@@ -100,6 +113,7 @@ class ResultsWindow(wiring.Component):
         inside = bus.adr < self.words
         lo = Signal(spec.POS_BITS)
         hi = Signal(spec.POS_BITS)
+        clock = Signal(range(self.latency + 2))  # clocks since the low half's address went out
         m.d.comb += [
             bus.err.eq(req & ~inside),
             self.unmapped.eq(req & ~inside),
@@ -112,99 +126,248 @@ class ResultsWindow(wiring.Component):
                     with m.If(bus.we):
                         m.d.comb += bus.ack.eq(1)  # read-only: a write is accepted and ignored
                     with m.Else():
-                        m.next = "LO"
-            with m.State("LO"):
+                        m.d.sync += clock.eq(1)
+                        m.next = "READ"
+            with m.State("READ"):
                 m.d.comb += self.addr.eq((bus.adr << 1) | 1)
-                m.d.sync += lo.eq(self.data)
-                m.next = "HI"
-            with m.State("HI"):
-                m.d.sync += hi.eq(self.data)
-                m.next = "ACK"
+                m.d.sync += clock.eq(clock + 1)
+                with m.If(clock == self.latency):
+                    m.d.sync += lo.eq(self.data)
+                with m.If(clock == self.latency + 1):
+                    m.d.sync += hi.eq(self.data)
+                    m.next = "ACK"
             with m.State("ACK"):
                 m.d.comb += bus.ack.eq(1)
                 m.next = "IDLE"
         return m
 
 
-class PixelFIFO(wiring.Component):
-    """First-word-fall-through FIFO (the port names of :class:`amaranth.lib.fifo.SyncFIFOBuffered`) whose
-    read data comes from flip-flops, never straight from a block RAM.
+def frame_signature(max_width: int, max_height: int) -> wiring.Signature:
+    """What :class:`FrameControl` tells the parts that follow a frame (pixel port, framing, counters).
 
-    Why not ``SyncFIFOBuffered``: its ``r_data`` is the block RAM's read port itself, and on ECP5 the bare
-    DP16KD clock-to-out (5.8 ns at speed 6) followed by the unpacker's byte multiplexers misses 150 MHz.
-    Here the storage is the pipeline's :class:`~plazer.gateware.bram.BlockRAM` (on ECP5 builds the
-    DP16KD output register, two clocks of read latency) plus one plain register (without it yosys 0.70's
-    abc9 pass hit an internal assertion on the full ULX3S design), prefetched into a five-entry shift
-    register whose entry 0 is ``r_data``: three reads in flight plus the word being consumed keep one word
-    per clock flowing, and the fifth entry catches what is in flight when the reader stalls.  ``level``
-    counts every word written and not yet read wherever it sits, so ``w_rdy``/``level`` mean what they meant
-    for the old FIFO (``depth`` words of capacity; a level read right after a write already counts it).
+    ``busy``: a frame is armed.  ``start``/``abort``: one-clock pulses one clock after a frame was armed /
+    dropped (registered: they fan out into the unpacker, the framing and the pipeline).  ``flush``: the
+    frame is dropped in this clock (ABORT or a FIFO overflow; the FIFO empties at once).  ``wants``: the
+    frame takes a pixel word in this clock.  ``pixels``: FRAME_WIDTH x FRAME_HEIGHT, a register.
+    """
+    return wiring.Signature({
+        "busy": Out(1), "start": Out(1), "abort": Out(1), "flush": Out(1), "wants": Out(1),
+        "pixels": Out(range(max_width * max_height + 1)),
+    })
+
+
+class FrameControl(wiring.Component):
+    """START / ABORT / BUSY, the frame-size check and the count of pixel words the frame still takes.
+
+    START and ABORT come from the bus as strobes in the cycle of the write and act one clock later, from
+    flip-flops (the SoC holds every register read back by the same clock, :class:`~plazer.gateware.bus.
+    ReadWaitState`, so the firmware sees no difference).  ``lock`` (the CSR bank's configuration lock)
+    already covers the clock between START and BUSY.  FRAME_WIDTH/HEIGHT may be written as late as the clock
+    before START: the size check and the pixel and word counts are registers that are ready in time.
     """
 
-    OBUF = 5
-
-    def __init__(self, width: int, depth: int) -> None:
-        self.width, self.depth = width, depth
+    def __init__(self, max_width: int, max_height: int) -> None:
+        self.max_width, self.max_height = max_width, max_height
+        self.max_words = regmap.pixel_words(max_width, max_height)
         super().__init__({
-            "w_data": In(width), "w_en": In(1), "w_rdy": Out(1),
-            "r_data": Out(width), "r_en": In(1), "r_rdy": Out(1),
-            "level": Out(range(depth + 1)),
+            "start": In(1), "abort": In(1),  # CTRL.START / CTRL.ABORT strobes
+            "width": In(_SIZE_BITS), "height": In(_SIZE_BITS),
+            "done": In(1),  # the results buffer finished the frame
+            "accept": In(1), "overflow": In(1),  # the pixel port took a word / found the FIFO full
+            "frame": Out(frame_signature(max_width, max_height)),
+            "lock": Out(1),
+            "armed": Out(1),  # START was taken (clears DONE)
+            "start_busy": Out(1), "bad_config": Out(1),  # START refused: busy / sizes out of range
         })
 
     def elaborate(self, platform: object) -> Module:
-        from .bram import BlockRAM
-
         m = Module()
-        d = self.depth
-        m.submodules.ram = ram = BlockRAM(self.width, d, name="pixel_fifo")
-        assert ram.READ_LATENCY == 2
-        produce = Signal(range(d))
-        consume = Signal(range(d))
-        in_ram = Signal(range(d + 1))  # written, read not yet issued
-        v1, v2, v3 = Signal(), Signal(), Signal()  # a read issued 1 / 2 / 3 clocks ago (rd_q holds it at v3)
-        rd_q = Signal(self.width)  # ram.rdata one clock later
-        ob = [Signal(self.width, name=f"ob{i}") for i in range(self.OBUF)]
-        ov = [Signal(name=f"ov{i}") for i in range(self.OBUF)]  # contiguous from entry 0
-        do_w = Signal()
-        do_r = Signal()
-        issue = Signal()
-        held = Signal(range(self.OBUF + 3))
-        m.d.comb += [
-            self.w_rdy.eq(self.level != d),
-            do_w.eq(self.w_en & self.w_rdy),
-            self.r_rdy.eq(ov[0]),
-            self.r_data.eq(ob[0]),
-            do_r.eq(self.r_en & ov[0]),
-            held.eq(sum(ov) + v1 + v2 + v3),
-            issue.eq((in_ram != 0) & (held < self.OBUF)),
-            ram.waddr.eq(produce), ram.wdata.eq(self.w_data), ram.we.eq(do_w),
-            ram.raddr.eq(consume),
-        ]
-
-        def wrap(ptr: Signal) -> object:
-            return Mux(ptr == d - 1, 0, ptr + 1)
-
-        with m.If(do_w):
-            m.d.sync += produce.eq(wrap(produce))
-        with m.If(issue):
-            m.d.sync += consume.eq(wrap(consume))
+        frame = self.frame
+        start, abort, size_ok = Signal(), Signal(), Signal()
+        words = Signal(range(self.max_words + 1))  # pixel_words(W, H), from the registered pixel count
+        one_word = Signal()
+        assert regmap.PIXEL_BYTES == 3
         m.d.sync += [
-            in_ram.eq(in_ram + do_w - issue),
-            self.level.eq(self.level + do_w - do_r),
-            v1.eq(issue),
-            v2.eq(v1),
-            v3.eq(v2),
-            rd_q.eq(ram.rdata),
+            start.eq(self.start), abort.eq(self.abort),
+            size_ok.eq((self.width >= 1) & (self.width <= self.max_width)
+                       & (self.height >= 1) & (self.height <= self.max_height)),
+            frame.pixels.eq(self.width * self.height),
+            words.eq(((frame.pixels << 1) + frame.pixels + 3) >> 2),
+            one_word.eq(words == 1),
         ]
-        # Output shift register: pop shifts down by one, the arriving word lands in the first free entry.
-        for i in range(self.OBUF):
-            nxt_v = ov[i + 1] if i + 1 < self.OBUF else 0
-            nxt_d = ob[i + 1] if i + 1 < self.OBUF else ob[i]
-            post_v = Mux(do_r, nxt_v, ov[i])
-            post_d = Mux(do_r, nxt_d, ob[i])
-            below = 1 if i == 0 else Mux(do_r, ov[i], ov[i - 1])  # entry i-1 holds a word after the pop
-            land = v3 & ~post_v & below
-            m.d.sync += [ov[i].eq(post_v | land), ob[i].eq(Mux(land, rd_q, post_d))]
+        take = Signal()
+        m.d.comb += [
+            take.eq(start & ~frame.busy & size_ok),
+            frame.flush.eq(abort | self.overflow),
+            self.armed.eq(take),
+            self.lock.eq(frame.busy | (start & size_ok)),
+            self.start_busy.eq(start & frame.busy),
+            self.bad_config.eq(start & ~frame.busy & ~size_ok),
+        ]
+        m.d.sync += [frame.start.eq(take), frame.abort.eq(frame.flush)]
+        with m.If(take):
+            m.d.sync += frame.busy.eq(1)
+        with m.Elif(frame.flush | self.done):
+            m.d.sync += frame.busy.eq(0)
+
+        # Words the frame still takes.  ``left`` is loaded at ``frame.start`` (when ``words`` is valid), so in
+        # that clock the frame takes a word whatever ``left`` says (every frame is at least one word);
+        # ``have`` is ``left != 0`` as a register.
+        left = Signal(range(self.max_words + 1))
+        have = Signal()
+        m.d.comb += frame.wants.eq(frame.busy & (frame.start | have))
+        with m.If(frame.flush & ~take):  # START and ABORT in one write: START wins, as for BUSY
+            m.d.sync += [left.eq(0), have.eq(0)]
+        with m.Elif(frame.start):
+            m.d.sync += [left.eq(Mux(self.accept, words - 1, words)), have.eq(~(self.accept & one_word))]
+        with m.Elif(self.accept):
+            m.d.sync += [left.eq(left - 1), have.eq(left != 1)]
+        return m
+
+
+class PixelPort(wiring.Component):
+    """The PIXEL register's words into the pixel FIFO, for the frame that wants them.
+
+    The bus strobe and word are registered first, so the bus-write decode ends at a flip-flop; the FIFO
+    empties at ``frame.flush``.  ``level`` is FIFO_LEVEL: every word accepted and not yet unpacked.  A word
+    the frame does not want is dropped (``idle_write``, ERRORS.PIXEL_IDLE); one the FIFO has no room for
+    drops the frame (``overflow``, ERRORS.FIFO_OVERFLOW, then frame control's flush).
+    """
+
+    def __init__(self, max_width: int, max_height: int, depth: int) -> None:
+        self.depth = depth
+        super().__init__({
+            "we": In(1), "data": In(32),
+            "frame": In(frame_signature(max_width, max_height)),
+            "o": Out(stream.Signature(32)),
+            "level": Out(range(depth + 1)),
+            "accept": Out(1), "overflow": Out(1), "idle_write": Out(1),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        frame = self.frame
+        m.submodules.queue = queue = ResetInserter(frame.flush)(BlockQueue(32, self.depth))
+        we = Signal()
+        word = Signal(32)
+        m.d.sync += [we.eq(self.we), word.eq(self.data)]
+        m.d.comb += [
+            queue.i.payload.eq(word),
+            queue.i.valid.eq(we & frame.wants),
+            self.accept.eq(queue.i.valid & queue.i.ready),
+            self.overflow.eq(queue.i.valid & ~queue.i.ready),
+            self.idle_write.eq(we & ~frame.wants),
+            self.level.eq(queue.level),
+        ]
+        wiring.connect(m, queue.o, wiring.flipped(self.o))
+        return m
+
+
+class PixelFraming(wiring.Component):
+    """Pixel words -> pixels with their framing (first pixel, end of line) -> the pipeline's input.
+
+    The SoC makes the framing itself from FRAME_WIDTH/HEIGHT, so the host cannot send a malformed frame.  A
+    skid buffer sits before the pipeline: the pipeline's combinational ``i.ready`` stops at its flip-flops
+    instead of running on through the unpacker into the FIFO.  ``pending``: the frame has pixels to come;
+    ``taken``: one was framed in this clock (the counters tell stalls from these).
+    """
+
+    def __init__(self, max_width: int, max_height: int) -> None:
+        self.max_width = max_width
+        super().__init__({
+            "frame": In(frame_signature(max_width, max_height)),
+            "width": In(_SIZE_BITS),
+            "i": In(stream.Signature(32)),
+            "o": Out(stream.Signature(PixelLayout)),
+            "pending": Out(1), "taken": Out(1),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        frame = self.frame
+        # The unpacker may hold the last word's padding: it empties at every frame's start and abort, before
+        # any word of the next frame can reach it.
+        m.submodules.unpack = unpack = ResetInserter(frame.start | frame.abort)(PixelUnpacker())
+        m.submodules.skid = skid = ResetInserter(frame.abort)(SkidBuffer(PixelLayout))
+        wiring.connect(m, wiring.flipped(self.i), unpack.i)
+        wiring.connect(m, skid.o, wiring.flipped(self.o))
+
+        x = Signal(range(self.max_width))
+        x_last = Signal.like(x)  # FRAME_WIDTH - 1; FRAME_WIDTH is locked while a frame runs
+        sof = Signal()  # the next pixel is the frame's first
+        left = Signal.like(frame.pixels)
+        pix = unpack.o.payload
+        m.d.sync += x_last.eq(self.width - 1)
+        m.d.comb += [
+            skid.i.payload.r.eq(pix.r), skid.i.payload.g.eq(pix.g), skid.i.payload.b.eq(pix.b),
+            skid.i.payload.first.eq(sof),
+            skid.i.payload.last.eq(x == x_last),
+            skid.i.valid.eq(unpack.o.valid & self.pending),
+            unpack.o.ready.eq(skid.i.ready & self.pending),
+            self.taken.eq(skid.i.valid & skid.i.ready),
+        ]
+        with m.If(frame.start):
+            m.d.sync += [sof.eq(1), x.eq(0), left.eq(frame.pixels), self.pending.eq(1)]
+        with m.Elif(frame.abort):
+            m.d.sync += [left.eq(0), self.pending.eq(0)]
+        with m.Elif(self.taken):
+            m.d.sync += [left.eq(left - 1), self.pending.eq(left != 1), sof.eq(0),
+                         x.eq(Mux(x == x_last, 0, x + 1))]
+        return m
+
+
+class Counters(wiring.Component):
+    """CYCLES and STALL_CYCLES of the current / last frame: busy clocks from the clock after START, and
+    those of them in which the frame had pixels to come but none was framed (the pipeline waited for the
+    bus)."""
+
+    def __init__(self, max_width: int, max_height: int) -> None:
+        super().__init__({
+            "frame": In(frame_signature(max_width, max_height)),
+            "pending": In(1), "taken": In(1),
+            "cycles": Out(32), "stalls": Out(32),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        with m.If(self.frame.start):  # that clock counts, as a busy cycle and (no pixel yet) a stall
+            m.d.sync += [self.cycles.eq(1), self.stalls.eq(1)]
+        with m.Elif(self.frame.busy):
+            m.d.sync += self.cycles.eq(self.cycles + 1)
+            with m.If(self.pending & ~self.taken):
+                m.d.sync += self.stalls.eq(self.stalls + 1)
+        return m
+
+
+class ErrorBlock(wiring.Component):
+    """The ERRORS register's hardware side: one event per field in, the sticky fields' set inputs out.
+
+    Every event is a one-clock pulse except ``framing``, which is the pipeline's "any framing flag is set"
+    level: its rising edge sets ERRORS.FRAMING (the flags themselves stay in PIPE_ERRORS).
+    """
+
+    def __init__(self) -> None:
+        super().__init__({"events": In(ErrorsLayout), "set": Out(ErrorsLayout)})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        framing_q = Signal()
+        m.d.sync += framing_q.eq(self.events.framing)
+        for name, _ in ErrorsLayout:
+            edge = ~framing_q if name == "framing" else 1
+            m.d.comb += self.set[name].eq(self.events[name] & edge)
+        return m
+
+
+class Interrupt(wiring.Component):
+    """The IRQ line (a flip-flop): CTRL.IRQ_EN and (STATUS.DONE or STATUS.ERROR)."""
+
+    def __init__(self) -> None:
+        super().__init__({"enable": In(1), "done": In(1), "error": In(1), "irq": Out(1)})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.d.sync += self.irq.eq(self.enable & (self.done | self.error))
         return m
 
 
@@ -223,14 +386,15 @@ class _Core(wiring.Component):
         })
 
     def elaborate(self, platform: object) -> Module:
-        # The logic is split into small modules on purpose: Amaranth's simulator re-evaluates a module's whole
-        # combinational logic whenever any signal it reads changes, so keeping the per-clock logic (framer,
+        # The parts are separate modules on purpose: Amaranth's simulator re-evaluates a module's whole
+        # combinational logic whenever any signal it reads changes, so keeping the per-clock logic (framing,
         # counters) apart from the static wiring (configuration) and the bus-driven control keeps the
         # Amaranth backend fast.  In hardware the split changes nothing.
         from .pipeline import LaserLinePipeline
         from .results import ResultsBuffer
 
         m = Module()
+        w, h = self.max_width, self.max_height
         rm = regmap.REGMAP
         cols, rows = rm.window("COLS"), rm.window("ROWS")
         m.submodules.decoder = dec = Decoder(ADDR_WIDTH, [
@@ -239,23 +403,20 @@ class _Core(wiring.Component):
             ("rows", rows.offset // 4, rows.size // 4),
         ])
         wiring.connect(m, wiring.flipped(self.bus), dec.bus)
+        m.submodules.csr_wait = csr_wait = ReadWaitState(CSR_ADDR_WIDTH)
         m.submodules.csr = bank = CSRBank(rm, constants={
-            rm.caps.max_width: self.max_width,
-            rm.caps.max_height: self.max_height,
-            rm.caps.taps: self.taps,
-            rm.fifo_depth.value: self.fifo_depth,
+            rm.caps.max_width: w, rm.caps.max_height: h, rm.caps.taps: self.taps, rm.fifo_depth.value: self.fifo_depth,
         })
-        wiring.connect(m, dec.csr, bank.bus)
+        wiring.connect(m, dec.csr, csr_wait.bus)
+        wiring.connect(m, csr_wait.sub, bank.bus)
 
-        m.submodules.pipeline = pipe = LaserLinePipeline(
-            taps=self.taps, max_width=self.max_width, max_height=self.max_height)
-        m.submodules.results = res = ResultsBuffer(self.max_width, self.max_height)
+        m.submodules.pipeline = pipe = LaserLinePipeline(taps=self.taps, max_width=w, max_height=h)
+        m.submodules.results = res = ResultsBuffer(w, h)
         wiring.connect(m, pipe.o, res.i)
-
         m.submodules.cols = cwin = ResultsWindow(
-            (cols.size // 4 - 1).bit_length(), min(cols.words, (self.max_width + 1) // 2), len(res.col_addr))
+            (cols.size // 4 - 1).bit_length(), min(cols.words, (w + 1) // 2), len(res.col_addr), res.READ_LATENCY)
         m.submodules.rows = rwin = ResultsWindow(
-            (rows.size // 4 - 1).bit_length(), min(rows.words, (self.max_height + 1) // 2), len(res.row_addr))
+            (rows.size // 4 - 1).bit_length(), min(rows.words, (h + 1) // 2), len(res.row_addr), res.READ_LATENCY)
         wiring.connect(m, dec.cols, cwin.bus)
         wiring.connect(m, dec.rows, rwin.bus)
         m.d.comb += [
@@ -263,174 +424,75 @@ class _Core(wiring.Component):
             res.row_addr.eq(rwin.addr), rwin.data.eq(res.row_data),
         ]
 
-        # Signals shared between the small modules below (each is driven by exactly one of them).
-        # Timing (150 MHz on ECP5): the bus-visible effects of START/ABORT (BUSY, the lock, the errors, the
-        # FIFO's flush) act in the cycle of the write as before, but what fans out into the framer, the
-        # unpacker and the pipeline acts one clock later from registered pulses (start_q, abort_q), and the
-        # frame's pixel count is a register (one multiplier, nothing else, between it and FRAME_WIDTH/HEIGHT).
-        busy = Signal()
-        start_ok = Signal()
-        start_q = Signal()
-        abort_frame = Signal()  # ABORT or an overflow: drop everything of the current frame
-        abort_q = Signal()
-        flush = Signal()
-        pixels = Signal(range(self.max_width * self.max_height + 1))  # registered width * height
-        one_pixel = Signal()  # registered: the frame is 1x1 (its word count is 1)
-        px_left = Signal.like(pixels)
-        px_fire = Signal()
-        width, height = bank.frame_width.data, bank.frame_height.data
+        m.submodules.config = cfg = Module()
+        _configure(cfg, bank, pipe.config)
 
-        # ---- configuration straight from the bank (locked while busy): static wiring
-        m.submodules.config = cw = Module()
-        cfg = pipe.config
-        cw.d.comb += [
-            cfg.width.eq(width),
-            cfg.height.eq(height),
-            cfg.threshold.eq(bank.threshold.data),
-            cfg.min_weight.eq(bank.min_weight.data),
-            cfg.weights.r.eq(bank.channel_weights.r.data),
-            cfg.weights.g.eq(bank.channel_weights.g.data),
-            cfg.weights.b.eq(bank.channel_weights.b.data),
-            cfg.shift.eq(bank.coef_shift.data),
-            cfg.weight_mode.eq(bank.ctrl.weight_mode.data),
-            cfg.segment_mode.eq(bank.ctrl.segment_mode.data),
-            bank.busy.eq(busy),
-            bank.status.busy.data.eq(busy),
+        m.submodules.control = ctl = FrameControl(w, h)
+        m.submodules.pixel_port = port = PixelPort(w, h, self.fifo_depth)
+        m.submodules.framing = fr = PixelFraming(w, h)
+        m.submodules.counters = cnt = Counters(w, h)
+        wiring.connect(m, ctl.frame, port.frame, fr.frame, cnt.frame)
+        wiring.connect(m, port.o, fr.i)
+        wiring.connect(m, fr.o, pipe.i)
+        m.d.comb += [
+            ctl.start.eq(bank.ctrl.start.strobe), ctl.abort.eq(bank.ctrl.abort.strobe),
+            ctl.width.eq(bank.frame_width.data), ctl.height.eq(bank.frame_height.data),
+            ctl.done.eq(res.done), ctl.accept.eq(port.accept), ctl.overflow.eq(port.overflow),
+            port.we.eq(bank.pixel.strobe), port.data.eq(bank.pixel.data),
+            fr.width.eq(bank.frame_width.data),
+            cnt.pending.eq(fr.pending), cnt.taken.eq(fr.taken),
+            pipe.abort.eq(ctl.frame.abort),
+            bank.busy.eq(ctl.lock),
+            bank.status.busy.data.eq(ctl.frame.busy),
+            bank.status.done.set.eq(res.done),
+            bank.status.done.clr.eq(ctl.armed),
+            bank.cycles.data.eq(cnt.cycles), bank.stall_cycles.data.eq(cnt.stalls),
+            bank.frame_count.data.eq(res.frame_count),
+            bank.fifo_level.data.eq(port.level),
+            bank.pipe_errors.data.eq(pipe.errors.as_value()),
             self.soft_reset.eq(bank.ctrl.soft_reset.strobe),
         ]
-        for d in range(len(cfg.coef)):
-            cw.d.comb += cfg.coef[d].eq(bank.field(regmap.COEFS[d].value).data)
-        # FRAME_WIDTH/HEIGHT written at the latest the clock before START: the products are ready when
-        # start_q (one clock after START) uses them.
-        cw.d.sync += [pixels.eq(width * height), one_pixel.eq((width == 1) & (height == 1))]
 
-        # ---- pixel path: PIXEL port -> FIFO -> unpacker -> framer -> pipeline
-        pixel_fifo = PixelFIFO(32, self.fifo_depth)
-        unpack = PixelUnpacker()
-        # The FIFO flushes in the cycle of ABORT/overflow (a FIFO_LEVEL read right after ABORT reads 0).  It
-        # needs no flush at START: START is only taken while idle, and idle means empty (a frame completes
-        # only once its last word has been taken; PIXEL writes while idle are dropped; aborts flush), so the
-        # frame-size check stays out of the FIFO's reset path.  The unpacker, which may hold the last word's
-        # padding, flushes one clock after START/ABORT, before any word can reach it.
-        m.submodules.fifo = ResetInserter(flush)(pixel_fifo)
-        m.submodules.unpack = ResetInserter(start_q | abort_q)(unpack)
-        m.submodules.framer = fr = Module()
-        x = Signal(range(self.max_width))
-        sof = Signal()  # the next pixel is the frame's first
-        px_any = Signal()  # px_left != 0, as a register
-        s_in = Signal(26)  # r, g, b, first, last
-        main_v, skid_v = Signal(), Signal()
-        main_d, skid_d = Signal(26), Signal(26)
-        fr.d.comb += [
-            unpack.i.payload.eq(pixel_fifo.r_data),
-            unpack.i.valid.eq(pixel_fifo.r_rdy),
-            pixel_fifo.r_en.eq(unpack.i.ready),
-            s_in.eq(Cat(unpack.o.payload, sof, x == width - 1)),
-            unpack.o.ready.eq(~skid_v & px_any),
-            px_fire.eq(unpack.o.valid & unpack.o.ready),
-            pipe.i.valid.eq(main_v),
-            pipe.i.payload.r.eq(main_d[0:8]),
-            pipe.i.payload.g.eq(main_d[8:16]),
-            pipe.i.payload.b.eq(main_d[16:24]),
-            pipe.i.payload.first.eq(main_d[24]),
-            pipe.i.payload.last.eq(main_d[25]),
-        ]
-        # Skid buffer between the framing and the pipeline: the pipeline's (combinational) ready stops at
-        # these registers instead of running on through the unpacker into the FIFO (the worst path at 94 MHz).
-        with fr.If(abort_q):
-            fr.d.sync += [main_v.eq(0), skid_v.eq(0)]
-        with fr.Elif(~main_v | pipe.i.ready):
-            with fr.If(skid_v):
-                fr.d.sync += [main_d.eq(skid_d), main_v.eq(1), skid_v.eq(0)]
-            with fr.Else():
-                fr.d.sync += [main_d.eq(s_in), main_v.eq(px_fire)]
-        with fr.Elif(px_fire):
-            fr.d.sync += [skid_d.eq(s_in), skid_v.eq(1)]
-        with fr.If(start_q):
-            fr.d.sync += [sof.eq(1), x.eq(0), px_left.eq(pixels), px_any.eq(1)]
-        with fr.Elif(abort_q):
-            fr.d.sync += [px_left.eq(0), px_any.eq(0)]
-        with fr.Elif(px_fire):
-            fr.d.sync += [px_left.eq(px_left - 1), px_any.eq(px_left != 1), sof.eq(0),
-                          x.eq(Mux(x == width - 1, 0, x + 1))]
-
-        # ---- counters of the current / last frame
-        m.submodules.counters = cn = Module()
-        cycles = Signal(32)
-        stalls = Signal(32)
-        cn.d.comb += [bank.cycles.data.eq(cycles), bank.stall_cycles.data.eq(stalls),
-                      bank.frame_count.data.eq(res.frame_count), bank.fifo_level.data.eq(pixel_fifo.level)]
-        with cn.If(start_q):  # the clock after START counts, as a busy cycle and (no pixel yet) a stall
-            cn.d.sync += [cycles.eq(1), stalls.eq(1)]
-        with cn.Elif(busy):
-            cn.d.sync += cycles.eq(cycles + 1)
-            with cn.If(px_any & ~px_fire):
-                cn.d.sync += stalls.eq(stalls + 1)
-
-        # ---- control: START / ABORT, the pixel port, errors, IRQ
-        m.submodules.control = ct = Module()
-        cfg_ok = Signal()
-        # Words the frame still takes.  words_left is loaded at start_q (when ``pixels`` is valid), so in
-        # that clock the frame takes a word whatever words_left says (every frame is at least one word);
-        # have_words is ``words_left != 0`` as a register.
-        words_left = Signal(range(regmap.pixel_words(self.max_width, self.max_height) + 1))
-        have_words = Signal()
-        wants = Signal()  # the frame takes a word now
-        pix_we = bank.pixel.strobe
-        accept = Signal()
-        overflow = Signal()
-        assert regmap.PIXEL_BYTES == 3
-        bytes_ = Signal(range(3 * self.max_width * self.max_height + 4))
-        ct.d.comb += [
-            cfg_ok.eq((width >= 1) & (width <= self.max_width) & (height >= 1) & (height <= self.max_height)),
-            start_ok.eq(bank.ctrl.start.strobe & ~busy & cfg_ok),
-            flush.eq(abort_frame),
-            wants.eq(busy & (start_q | have_words)),
-            accept.eq(pix_we & wants & pixel_fifo.w_rdy),
-            overflow.eq(pix_we & wants & ~pixel_fifo.w_rdy),
-            pixel_fifo.w_data.eq(bank.pixel.data),
-            pixel_fifo.w_en.eq(accept),
-            abort_frame.eq(bank.ctrl.abort.strobe | overflow),
-            pipe.abort.eq(abort_q),
-            bytes_.eq((pixels << 1) + pixels),
-        ]
-        ct.d.sync += [start_q.eq(start_ok), abort_q.eq(abort_frame)]
-        with ct.If(start_ok):
-            ct.d.sync += busy.eq(1)
-        with ct.Elif(abort_frame):
-            ct.d.sync += [busy.eq(0), words_left.eq(0), have_words.eq(0)]
-        with ct.Else():
-            with ct.If(start_q):  # pixel_words(W, H) = (3 W H + 3) >> 2, less the word taken now
-                ct.d.sync += [words_left.eq(Mux(accept, (bytes_ - 1) >> 2, (bytes_ + 3) >> 2)),
-                              have_words.eq(~(accept & one_pixel))]
-            with ct.Elif(accept):
-                ct.d.sync += [words_left.eq(words_left - 1), have_words.eq(words_left != 1)]
-            with ct.If(res.done):
-                ct.d.sync += busy.eq(0)
-
+        m.submodules.errors = err = ErrorBlock()
         errors = bank.errors
-        pipe_err = Signal(16)
-        pipe_any, pipe_any_q = Signal(), Signal()
-        pe = pipe.errors.as_value()
-        ct.d.comb += [pipe_err.eq(pe), pipe_any.eq(pe.any()), bank.pipe_errors.data.eq(pipe_err)]
-        ct.d.sync += pipe_any_q.eq(pipe_any)
-        ct.d.comb += [
-            bank.status.done.set.eq(res.done),
-            bank.status.done.clr.eq(start_ok),
-            errors.unmapped.set.eq(dec.unmapped | bank.unmapped | cwin.unmapped | rwin.unmapped),
-            errors.busy_write.set.eq(bank.busy_write),
-            errors.bad_value.set.eq(bank.bad_value),
-            errors.start_busy.set.eq(bank.ctrl.start.strobe & busy),
-            errors.bad_config.set.eq(bank.ctrl.start.strobe & ~busy & ~cfg_ok),
-            errors.pixel_idle.set.eq(pix_we & ~wants),
-            errors.fifo_overflow.set.eq(overflow),
-            errors.framing.set.eq(pipe_any & ~pipe_any_q),
+        m.d.comb += [
+            err.events.unmapped.eq(dec.unmapped | bank.unmapped | cwin.unmapped | rwin.unmapped),
+            err.events.busy_write.eq(bank.busy_write),
+            err.events.bad_value.eq(bank.bad_value),
+            err.events.start_busy.eq(ctl.start_busy),
+            err.events.bad_config.eq(ctl.bad_config),
+            err.events.pixel_idle.eq(port.idle_write),
+            err.events.fifo_overflow.eq(port.overflow),
+            err.events.framing.eq(pipe.errors.as_value().any()),
             pipe.clear_errors.eq(errors.framing.cleared),
         ]
-        irq = Signal()
-        ct.d.sync += irq.eq(bank.ctrl.irq_en.data & (bank.status.done.data | errors.any))
-        ct.d.comb += [bank.status.error.data.eq(errors.any), bank.status.irq.data.eq(irq), self.irq.eq(irq)]
+        for name, _ in ErrorsLayout:
+            m.d.comb += getattr(errors, name).set.eq(err.set[name])
+
+        m.submodules.interrupt = irq = Interrupt()
+        m.d.comb += [
+            irq.enable.eq(bank.ctrl.irq_en.data), irq.done.eq(bank.status.done.data), irq.error.eq(errors.any),
+            bank.status.error.data.eq(errors.any), bank.status.irq.data.eq(irq.irq), self.irq.eq(irq.irq),
+        ]
         return m
+
+
+def _configure(m: Module, bank: CSRBank, cfg: object) -> None:
+    """The pipeline's configuration straight from the bank's registers (locked while a frame runs)."""
+    m.d.comb += [
+        cfg.width.eq(bank.frame_width.data),
+        cfg.height.eq(bank.frame_height.data),
+        cfg.threshold.eq(bank.threshold.data),
+        cfg.min_weight.eq(bank.min_weight.data),
+        cfg.weights.r.eq(bank.channel_weights.r.data),
+        cfg.weights.g.eq(bank.channel_weights.g.data),
+        cfg.weights.b.eq(bank.channel_weights.b.data),
+        cfg.shift.eq(bank.coef_shift.data),
+        cfg.weight_mode.eq(bank.ctrl.weight_mode.data),
+        cfg.segment_mode.eq(bank.ctrl.segment_mode.data),
+    ]
+    for d in range(len(cfg.coef)):
+        m.d.comb += cfg.coef[d].eq(bank.field(regmap.COEFS[d].value).data)
 
 
 class PlazerSoC(wiring.Component):

@@ -51,6 +51,7 @@ class Status(enum.IntEnum):
     TRUNCATED = 0x03  # the line went idle in the middle of a frame: nothing was executed
     OVERRUN = 0x04  # received bytes were lost (receive FIFO full): nothing was executed
     FRAMING = 0x05  # a byte of the frame had a bad stop bit: nothing was executed
+    BAD_RANGE = 0x06  # READ/WRITE whose words ADDR .. ADDR + 4*COUNT would pass 0xFFFFFFFF: nothing was executed
 
 
 FLAG_BUS_ERROR = 0x01  # in FLAGS: at least one bus access of this frame answered with an error

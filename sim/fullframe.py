@@ -140,7 +140,7 @@ def run_fullframe(frame: np.ndarray, cfg: model.Config, taps: int = 15, *, progr
             vals = cols if axis == 0 else rows
             for i in range(count):
                 ctx.set(addr, i)
-                await ctx.tick()
+                await ctx.tick().repeat(rb.READ_LATENCY)
                 vals.append(ctx.get(data))
         out.update(
             columns=np.array(cols, dtype=np.uint16),

@@ -17,11 +17,11 @@ from amaranth import Module, Mux, Signal
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 
-from .txn import TxnSignature
+from .txn import BurstIssuer, Step, TxnSignature
 
 __all__ = ["AXI3Signature", "AXI3ToTxn", "BURST_FIXED", "BURST_INCR", "BURST_WRAP"]
 
-BURST_FIXED, BURST_INCR, BURST_WRAP = 0, 1, 2
+BURST_FIXED, BURST_INCR, BURST_WRAP = (int(s.value) for s in (Step.FIXED, Step.INCR, Step.WRAP))
 RESP_OKAY, RESP_SLVERR = 0, 2
 
 
@@ -55,7 +55,12 @@ class AXI3Signature(wiring.Signature):
 
 
 class AXI3ToTxn(wiring.Component):
-    """``axi``: AXI3 slave port; ``txn``: bridge master port (byte addresses, word-aligned)."""
+    """``axi``: AXI3 slave port; ``txn``: bridge master port (byte addresses, word-aligned).
+
+    The AXI side only arbitrates between the address channels and moves beats; the addresses of a burst are
+    walked, and the accesses made, by the :class:`~plazer.gateware.bridges.txn.BurstIssuer` the UART bridge
+    uses too.
+    """
 
     def __init__(self, *, addr_width: int = 21, id_width: int = 12, slverr: bool = False) -> None:
         self.addr_width = addr_width
@@ -68,99 +73,56 @@ class AXI3ToTxn(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        axi, req, resp = self.axi, self.txn.req, self.txn.resp
+        axi = self.axi
+        m.submodules.issuer = issuer = BurstIssuer()
+        wiring.connect(m, issuer.txn, wiring.flipped(self.txn))
+        burst, wdata, result = issuer.burst, issuer.wdata, issuer.result
         tid = Signal(self.id_width)
-        taddr = Signal(self.addr_width)
-        tlen = Signal(4)
-        tsize = Signal(3)
-        tburst = Signal(2)
-        beat = Signal(4)
-        wdata = Signal(32)
-        wstrb = Signal(4)
-        rdata = Signal(32)
-        err = Signal()  # this beat (reads) / any beat (writes) answered with an error
+        err = Signal()  # any beat of this write answered with an error
         prefer_read = Signal()  # alternate priority so neither direction can starve the other
-
-        # next address of a burst: FIXED stays, INCR steps by the transfer size, WRAP wraps at len*size
-        step = Signal(8)
-        m.d.comb += step.eq(1 << tsize)
-        incr = Signal(self.addr_width)
-        m.d.comb += incr.eq(taddr + step)
-        wrap_mask = Signal(self.addr_width)
-        m.d.comb += wrap_mask.eq(((tlen + 1) << tsize) - 1)
-        next_addr = Signal(self.addr_width)
-        with m.Switch(tburst):
-            with m.Case(BURST_FIXED):
-                m.d.comb += next_addr.eq(taddr)
-            with m.Case(BURST_WRAP):
-                m.d.comb += next_addr.eq((taddr & ~wrap_mask) | (incr & wrap_mask))
-            with m.Default():
-                m.d.comb += next_addr.eq(incr)
         resp_code = Mux(err & self.slverr, RESP_SLVERR, RESP_OKAY)
 
+        def take(ch: str, we: int) -> None:
+            """Accept the ``aw``/``ar`` channel's address into the issuer (it is idle in IDLE)."""
+            m.d.comb += [
+                getattr(axi, f"{ch}ready").eq(burst.ready),
+                burst.valid.eq(1),
+                burst.payload.addr.eq(getattr(axi, f"{ch}addr")),
+                burst.payload.we.eq(we),
+                burst.payload.beats.eq(getattr(axi, f"{ch}len")),
+                burst.payload.size.eq(getattr(axi, f"{ch}size")),
+                burst.payload.step.eq(getattr(axi, f"{ch}burst")),
+            ]
+            m.d.sync += [tid.eq(getattr(axi, f"{ch}id")), err.eq(0), prefer_read.eq(we)]
+
+        m.d.comb += [wdata.payload.data.eq(axi.wdata), wdata.payload.sel.eq(axi.wstrb)]
         with m.FSM():
             with m.State("IDLE"):
                 take_w = axi.awvalid & (~axi.arvalid | ~prefer_read)
-                take_r = axi.arvalid & ~take_w
                 with m.If(take_w):
-                    m.d.comb += axi.awready.eq(1)
-                    m.d.sync += [
-                        tid.eq(axi.awid), taddr.eq(axi.awaddr), tlen.eq(axi.awlen), tsize.eq(axi.awsize),
-                        tburst.eq(axi.awburst), beat.eq(0), err.eq(0), prefer_read.eq(1),
-                    ]
-                    m.next = "W_DATA"
-                with m.Elif(take_r):
-                    m.d.comb += axi.arready.eq(1)
-                    m.d.sync += [
-                        tid.eq(axi.arid), taddr.eq(axi.araddr), tlen.eq(axi.arlen), tsize.eq(axi.arsize),
-                        tburst.eq(axi.arburst), beat.eq(0), prefer_read.eq(0),
-                    ]
-                    m.next = "R_REQ"
-            # ---- writes: one beat at a time, one response at the end of the burst
-            with m.State("W_DATA"):
-                m.d.comb += axi.wready.eq(1)
-                with m.If(axi.wvalid):
-                    m.d.sync += [wdata.eq(axi.wdata), wstrb.eq(axi.wstrb)]
-                    m.next = "W_REQ"
-            with m.State("W_REQ"):
-                m.d.comb += [
-                    req.valid.eq(1), req.payload.addr.eq(taddr & ~3), req.payload.we.eq(1),
-                    req.payload.data.eq(wdata), req.payload.sel.eq(wstrb),
-                ]
-                with m.If(req.ready):
-                    m.next = "W_RESP"
-            with m.State("W_RESP"):
-                m.d.comb += resp.ready.eq(1)
-                with m.If(resp.valid):
-                    m.d.sync += [err.eq(err | resp.payload.err), beat.eq(beat + 1), taddr.eq(next_addr)]
-                    with m.If(beat == tlen):
+                    take("aw", 1)
+                    m.next = "W"
+                with m.Elif(axi.arvalid):
+                    take("ar", 0)
+                    m.next = "R"
+            # ---- writes: beats through the issuer, one response at the end of the burst
+            with m.State("W"):
+                m.d.comb += [axi.wready.eq(wdata.ready), wdata.valid.eq(axi.wvalid), result.ready.eq(1)]
+                with m.If(result.valid):
+                    m.d.sync += err.eq(err | result.payload.err)
+                    with m.If(result.payload.last):
                         m.next = "B"
-                    with m.Else():
-                        m.next = "W_DATA"
             with m.State("B"):
                 m.d.comb += [axi.bvalid.eq(1), axi.bid.eq(tid), axi.bresp.eq(resp_code)]
                 with m.If(axi.bready):
                     m.next = "IDLE"
-            # ---- reads: one bus access per beat
-            with m.State("R_REQ"):
-                m.d.comb += [req.valid.eq(1), req.payload.addr.eq(taddr & ~3), req.payload.we.eq(0),
-                             req.payload.sel.eq(0xF)]
-                with m.If(req.ready):
-                    m.next = "R_RESP"
-            with m.State("R_RESP"):
-                m.d.comb += resp.ready.eq(1)
-                with m.If(resp.valid):
-                    m.d.sync += [rdata.eq(resp.payload.data), err.eq(resp.payload.err)]
-                    m.next = "R_DATA"
-            with m.State("R_DATA"):
+            # ---- reads: each result is one R beat
+            with m.State("R"):
                 m.d.comb += [
-                    axi.rvalid.eq(1), axi.rid.eq(tid), axi.rdata.eq(rdata), axi.rresp.eq(resp_code),
-                    axi.rlast.eq(beat == tlen),
+                    axi.rvalid.eq(result.valid), axi.rid.eq(tid), axi.rdata.eq(result.payload.data),
+                    axi.rresp.eq(Mux(result.payload.err & self.slverr, RESP_SLVERR, RESP_OKAY)),
+                    axi.rlast.eq(result.payload.last), result.ready.eq(axi.rready),
                 ]
-                with m.If(axi.rready):
-                    m.d.sync += [beat.eq(beat + 1), taddr.eq(next_addr)]
-                    with m.If(beat == tlen):
-                        m.next = "IDLE"
-                    with m.Else():
-                        m.next = "R_REQ"
+                with m.If(result.valid & axi.rready & result.payload.last):
+                    m.next = "IDLE"
         return m

@@ -2,13 +2,14 @@
 
 Both host bridges (UART, HPS AXI3) issue their accesses through this small request/response pair of streams
 instead of driving the SoC bus directly, so each bridge is tested on its own against a simple memory model and
-a single adapter (:mod:`plazer.gateware.bridges.adapters`) attaches either to the SoC's internal bus.
+a single adapter (:mod:`plazer.gateware.bridges.adapters`) attaches either to the SoC's internal bus.  Both
+run their bursts through one :class:`BurstIssuer`, which walks the addresses and makes the accesses.
 """
 
 from __future__ import annotations
 
-from amaranth import Module, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth import Module, Mux, Signal
+from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
@@ -81,4 +82,97 @@ class TxnMemory(wiring.Component):
                         m.next = "IDLE"
                 with m.Else():
                     m.d.sync += wait.eq(wait - 1)
+        return m
+
+
+class Step(enum.Enum, shape=2):
+    """How a burst's address moves from beat to beat (the AXI burst types; the UART bridge uses two)."""
+
+    FIXED = 0  # every beat at ``addr`` (a FIFO port)
+    INCR = 1  # ``addr``, ``addr + 2**size``, ...
+    WRAP = 2  # as INCR, wrapping inside the aligned block of ``(beats + 1) << size`` bytes
+
+
+BurstLayout = data.StructLayout({
+    "addr": 32,  # byte address of the first beat
+    "we": 1,
+    "beats": 8,  # beats - 1
+    "size": 3,  # log2 of the bytes per beat (2: whole words)
+    "step": Step,
+})
+
+WriteLayout = data.StructLayout({"data": 32, "sel": 4})  # one beat of write data
+
+ResultLayout = data.StructLayout({
+    "data": 32,  # read data (undefined for writes)
+    "err": 1,  # the bus answered this beat with an error
+    "last": 1,  # the burst's last beat
+})
+
+
+class BurstIssuer(wiring.Component):
+    """A burst of bus accesses, one at a time: the part both host bridges share.
+
+    ``burst`` takes the burst; a write's access then goes out with the next ``wdata`` beat (passed straight
+    through to the master port); every access, read or write, ends in one ``result`` beat (the response,
+    passed straight through, with ``last`` on the burst's last one), and the next access starts once the
+    result has been taken.  The master port issues word-aligned byte addresses.
+    """
+
+    def __init__(self) -> None:
+        super().__init__({
+            "burst": In(stream.Signature(BurstLayout)),
+            "wdata": In(stream.Signature(WriteLayout)),
+            "result": Out(stream.Signature(ResultLayout)),
+            "txn": Out(TxnSignature()),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        req, resp = self.txn.req, self.txn.resp
+        cur = Signal(BurstLayout)  # the burst, ``addr`` moving beat by beat
+        beat = Signal(8)
+
+        incr = Signal(32)
+        wrap_mask = Signal(32)
+        next_addr = Signal(32)
+        m.d.comb += [
+            incr.eq(cur.addr + (1 << cur.size)),
+            wrap_mask.eq(((cur.beats + 1) << cur.size) - 1),
+        ]
+        with m.Switch(cur.step):
+            with m.Case(Step.FIXED):
+                m.d.comb += next_addr.eq(cur.addr)
+            with m.Case(Step.WRAP):
+                m.d.comb += next_addr.eq((cur.addr & ~wrap_mask) | (incr & wrap_mask))
+            with m.Default():
+                m.d.comb += next_addr.eq(incr)
+
+        m.d.comb += [
+            req.payload.addr.eq(cur.addr & ~3),
+            req.payload.we.eq(cur.we),
+            req.payload.data.eq(self.wdata.payload.data),
+            req.payload.sel.eq(Mux(cur.we, self.wdata.payload.sel, 0xF)),
+            self.result.payload.data.eq(resp.payload.data),
+            self.result.payload.err.eq(resp.payload.err),
+            self.result.payload.last.eq(beat == cur.beats),
+        ]
+        with m.FSM():
+            with m.State("IDLE"):
+                m.d.comb += self.burst.ready.eq(1)
+                with m.If(self.burst.valid):
+                    m.d.sync += [cur.eq(self.burst.payload), beat.eq(0)]
+                    m.next = "ACCESS"
+            with m.State("ACCESS"):
+                m.d.comb += [req.valid.eq(~cur.we | self.wdata.valid), self.wdata.ready.eq(cur.we & req.ready)]
+                with m.If(req.valid & req.ready):
+                    m.next = "RESULT"
+            with m.State("RESULT"):
+                m.d.comb += [self.result.valid.eq(resp.valid), resp.ready.eq(self.result.ready)]
+                with m.If(resp.valid & self.result.ready):
+                    m.d.sync += [beat.eq(beat + 1), cur.addr.eq(next_addr)]
+                    with m.If(self.result.payload.last):
+                        m.next = "IDLE"
+                    with m.Else():
+                        m.next = "ACCESS"
         return m

@@ -16,7 +16,7 @@ Why it is shaped this way:
 
 
 from amaranth import Cat, Const, Module, Mux, Signal, Value
-from amaranth.lib import fifo, wiring
+from amaranth.lib import data, stream, wiring
 from amaranth.lib.cdc import FFSynchronizer
 from amaranth.lib.wiring import In, Out
 
@@ -34,9 +34,13 @@ from ...protocol import (
     Status,
 )
 from ..bram import BlockRAM
-from .txn import TxnSignature
+from ..stream import Queue
+from .txn import BurstIssuer, Step, TxnSignature
 
-__all__ = ["UARTRx", "UARTTx", "UARTBridgeCore", "UARTBridge", "crc16_next", "divisor_for"]
+__all__ = [
+    "UARTRx", "UARTTx", "RxQueue", "FrameParser", "Executor", "ResponseEncoder", "UARTBridgeCore", "UARTBridge",
+    "crc16_next", "divisor_for", "RxByteLayout", "HeaderLayout", "JobLayout", "TxByteLayout", "StatsLayout",
+]
 
 
 def divisor_for(clk_freq: float, baud: int) -> int:
@@ -86,17 +90,32 @@ def crc16_next(crc: Value, byte: Value) -> Value:
     return Cat(*bits)
 
 
-class UARTRx(wiring.Component):
-    """8N1 receiver: ``valid`` pulses for one cycle with ``data``; ``ferr`` when the stop bit was 0."""
+#: One received byte: ``ferr`` when its stop bit was 0.
+RxByteLayout = data.StructLayout({"data": 8, "ferr": 1})
 
-    rx: In(1, init=1)
-    data: Out(8)
-    ferr: Out(1)
-    valid: Out(1)
+#: A request's header after SYNC, fields in wire order.
+HeaderLayout = data.StructLayout({"cmd": 8, "tag": 8, "count": 8, "addr": 32})
+
+#: What the parser hands the executor per frame: a checked request (its data in frame-buffer half ``half``),
+#: or a NAK with its STATUS (``header.tag`` is then the tag received, if any).
+JobLayout = data.StructLayout({"header": HeaderLayout, "nak": 1, "status": 8, "half": 1})
+
+#: One response byte: ``first`` is the SYNC byte (the CRC starts after it), ``last`` the FLAGS byte (the CRC
+#: follows it).
+TxByteLayout = data.StructLayout({"data": 8, "first": 1, "last": 1})
+
+#: The bridge's counters, reported by the STATUS command.
+StatsLayout = data.StructLayout({"frames_ok": 32, "frames_bad": 16, "last_bad": 8})
+
+_BUF_ADDR_BITS = (2 * MAX_WORDS - 1).bit_length()
+
+
+class UARTRx(wiring.Component):
+    """8N1 receiver: ``o`` carries each byte for one cycle (the line cannot wait: no ``ready``)."""
 
     def __init__(self, divisor: int) -> None:
         self.divisor = divisor
-        super().__init__()
+        super().__init__({"rx": In(1, init=1), "o": Out(stream.Signature(RxByteLayout, always_ready=True))})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
@@ -105,7 +124,7 @@ class UARTRx(wiring.Component):
         timer = Signal(range(self.divisor * 3 // 2 + 1))
         bit = Signal(range(10))
         shreg = Signal(9)
-        m.d.sync += self.valid.eq(0)
+        m.d.sync += self.o.valid.eq(0)
         with m.FSM():
             with m.State("IDLE"):
                 with m.If(~rx):
@@ -126,9 +145,9 @@ class UARTRx(wiring.Component):
                     m.d.sync += [shreg.eq(Cat(shreg[1:], rx)), timer.eq(self.divisor - 1), bit.eq(bit + 1)]
                     with m.If(bit == 8):  # this was the stop bit
                         m.d.sync += [
-                            self.data.eq(shreg[1:]),
-                            self.ferr.eq(~rx),
-                            self.valid.eq(1),
+                            self.o.payload.data.eq(shreg[1:]),
+                            self.o.payload.ferr.eq(~rx),
+                            self.o.valid.eq(1),
                         ]
                         m.next = "IDLE"
                 with m.Else():
@@ -137,27 +156,22 @@ class UARTRx(wiring.Component):
 
 
 class UARTTx(wiring.Component):
-    """8N1 transmitter with a valid/ready byte input."""
-
-    tx: Out(1, init=1)
-    data: In(8)
-    valid: In(1)
-    ready: Out(1)
+    """8N1 transmitter taking a byte stream."""
 
     def __init__(self, divisor: int) -> None:
         self.divisor = divisor
-        super().__init__()
+        super().__init__({"tx": Out(1, init=1), "i": In(stream.Signature(8))})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
         timer = Signal(range(self.divisor))
         shreg = Signal(10, init=0x3FF)
         bits = Signal(range(11))
-        m.d.comb += [self.tx.eq(shreg[0]), self.ready.eq(bits == 0)]
+        m.d.comb += [self.tx.eq(shreg[0]), self.i.ready.eq(bits == 0)]
         with m.If(bits == 0):
-            with m.If(self.valid):
+            with m.If(self.i.valid):
                 m.d.sync += [
-                    shreg.eq(Cat(Const(0, 1), self.data, Const(1, 1))),
+                    shreg.eq(Cat(Const(0, 1), self.i.payload, Const(1, 1))),
                     bits.eq(10),
                     timer.eq(self.divisor - 1),
                 ]
@@ -168,12 +182,372 @@ class UARTTx(wiring.Component):
         return m
 
 
-class UARTBridgeCore(wiring.Component):
-    """The protocol engine between byte streams and a :class:`TxnSignature` master port.
+class RxQueue(wiring.Component):
+    """The receiver's bytes into a queue, the overrun flag and the line-idle timer.
 
-    ``rx_*`` take the receiver's bytes (a one-cycle ``rx_valid`` pulse, no backpressure: the line cannot wait),
-    ``tx_*`` feed the transmitter.  ``timeout`` is the idle time, in cycles, that ends a truncated frame or a
-    discard phase.  ``frame_ok``/``frame_bad`` pulse once per executed/rejected frame (status LEDs, counters).
+    A byte that finds the queue full is lost and sets ``overrun`` until the parser clears it (a clear wins
+    over a set in the same cycle).  ``idle`` is a flip-flop (one cycle late, harmless against a timeout of
+    thousands of cycles) so that the wide counter compare stays off the parser's next-state logic.
+    """
+
+    def __init__(self, *, timeout: int, depth: int) -> None:
+        self.timeout, self.depth = timeout, depth
+        super().__init__({
+            "i": In(stream.Signature(RxByteLayout, always_ready=True)),
+            "o": Out(stream.Signature(RxByteLayout)),
+            "overrun": Out(1), "clear": In(1),
+            "idle": Out(1),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.submodules.queue = queue = Queue(RxByteLayout, self.depth)
+        m.d.comb += [queue.i.payload.eq(self.i.payload), queue.i.valid.eq(self.i.valid)]
+        wiring.connect(m, queue.o, wiring.flipped(self.o))
+        with m.If(self.clear):
+            m.d.sync += self.overrun.eq(0)
+        with m.Elif(self.i.valid & ~queue.i.ready):
+            m.d.sync += self.overrun.eq(1)
+        quiet = Signal(range(self.timeout + 1))
+        with m.If(self.i.valid):
+            m.d.sync += [quiet.eq(0), self.idle.eq(0)]
+        with m.Elif(quiet != self.timeout):
+            m.d.sync += quiet.eq(quiet + 1)
+        with m.Else():
+            m.d.sync += self.idle.eq(1)
+        return m
+
+
+class FrameParser(wiring.Component):
+    """Request bytes -> checked jobs; a write's data into the frame buffer half the parser owns.
+
+    Nothing of a frame reaches the executor before its CRC has been checked.  The buffer has two halves: the
+    parser fills one while the executor works from the other, and hands a half over (``job``) only once the
+    executor has taken the previous job.  A frame is refused (a NAK job, nothing executed) for a bad CRC, an
+    unknown command, an unaligned address, a READ/WRITE whose words would run past 0xFFFFFFFF, a receive
+    overrun, a framing error or a line that went idle inside the frame; after an error the parser discards
+    bytes until the line is idle (docs/boards.md).
+    """
+
+    def __init__(self) -> None:
+        super().__init__({
+            "i": In(stream.Signature(RxByteLayout)),
+            "overrun": In(1), "clear_overrun": Out(1), "idle": In(1),
+            "buf_addr": Out(_BUF_ADDR_BITS), "buf_data": Out(32), "buf_we": Out(1),
+            "job": Out(stream.Signature(JobLayout)),
+            "stats": Out(StatsLayout),
+            "frame_ok": Out(1), "frame_bad": Out(1),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        byte, ferr, have = self.i.payload.data, self.i.payload.ferr, self.i.valid
+        hdr = Signal(HeaderLayout)
+        crc = Signal(16, init=CRC_INIT)
+        hidx = Signal(3)
+        widx = Signal(8)
+        bidx = Signal(2)
+        word = Signal(24)
+        err = Signal(8)
+        half = Signal()
+        crc_byte = Signal()
+        crc_upd = crc16_next(crc, byte)
+        is_write = (hdr.cmd == Cmd.WRITE) | (hdr.cmd == Cmd.WRITE_FIXED)
+        known = (hdr.cmd == Cmd.READ) | is_write | ((hdr.cmd == Cmd.STATUS) & (hdr.count == 0))
+        # the last word of an incrementing READ/WRITE is at addr + 4 * count: refused if that passes 2**32
+        end = Signal(31)
+        m.d.comb += end.eq(hdr.addr[2:] + hdr.count)
+        wraps = ((hdr.cmd == Cmd.READ) | (hdr.cmd == Cmd.WRITE)) & end[30]
+        stats = self.stats
+
+        m.d.comb += [self.buf_addr.eq(Cat(widx, half)), self.buf_data.eq(Cat(word, byte))]
+        # registered ``widx == count``: widx only changes every 4th byte, so one cycle late is always in time
+        last_word = Signal()
+        m.d.sync += last_word.eq(widx == hdr.count)
+        m.d.sync += [self.frame_ok.eq(0), self.frame_bad.eq(0)]
+
+        def fail(status: int) -> None:
+            m.d.sync += err.eq(status)
+            m.next = "DRAIN"
+
+        def in_frame_checks() -> None:
+            """Byte handling shared by the states inside a frame: errors first, then the byte itself."""
+            with m.If(have & (self.overrun | ferr)):
+                m.d.comb += self.clear_overrun.eq(1)
+                fail(Mux(self.overrun, Status.OVERRUN, Status.FRAMING))
+            with m.Elif(~have & self.idle):
+                m.d.sync += err.eq(Status.TRUNCATED)
+                m.next = "NAK"
+
+        good_byte = have & ~self.overrun & ~ferr
+        with m.FSM(name="parser"):
+            with m.State("IDLE"):
+                with m.If(self.overrun):
+                    m.d.comb += self.clear_overrun.eq(1)
+                    m.d.sync += hdr.tag.eq(0)
+                    fail(Status.OVERRUN)
+                with m.Elif(have):
+                    m.d.comb += self.i.ready.eq(1)
+                    with m.If((byte == SYNC_REQ) & ~ferr):
+                        m.d.sync += [crc.eq(CRC_INIT), hidx.eq(0), hdr.tag.eq(0)]
+                        m.next = "HEADER"
+            with m.State("HEADER"):
+                in_frame_checks()
+                with m.If(good_byte):
+                    m.d.comb += self.i.ready.eq(1)
+                    m.d.sync += [crc.eq(crc_upd), hidx.eq(hidx + 1)]
+                    with m.Switch(hidx):
+                        with m.Case(0):
+                            m.d.sync += hdr.cmd.eq(byte)
+                        with m.Case(1):
+                            m.d.sync += hdr.tag.eq(byte)
+                        with m.Case(2):
+                            m.d.sync += hdr.count.eq(byte)
+                        with m.Default():
+                            m.d.sync += hdr.addr.eq(Cat(hdr.addr[8:], byte))
+                    with m.If(hidx == 6):
+                        m.next = "DECODE"
+            with m.State("DECODE"):
+                m.d.sync += [widx.eq(0), bidx.eq(0), crc_byte.eq(0)]
+                with m.If(~known | (hdr.addr[:2] != 0)):
+                    fail(Status.BAD_COMMAND)
+                with m.Elif(wraps):
+                    fail(Status.BAD_RANGE)
+                with m.Elif(is_write):
+                    m.next = "DATA"
+                with m.Else():
+                    m.next = "CRC"
+            with m.State("DATA"):
+                in_frame_checks()
+                with m.If(good_byte):
+                    m.d.comb += self.i.ready.eq(1)
+                    m.d.sync += [crc.eq(crc_upd), bidx.eq(bidx + 1), word.eq(Cat(word[8:], byte))]
+                    with m.If(bidx == 3):
+                        m.d.comb += self.buf_we.eq(1)
+                        m.d.sync += widx.eq(widx + 1)
+                        with m.If(last_word):
+                            m.next = "CRC"
+            with m.State("CRC"):
+                in_frame_checks()
+                with m.If(good_byte):
+                    m.d.comb += self.i.ready.eq(1)
+                    m.d.sync += [crc.eq(crc_upd), crc_byte.eq(1)]
+                    with m.If(crc_byte):
+                        m.next = "CHECK"
+            with m.State("CHECK"):
+                with m.If(crc != 0):
+                    fail(Status.BAD_CRC)
+                with m.Else():
+                    m.next = "COMMIT"
+            with m.State("COMMIT"):
+                # the executor takes the job once it has finished with the other half
+                m.d.comb += [self.job.valid.eq(1), self.job.payload.header.eq(hdr), self.job.payload.half.eq(half)]
+                with m.If(self.job.ready):
+                    m.d.sync += [half.eq(~half), stats.frames_ok.eq(stats.frames_ok + 1), self.frame_ok.eq(1)]
+                    m.next = "IDLE"
+            with m.State("DRAIN"):
+                m.d.comb += [self.i.ready.eq(have), self.clear_overrun.eq(self.overrun)]
+                with m.If(~have & self.idle):
+                    m.next = "NAK"
+            with m.State("NAK"):
+                m.d.comb += [
+                    self.job.valid.eq(1), self.job.payload.nak.eq(1), self.job.payload.status.eq(err),
+                    self.job.payload.header.tag.eq(hdr.tag),
+                ]
+                with m.If(self.job.ready):
+                    m.d.sync += [
+                        stats.frames_bad.eq(stats.frames_bad + (stats.frames_bad != 0xFFFF)),
+                        stats.last_bad.eq(err), self.frame_bad.eq(1),
+                    ]
+                    m.next = "IDLE"
+        return m
+
+
+class Executor(wiring.Component):
+    """Runs each job on the bus (through a :class:`~plazer.gateware.bridges.txn.BurstIssuer`) and sends its
+    response, byte by byte, to the encoder.
+
+    Writes go to the bus first, the acknowledgement follows; reads send each word as soon as it arrives.
+    Bus errors do not stop a frame: they set FLAGS bit 0.
+    """
+
+    def __init__(self) -> None:
+        super().__init__({
+            "job": In(stream.Signature(JobLayout)),
+            "buf_addr": Out(_BUF_ADDR_BITS), "buf_data": In(32),
+            "stats": In(StatsLayout),
+            "o": Out(stream.Signature(TxByteLayout)),
+            "bus": Out(TxnSignature()),
+        })
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.submodules.issuer = issuer = BurstIssuer()
+        wiring.connect(m, issuer.txn, wiring.flipped(self.bus))
+        burst, wdata, result = issuer.burst, issuer.wdata, issuer.result
+        job = Signal(JobLayout)
+        hdr = job.header
+        status = Signal(8)
+        count = Signal(8)  # words - 1 of the response's DATA
+        idx = Signal(8)
+        flags = Signal(8)
+        word = Signal(32)
+        k = Signal(2)  # byte of the header / of the word being sent
+        is_write = (hdr.cmd == Cmd.WRITE) | (hdr.cmd == Cmd.WRITE_FIXED)
+        out = self.o
+
+        st = self.stats
+        status_words = [
+            Const(BRIDGE_MAGIC, 32),
+            Cat(Const(PROTOCOL_VERSION, 8), Const(MAX_WORDS - 1, 8), Const(STATUS_WORDS - 1, 8), Const(0, 8)),
+            st.frames_ok,
+            Cat(st.frames_bad, st.last_bad, Const(0, 8)),
+        ]
+        status_word = Signal(32)
+        with m.Switch(idx[:2]):
+            for i, w in enumerate(status_words):
+                with m.Case(i):
+                    m.d.comb += status_word.eq(w)
+
+        m.d.comb += [
+            self.buf_addr.eq(Cat(idx, job.half)),
+            burst.payload.addr.eq(hdr.addr),
+            burst.payload.we.eq(is_write),
+            burst.payload.beats.eq(hdr.count),
+            burst.payload.size.eq(2),
+            burst.payload.step.eq(Mux(hdr.cmd == Cmd.WRITE_FIXED, Step.FIXED, Step.INCR)),
+            wdata.payload.data.eq(self.buf_data),
+            wdata.payload.sel.eq(0xF),
+        ]
+
+        def note(beat: object) -> None:
+            m.d.sync += flags.eq(flags | Mux(beat.err, FLAG_BUS_ERROR, 0))
+
+        with m.FSM(name="executor"):
+            with m.State("IDLE"):
+                m.d.comb += self.job.ready.eq(1)
+                with m.If(self.job.valid):
+                    j = self.job.payload
+                    m.d.sync += [
+                        job.eq(j), status.eq(Mux(j.nak, j.status, Status.OK)),
+                        count.eq(Mux(j.nak, 0, Mux(j.header.cmd == Cmd.STATUS, STATUS_WORDS - 1, j.header.count))),
+                        idx.eq(0), flags.eq(0), k.eq(0),
+                    ]
+                    with m.If(~j.nak & ((j.header.cmd == Cmd.WRITE) | (j.header.cmd == Cmd.WRITE_FIXED))):
+                        m.next = "W_BURST"
+                    with m.Else():
+                        m.next = "HEADER"
+            # writes: the whole burst goes to the bus first, the acknowledgement follows
+            with m.State("W_BURST"):
+                m.d.comb += burst.valid.eq(1)
+                with m.If(burst.ready):
+                    m.next = "W_READ"
+            with m.State("W_READ"):
+                m.next = "W_READ2"  # block RAM read latency: 2 cycles
+            with m.State("W_READ2"):
+                m.next = "W_DATA"
+            with m.State("W_DATA"):
+                m.d.comb += wdata.valid.eq(1)
+                with m.If(wdata.ready):
+                    m.next = "W_RESULT"
+            with m.State("W_RESULT"):
+                m.d.comb += result.ready.eq(1)
+                with m.If(result.valid):
+                    note(result.payload)
+                    m.d.sync += idx.eq(idx + 1)
+                    with m.If(result.payload.last):
+                        m.next = "HEADER"
+                    with m.Else():
+                        m.next = "W_READ"
+            with m.State("HEADER"):
+                m.d.comb += [out.valid.eq(1), out.payload.first.eq(k == 0)]
+                with m.Switch(k):
+                    with m.Case(0):
+                        m.d.comb += out.payload.data.eq(SYNC_RSP)
+                    with m.Case(1):
+                        m.d.comb += out.payload.data.eq(status)
+                    with m.Case(2):
+                        m.d.comb += out.payload.data.eq(hdr.tag)
+                    with m.Case(3):
+                        m.d.comb += out.payload.data.eq(count)
+                with m.If(out.ready):
+                    m.d.sync += k.eq(k + 1)
+                    with m.If(k == 3):
+                        with m.If(job.nak | is_write):
+                            m.next = "FLAGS"
+                        with m.Elif(hdr.cmd == Cmd.STATUS):
+                            m.next = "S_WORD"
+                        with m.Else():
+                            m.next = "R_BURST"
+            # reads: one bus access per word, each word sent as soon as it arrives
+            with m.State("R_BURST"):
+                m.d.comb += burst.valid.eq(1)
+                with m.If(burst.ready):
+                    m.next = "R_RESULT"
+            with m.State("R_RESULT"):
+                m.d.comb += result.ready.eq(1)
+                with m.If(result.valid):
+                    note(result.payload)
+                    m.d.sync += word.eq(result.payload.data)
+                    m.next = "SEND"
+            with m.State("S_WORD"):
+                m.d.sync += word.eq(status_word)
+                m.next = "SEND"
+            with m.State("SEND"):
+                m.d.comb += [out.valid.eq(1), out.payload.data.eq(word.word_select(k, 8))]
+                with m.If(out.ready):
+                    m.d.sync += k.eq(k + 1)
+                    with m.If(k == 3):
+                        m.d.sync += idx.eq(idx + 1)
+                        with m.If(idx == count):
+                            m.next = "FLAGS"
+                        with m.Elif(hdr.cmd == Cmd.STATUS):
+                            m.next = "S_WORD"
+                        with m.Else():
+                            m.next = "R_RESULT"
+            with m.State("FLAGS"):
+                m.d.comb += [out.valid.eq(1), out.payload.data.eq(flags), out.payload.last.eq(1)]
+                with m.If(out.ready):
+                    m.next = "IDLE"
+        return m
+
+
+class ResponseEncoder(wiring.Component):
+    """Response bytes through to the transmitter, with the CRC (over every byte after SYNC) appended after
+    the byte marked ``last``."""
+
+    def __init__(self) -> None:
+        super().__init__({"i": In(stream.Signature(TxByteLayout)), "o": Out(stream.Signature(8))})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        crc = Signal(16, init=CRC_INIT)
+        i, o = self.i, self.o
+        with m.FSM(name="encoder"):
+            with m.State("PASS"):
+                m.d.comb += [o.payload.eq(i.payload.data), o.valid.eq(i.valid), i.ready.eq(o.ready)]
+                with m.If(i.valid & o.ready):
+                    m.d.sync += crc.eq(Mux(i.payload.first, CRC_INIT, crc16_next(crc, i.payload.data)))
+                    with m.If(i.payload.last):
+                        m.next = "CRC_HI"
+            with m.State("CRC_HI"):
+                m.d.comb += [o.payload.eq(crc[8:]), o.valid.eq(1)]
+                with m.If(o.ready):
+                    m.next = "CRC_LO"
+            with m.State("CRC_LO"):
+                m.d.comb += [o.payload.eq(crc[:8]), o.valid.eq(1)]
+                with m.If(o.ready):
+                    m.next = "PASS"
+        return m
+
+
+class UARTBridgeCore(wiring.Component):
+    """The protocol engine between byte streams and a :class:`TxnSignature` master port:
+    receive queue -> frame parser -> (frame buffer) -> executor -> response encoder.
+
+    ``rx`` takes the receiver's bytes (no backpressure: the line cannot wait), ``tx`` feeds the transmitter.
+    ``timeout`` is the idle time, in cycles, that ends a truncated frame or a discard phase.
+    ``frame_ok``/``frame_bad`` pulse once per executed/rejected frame (status LEDs, counters).
     """
 
     def __init__(self, *, timeout: int, fifo_depth: int = 32) -> None:
@@ -182,319 +556,34 @@ class UARTBridgeCore(wiring.Component):
         self.timeout = timeout
         self.fifo_depth = fifo_depth
         super().__init__({
-            "rx_data": In(8), "rx_ferr": In(1), "rx_valid": In(1),
-            "tx_data": Out(8), "tx_valid": Out(1), "tx_ready": In(1),
+            "rx": In(stream.Signature(RxByteLayout, always_ready=True)),
+            "tx": Out(stream.Signature(8)),
             "frame_ok": Out(1), "frame_bad": Out(1),
             "bus": Out(TxnSignature()),
         })
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-
-        # ---------------------------------------------------------------- receive FIFO and line-idle timer
-        m.submodules.rxq = rxq = fifo.SyncFIFOBuffered(width=9, depth=self.fifo_depth)
-        overrun = Signal()
-        m.d.comb += [rxq.w_data.eq(Cat(self.rx_data, self.rx_ferr)), rxq.w_en.eq(self.rx_valid)]
-        with m.If(self.rx_valid & ~rxq.w_rdy):
-            m.d.sync += overrun.eq(1)
-        # ``line_idle`` is a flip-flop (one cycle late, harmless against a timeout of thousands of cycles) so
-        # that the wide counter compare stays off the parser's next-state logic.
-        idle = Signal(range(self.timeout + 1))
-        line_idle = Signal()
-        with m.If(self.rx_valid):
-            m.d.sync += [idle.eq(0), line_idle.eq(0)]
-        with m.Elif(idle != self.timeout):
-            m.d.sync += idle.eq(idle + 1)
-        with m.Else():
-            m.d.sync += line_idle.eq(1)
-
-        byte = rxq.r_data[:8]
-        ferr = rxq.r_data[8]
-        pop = Signal()
-        m.d.comb += rxq.r_en.eq(pop)
-
-        # ---------------------------------------------------------------- frame buffer: 2 banks x MAX_WORDS
+        m.submodules.rxq = rxq = RxQueue(timeout=self.timeout, depth=self.fifo_depth)
+        m.submodules.parser = parser = FrameParser()
+        m.submodules.executor = ex = Executor()
+        m.submodules.encoder = enc = ResponseEncoder()
         # BlockRAM: on ECP5 builds the DP16KD's own output register (2-cycle read), because the unregistered
         # block RAM clock-to-out alone nearly fills a 150 MHz cycle.
         m.submodules.buf = buf = BlockRAM(32, 2 * MAX_WORDS, name="framebuf")
-
-        # ---------------------------------------------------------------- descriptor slot parser -> executor
-        d_valid = Signal()
-        d_nak = Signal()
-        d_status = Signal(8)
-        d_cmd = Signal(8)
-        d_tag = Signal(8)
-        d_count = Signal(8)
-        d_addr = Signal(32)
-        d_bank = Signal()
-        exec_idle = Signal()
-
-        # ---------------------------------------------------------------- counters for the STATUS reply
-        frames_ok = Signal(32)
-        frames_bad = Signal(16)
-        last_bad = Signal(8)
-
-        # ---------------------------------------------------------------- parser
-        crc = Signal(16, init=CRC_INIT)
-        cmd = Signal(8)
-        tag = Signal(8)
-        count = Signal(8)
-        addr = Signal(32)
-        hidx = Signal(3)
-        widx = Signal(8)
-        bidx = Signal(2)
-        word = Signal(24)
-        err = Signal(8)
-        bank = Signal()
-        crc_byte = Signal()
-        have = rxq.r_rdy
-        crc_upd = crc16_next(crc, byte)
-        is_write = (cmd == Cmd.WRITE) | (cmd == Cmd.WRITE_FIXED)
-        known = (cmd == Cmd.READ) | is_write | ((cmd == Cmd.STATUS) & (count == 0))
-
-        m.d.comb += [buf.waddr.eq(Cat(widx, bank)), buf.wdata.eq(Cat(word, byte))]
-        # registered ``widx == count``: widx only changes every 4th byte, so one cycle late is always in time
-        last_word = Signal()
-        m.d.sync += last_word.eq(widx == count)
-        m.d.sync += [self.frame_ok.eq(0), self.frame_bad.eq(0)]
-
-        def in_frame_checks() -> None:
-            """Byte handling shared by the states inside a frame: errors first, then the byte itself."""
-            with m.If(have & (overrun | ferr)):
-                m.d.sync += [err.eq(Mux(overrun, Status.OVERRUN, Status.FRAMING)), overrun.eq(0)]
-                m.next = "DRAIN"
-            with m.Elif(~have & line_idle):
-                m.d.sync += err.eq(Status.TRUNCATED)
-                m.next = "NAK"
-
-        with m.FSM(name="parser"):
-            with m.State("IDLE"):
-                with m.If(overrun):
-                    m.d.sync += [err.eq(Status.OVERRUN), overrun.eq(0), tag.eq(0)]
-                    m.next = "DRAIN"
-                with m.Elif(have):
-                    m.d.comb += pop.eq(1)
-                    with m.If((byte == SYNC_REQ) & ~ferr):
-                        m.d.sync += [crc.eq(CRC_INIT), hidx.eq(0), tag.eq(0)]
-                        m.next = "HEADER"
-            with m.State("HEADER"):
-                in_frame_checks()
-                with m.If(have & ~overrun & ~ferr):
-                    m.d.comb += pop.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), hidx.eq(hidx + 1)]
-                    with m.Switch(hidx):
-                        with m.Case(0):
-                            m.d.sync += cmd.eq(byte)
-                        with m.Case(1):
-                            m.d.sync += tag.eq(byte)
-                        with m.Case(2):
-                            m.d.sync += count.eq(byte)
-                        with m.Default():
-                            m.d.sync += addr.eq(Cat(addr[8:], byte))
-                    with m.If(hidx == 6):
-                        m.next = "DECODE"
-            with m.State("DECODE"):
-                m.d.sync += [widx.eq(0), bidx.eq(0), crc_byte.eq(0)]
-                with m.If(~known | (addr[:2] != 0)):
-                    m.d.sync += err.eq(Status.BAD_COMMAND)
-                    m.next = "DRAIN"
-                with m.Elif(is_write):
-                    m.next = "DATA"
-                with m.Else():
-                    m.next = "CRC"
-            with m.State("DATA"):
-                in_frame_checks()
-                with m.If(have & ~overrun & ~ferr):
-                    m.d.comb += pop.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), bidx.eq(bidx + 1), word.eq(Cat(word[8:], byte))]
-                    with m.If(bidx == 3):
-                        m.d.comb += buf.we.eq(1)
-                        m.d.sync += widx.eq(widx + 1)
-                        with m.If(last_word):
-                            m.next = "CRC"
-            with m.State("CRC"):
-                in_frame_checks()
-                with m.If(have & ~overrun & ~ferr):
-                    m.d.comb += pop.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), crc_byte.eq(1)]
-                    with m.If(crc_byte):
-                        m.next = "CHECK"
-            with m.State("CHECK"):
-                with m.If(crc != 0):
-                    m.d.sync += err.eq(Status.BAD_CRC)
-                    m.next = "DRAIN"
-                with m.Else():
-                    m.next = "COMMIT"
-            with m.State("COMMIT"):
-                # wait until the executor has finished with the other bank, then hand over this one
-                with m.If(exec_idle):
-                    m.d.sync += [
-                        d_valid.eq(1), d_nak.eq(0), d_cmd.eq(cmd), d_tag.eq(tag), d_count.eq(count),
-                        d_addr.eq(addr), d_bank.eq(bank), bank.eq(~bank),
-                        frames_ok.eq(frames_ok + 1), self.frame_ok.eq(1),
-                    ]
-                    m.next = "IDLE"
-            with m.State("DRAIN"):
-                m.d.comb += pop.eq(have)
-                with m.If(overrun):
-                    m.d.sync += overrun.eq(0)
-                with m.If(~have & line_idle):
-                    m.next = "NAK"
-            with m.State("NAK"):
-                with m.If(exec_idle):
-                    m.d.sync += [
-                        d_valid.eq(1), d_nak.eq(1), d_status.eq(err), d_tag.eq(tag), d_count.eq(0),
-                        frames_bad.eq(frames_bad + (frames_bad != 0xFFFF)), last_bad.eq(err),
-                        self.frame_bad.eq(1),
-                    ]
-                    m.next = "IDLE"
-
-        # ---------------------------------------------------------------- executor and response encoder
-        e_nak = Signal()
-        e_status = Signal(8)
-        e_cmd = Signal(8)
-        e_tag = Signal(8)
-        e_count = Signal(8)
-        e_addr = Signal(32)
-        e_bank = Signal()
-        e_idx = Signal(8)
-        e_flags = Signal(8)
-        e_word = Signal(32)
-        k = Signal(2)
-
-        # encoder: the executor offers one byte at a time; SYNC restarts the CRC, ``last`` appends it
-        o_data = Signal(8)
-        o_valid = Signal()
-        o_sync = Signal()
-        o_last = Signal()
-        o_ready = Signal()
-        tcrc = Signal(16, init=CRC_INIT)
-        with m.FSM(name="encoder"):
-            with m.State("PASS"):
-                m.d.comb += [self.tx_data.eq(o_data), self.tx_valid.eq(o_valid), o_ready.eq(self.tx_ready)]
-                with m.If(o_valid & self.tx_ready):
-                    m.d.sync += tcrc.eq(Mux(o_sync, CRC_INIT, crc16_next(tcrc, o_data)))
-                    with m.If(o_last):
-                        m.next = "CRC_HI"
-            with m.State("CRC_HI"):
-                m.d.comb += [self.tx_data.eq(tcrc[8:]), self.tx_valid.eq(1)]
-                with m.If(self.tx_ready):
-                    m.next = "CRC_LO"
-            with m.State("CRC_LO"):
-                m.d.comb += [self.tx_data.eq(tcrc[:8]), self.tx_valid.eq(1)]
-                with m.If(self.tx_ready):
-                    m.next = "PASS"
-
-        status_words = [
-            Const(BRIDGE_MAGIC, 32),
-            Cat(Const(PROTOCOL_VERSION, 8), Const(MAX_WORDS - 1, 8), Const(STATUS_WORDS - 1, 8), Const(0, 8)),
-            frames_ok,
-            Cat(frames_bad, last_bad, Const(0, 8)),
+        wiring.connect(m, wiring.flipped(self.rx), rxq.i)
+        wiring.connect(m, rxq.o, parser.i)
+        wiring.connect(m, parser.job, ex.job)
+        wiring.connect(m, ex.o, enc.i)
+        wiring.connect(m, enc.o, wiring.flipped(self.tx))
+        wiring.connect(m, ex.bus, wiring.flipped(self.bus))
+        m.d.comb += [
+            parser.overrun.eq(rxq.overrun), rxq.clear.eq(parser.clear_overrun), parser.idle.eq(rxq.idle),
+            buf.waddr.eq(parser.buf_addr), buf.wdata.eq(parser.buf_data), buf.we.eq(parser.buf_we),
+            buf.raddr.eq(ex.buf_addr), ex.buf_data.eq(buf.rdata),
+            ex.stats.eq(parser.stats),
+            self.frame_ok.eq(parser.frame_ok), self.frame_bad.eq(parser.frame_bad),
         ]
-        status_word = Signal(32)
-        with m.Switch(e_idx[:2]):
-            for i, w in enumerate(status_words):
-                with m.Case(i):
-                    m.d.comb += status_word.eq(w)
-
-        req = self.bus.req
-        resp = self.bus.resp
-        m.d.comb += buf.raddr.eq(Cat(e_idx, e_bank))
-        m.d.comb += exec_idle.eq(0)
-        with m.FSM(name="executor"):
-            with m.State("IDLE"):
-                m.d.comb += exec_idle.eq(~d_valid)
-                with m.If(d_valid):
-                    m.d.sync += [
-                        d_valid.eq(0), e_nak.eq(d_nak), e_status.eq(Mux(d_nak, d_status, Status.OK)),
-                        e_cmd.eq(d_cmd), e_tag.eq(d_tag), e_bank.eq(d_bank), e_addr.eq(d_addr),
-                        e_count.eq(Mux(d_nak, 0, Mux(d_cmd == Cmd.STATUS, STATUS_WORDS - 1, d_count))),
-                        e_idx.eq(0), e_flags.eq(0), k.eq(0),
-                    ]
-                    with m.If(~d_nak & ((d_cmd == Cmd.WRITE) | (d_cmd == Cmd.WRITE_FIXED))):
-                        m.next = "W_READ"
-                    with m.Else():
-                        m.next = "HEADER"
-            # writes: the whole burst goes to the bus first, the acknowledgement follows
-            with m.State("W_READ"):
-                m.next = "W_READ2"  # block RAM read latency: 2 cycles
-            with m.State("W_READ2"):
-                m.next = "W_REQ"
-            with m.State("W_REQ"):
-                m.d.comb += [
-                    req.valid.eq(1), req.payload.addr.eq(e_addr), req.payload.we.eq(1),
-                    req.payload.data.eq(buf.rdata), req.payload.sel.eq(0xF),
-                ]
-                with m.If(req.ready):
-                    m.next = "W_RESP"
-            with m.State("W_RESP"):
-                m.d.comb += resp.ready.eq(1)
-                with m.If(resp.valid):
-                    m.d.sync += [
-                        e_flags.eq(e_flags | Mux(resp.payload.err, FLAG_BUS_ERROR, 0)),
-                        e_idx.eq(e_idx + 1),
-                        e_addr.eq(Mux(e_cmd == Cmd.WRITE, e_addr + 4, e_addr)),
-                    ]
-                    with m.If(e_idx == e_count):
-                        m.next = "HEADER"
-                    with m.Else():
-                        m.next = "W_READ"
-            with m.State("HEADER"):
-                m.d.comb += [o_valid.eq(1), o_sync.eq(k == 0)]
-                with m.Switch(k):
-                    with m.Case(0):
-                        m.d.comb += o_data.eq(SYNC_RSP)
-                    with m.Case(1):
-                        m.d.comb += o_data.eq(e_status)
-                    with m.Case(2):
-                        m.d.comb += o_data.eq(e_tag)
-                    with m.Case(3):
-                        m.d.comb += o_data.eq(e_count)
-                with m.If(o_ready):
-                    m.d.sync += k.eq(k + 1)
-                    with m.If(k == 3):
-                        with m.If(e_nak | (e_cmd == Cmd.WRITE) | (e_cmd == Cmd.WRITE_FIXED)):
-                            m.next = "FLAGS"
-                        with m.Elif(e_cmd == Cmd.STATUS):
-                            m.next = "S_WORD"
-                        with m.Else():
-                            m.next = "R_REQ"
-            # reads: one bus access per word, each word sent as soon as it arrives
-            with m.State("R_REQ"):
-                m.d.comb += [
-                    req.valid.eq(1), req.payload.addr.eq(e_addr), req.payload.we.eq(0),
-                    req.payload.sel.eq(0xF),
-                ]
-                with m.If(req.ready):
-                    m.next = "R_RESP"
-            with m.State("R_RESP"):
-                m.d.comb += resp.ready.eq(1)
-                with m.If(resp.valid):
-                    m.d.sync += [
-                        e_word.eq(resp.payload.data),
-                        e_flags.eq(e_flags | Mux(resp.payload.err, FLAG_BUS_ERROR, 0)),
-                        e_addr.eq(e_addr + 4),
-                    ]
-                    m.next = "SEND"
-            with m.State("S_WORD"):
-                m.d.sync += e_word.eq(status_word)
-                m.next = "SEND"
-            with m.State("SEND"):
-                m.d.comb += [o_valid.eq(1), o_data.eq(e_word.word_select(k, 8))]
-                with m.If(o_ready):
-                    m.d.sync += k.eq(k + 1)
-                    with m.If(k == 3):
-                        m.d.sync += e_idx.eq(e_idx + 1)
-                        with m.If(e_idx == e_count):
-                            m.next = "FLAGS"
-                        with m.Elif(e_cmd == Cmd.STATUS):
-                            m.next = "S_WORD"
-                        with m.Else():
-                            m.next = "R_REQ"
-            with m.State("FLAGS"):
-                m.d.comb += [o_valid.eq(1), o_data.eq(e_flags), o_last.eq(1)]
-                with m.If(o_ready):
-                    m.next = "IDLE"
         return m
 
 
@@ -525,10 +614,10 @@ class UARTBridge(wiring.Component):
         m.submodules.txphy = txphy = UARTTx(self.divisor)
         m.submodules.core = core = UARTBridgeCore(timeout=self.timeout, fifo_depth=self.fifo_depth)
         wiring.connect(m, wiring.flipped(self.bus), core.bus)
+        wiring.connect(m, rxphy.o, core.rx)
+        wiring.connect(m, core.tx, txphy.i)
         m.d.comb += [
             rxphy.rx.eq(self.rx),
-            core.rx_data.eq(rxphy.data), core.rx_ferr.eq(rxphy.ferr), core.rx_valid.eq(rxphy.valid),
-            txphy.data.eq(core.tx_data), txphy.valid.eq(core.tx_valid), core.tx_ready.eq(txphy.ready),
             self.tx.eq(txphy.tx),
             self.frame_ok.eq(core.frame_ok), self.frame_bad.eq(core.frame_bad),
         ]

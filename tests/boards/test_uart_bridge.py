@@ -208,3 +208,22 @@ def test_receive_overrun_is_reported() -> None:
     assert [(r.status, r.tag) for r in got[:2]] == [(P.Status.OK, 1), (P.Status.OK, 2)]
     assert got[2].status == P.Status.OVERRUN
     assert read(port, 0x40, 2).data == [0, 0]
+
+
+def test_ranges_that_would_wrap_past_the_top_are_refused() -> None:
+    """A READ/WRITE whose last word would lie beyond 0xFFFFFFFC is refused whole: BAD_RANGE, nothing run."""
+    port = make_port()
+    r = write(port, 0xFFFFFFFC, [0x11111111, 0x22222222], tag=7)  # the second word would wrap to 0x0
+    assert (r.status, r.tag, r.flags) == (P.Status.BAD_RANGE, 7, 0)
+    assert read(port, 0x0).data == [0]
+    r = read(port, 0xFFFFFF00, 65, tag=8)  # the 65th word would be 0x0
+    assert (r.status, r.tag, r.data) == (P.Status.BAD_RANGE, 8, [])
+    # the last word itself is a valid address (unmapped behind this memory: OK with a bus error) ...
+    r = read(port, 0xFFFFFF00, 64)
+    assert r.status == P.Status.OK and r.bus_error and len(r.data) == 64
+    # ... and WRITE_FIXED never moves, so it cannot wrap
+    r = write(port, 0xFFFFFFFC, [1, 2], fixed=True)
+    assert r.status == P.Status.OK and r.bus_error
+    assert read(port, 0x0).data == [0]
+    st = exchange(port, P.encode_request(P.Cmd.STATUS, 0), P.Cmd.STATUS, 1)
+    assert st.data[3] & 0xFFFF == 2 and (st.data[3] >> 16) & 0xFF == P.Status.BAD_RANGE

@@ -16,11 +16,11 @@ def test_double_buffer() -> None:
         cols, rows = [], []
         for i in range(n_cols):
             ctx.set(dut.col_addr, i)
-            await ctx.tick()
+            await ctx.tick().repeat(dut.READ_LATENCY)
             cols.append(ctx.get(dut.col_data))
         for i in range(n_rows):
             ctx.set(dut.row_addr, i)
-            await ctx.tick()
+            await ctx.tick().repeat(dut.READ_LATENCY)
             rows.append(ctx.get(dut.row_data))
         return cols, rows
 

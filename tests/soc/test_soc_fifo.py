@@ -1,17 +1,18 @@
-"""The pixel FIFO (block RAM with a registered read, prefetched into flip-flops): order, capacity, level."""
+"""The pixel FIFO (:class:`BlockQueue`: block RAM with a registered read, prefetched into flip-flops): order,
+capacity, level."""
 
 from __future__ import annotations
 
 import numpy as np
 from amaranth.sim import Simulator
-from plazer.gateware.soc import PixelFIFO
+from plazer.gateware.stream import BlockQueue
 
 
 def _run(n: int, depth: int, seed: int, w_gap: float, r_stall: float) -> tuple[list[int], list[int], int]:
     """Push ``n`` random words with random gaps, pop with random stalls; check ``level`` every clock."""
     rng = np.random.default_rng(seed)
     words = [int(w) for w in rng.integers(0, 1 << 32, size=n, dtype=np.uint64)]
-    dut = PixelFIFO(32, depth)
+    dut = BlockQueue(32, depth)
     got: list[int] = []
     cycles = [0]
 
@@ -21,16 +22,16 @@ def _run(n: int, depth: int, seed: int, w_gap: float, r_stall: float) -> tuple[l
         while len(got) < n:
             w_en = i < n and not (w_gap and rng.random() < w_gap)
             r_en = not (r_stall and rng.random() < r_stall)
-            ctx.set(dut.w_en, w_en)
+            ctx.set(dut.i.valid, w_en)
             if w_en:
-                ctx.set(dut.w_data, words[i])
-            ctx.set(dut.r_en, r_en)
+                ctx.set(dut.i.payload, words[i])
+            ctx.set(dut.o.ready, r_en)
             assert ctx.get(dut.level) == level
-            assert ctx.get(dut.w_rdy) == (level < depth)
-            wrote = w_en and ctx.get(dut.w_rdy)
-            read = r_en and ctx.get(dut.r_rdy)
+            assert ctx.get(dut.i.ready) == (level < depth)
+            wrote = w_en and ctx.get(dut.i.ready)
+            read = r_en and ctx.get(dut.o.valid)
             if read:
-                got.append(ctx.get(dut.r_data))
+                got.append(ctx.get(dut.o.payload))
             await ctx.tick()
             cycles[0] += 1
             level += int(wrote) - int(read)
@@ -57,20 +58,20 @@ def test_fifo_fills_to_depth_and_keeps_order_under_stalls() -> None:
 
 def test_fifo_reaches_full() -> None:
     """With the reader stalled the FIFO takes exactly ``depth`` words, then refuses."""
-    dut = PixelFIFO(32, 8)
+    dut = BlockQueue(32, 8)
 
     async def bench(ctx: object) -> None:
         for k in range(10):
-            ctx.set(dut.w_en, 1)
-            ctx.set(dut.w_data, k)
+            ctx.set(dut.i.valid, 1)
+            ctx.set(dut.i.payload, k)
             await ctx.tick()
-        assert ctx.get(dut.level) == 8 and not ctx.get(dut.w_rdy)
-        ctx.set(dut.w_en, 0)
-        ctx.set(dut.r_en, 1)
+        assert ctx.get(dut.level) == 8 and not ctx.get(dut.i.ready)
+        ctx.set(dut.i.valid, 0)
+        ctx.set(dut.o.ready, 1)
         out = []
         for _ in range(20):
-            if ctx.get(dut.r_rdy):
-                out.append(ctx.get(dut.r_data))
+            if ctx.get(dut.o.valid):
+                out.append(ctx.get(dut.o.payload))
             await ctx.tick()
         assert out == list(range(8)) and ctx.get(dut.level) == 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from amaranth.sim import Simulator
 from plazer.gateware.soc import PixelUnpacker
+from plazer.gateware.stream import get, put
 
 from plazer.regmap import pack_pixels, pixel_words
 
@@ -17,31 +18,32 @@ def _run(n_pixels: int, seed: int, in_gap: float, out_stall: float) -> tuple[lis
     dut = PixelUnpacker()
     got: list[int] = []
     cycles = [0]
+    clock = [0]
 
     async def feed(ctx: object) -> None:
         for w in words:
             while in_gap and rng.random() < in_gap:
-                ctx.set(dut.i.valid, 0)
                 await ctx.tick()
-            ctx.set(dut.i.valid, 1)
-            ctx.set(dut.i.payload, w)
-            await ctx.tick().until(dut.i.ready)
-        ctx.set(dut.i.valid, 0)
+            await put(ctx, dut.i, w)
 
     async def drain(ctx: object) -> None:
         while len(got) < n_pixels:
-            ready = not (out_stall and rng.random() < out_stall)
-            ctx.set(dut.o.ready, ready)
-            valid, payload = ctx.get(dut.o.valid), ctx.get(dut.o.payload)
+            while out_stall and rng.random() < out_stall:
+                await ctx.tick()
+            p = await get(ctx, dut.o)
+            got.append(int(p.r) | int(p.g) << 8 | int(p.b) << 16)
+        cycles[0] = clock[0]
+
+    async def count(ctx: object) -> None:
+        while True:
             await ctx.tick()
-            cycles[0] += 1
-            if valid and ready:
-                got.append(payload)
+            clock[0] += 1
 
     sim = Simulator(dut)
     sim.add_clock(1e-6)
     sim.add_testbench(feed)
     sim.add_testbench(drain)
+    sim.add_testbench(count, background=True)
     sim.run()
     expect = [int(p[0]) | int(p[1]) << 8 | int(p[2]) << 16 for p in frame.reshape(-1, 3)]
     return got, expect, cycles[0]

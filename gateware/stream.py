@@ -1,0 +1,178 @@
+"""Stream helpers shared by the SoC, the bridges and the testbenches (``amaranth.lib.stream`` valid/ready).
+
+- :class:`Queue`: a small first-word-fall-through FIFO between two streams (flip-flop or LUT-RAM storage).
+- :class:`BlockQueue`: the same contract for deep queues, on a block RAM whose read data never reaches the
+  output straight from the RAM (ECP5 timing, see the class).
+- :class:`SkidBuffer`: a two-entry register slice whose ``i.ready`` is a flip-flop, so a downstream
+  combinational ``ready`` stops here instead of running on upstream.
+- :func:`put` / :func:`get`: testbench coroutines for Amaranth's simulator.  ``get`` returns the payload
+  sampled at the clock edge where the transfer happened (not the value after it, which a plain
+  ``ctx.get`` after ``tick`` would read).
+
+Why our own rather than ``amaranth.lib.fifo`` directly: a stream port is one member to ``wiring.connect``
+instead of six loose signals, and the block-RAM queue needs a registered read path that ``SyncFIFOBuffered``
+does not have.
+"""
+
+from __future__ import annotations
+
+from amaranth import Module, Mux, Shape, Signal
+from amaranth.hdl import ShapeLike
+from amaranth.lib import fifo, stream, wiring
+from amaranth.lib.wiring import In, Out
+
+from .bram import BlockRAM
+
+__all__ = ["Queue", "BlockQueue", "SkidBuffer", "put", "get"]
+
+
+class _QueueBase(wiring.Component):
+    """``i`` -> ``o`` in order; ``level``: words accepted on ``i`` and not yet taken from ``o``."""
+
+    def __init__(self, shape: ShapeLike, depth: int) -> None:
+        if depth < 1:
+            raise ValueError("a queue holds at least one entry")
+        self.shape, self.depth = shape, depth
+        super().__init__({
+            "i": In(stream.Signature(shape)),
+            "o": Out(stream.Signature(shape)),
+            "level": Out(range(depth + 1)),
+        })
+
+
+class Queue(_QueueBase):
+    """``amaranth.lib.fifo.SyncFIFOBuffered`` behind stream ports (its read data is registered)."""
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        width = Shape.cast(self.shape).width
+        m.submodules.fifo = q = fifo.SyncFIFOBuffered(width=width, depth=self.depth)
+        m.d.comb += [
+            q.w_data.eq(self.i.payload), q.w_en.eq(self.i.valid), self.i.ready.eq(q.w_rdy),
+            self.o.payload.eq(q.r_data), self.o.valid.eq(q.r_rdy), q.r_en.eq(self.o.ready),
+            self.level.eq(q.level),
+        ]
+        return m
+
+
+class BlockQueue(_QueueBase):
+    """Deep queue on a :class:`~plazer.gateware.bram.BlockRAM`, output from flip-flops.
+
+    Why not ``SyncFIFOBuffered``: its read data is the block RAM's read port itself, and on ECP5 the bare
+    DP16KD clock-to-out (5.8 ns at speed 6) followed by any logic misses 150 MHz.  Here the RAM reads through
+    its output register plus one flip-flop (without it yosys 0.70's abc9 pass hit an internal assertion on
+    the full ULX3S design), prefetched into a five-entry shift register whose entry 0 is ``o``: three reads
+    in flight plus the word being consumed keep one word per clock flowing, and the fifth entry catches
+    what is in flight when the reader stalls.  ``level`` counts every word wherever it sits, so
+    ``i.ready``/``level`` mean what they mean for any FIFO of ``depth`` words.
+    """
+
+    OBUF = 5
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        d = self.depth
+        width = Shape.cast(self.shape).width
+        m.submodules.ram = ram = BlockRAM(width, d, name="queue")
+        assert ram.READ_LATENCY == 2
+        produce = Signal(range(d))
+        consume = Signal(range(d))
+        in_ram = Signal(range(d + 1))  # written, read not yet issued
+        v1, v2, v3 = Signal(), Signal(), Signal()  # a read issued 1 / 2 / 3 clocks ago (rd_q holds it at v3)
+        rd_q = Signal(width)  # ram.rdata one clock later
+        ob = [Signal(width, name=f"ob{i}") for i in range(self.OBUF)]
+        ov = [Signal(name=f"ov{i}") for i in range(self.OBUF)]  # contiguous from entry 0
+        do_w = Signal()
+        do_r = Signal()
+        issue = Signal()
+        held = Signal(range(self.OBUF + 3))
+        m.d.comb += [
+            self.i.ready.eq(self.level != d),
+            do_w.eq(self.i.valid & self.i.ready),
+            self.o.valid.eq(ov[0]),
+            self.o.payload.eq(ob[0]),
+            do_r.eq(self.o.ready & ov[0]),
+            held.eq(sum(ov) + v1 + v2 + v3),
+            issue.eq((in_ram != 0) & (held < self.OBUF)),
+            ram.waddr.eq(produce), ram.wdata.eq(self.i.payload), ram.we.eq(do_w),
+            ram.raddr.eq(consume),
+        ]
+
+        def wrap(ptr: Signal) -> object:
+            return Mux(ptr == d - 1, 0, ptr + 1)
+
+        with m.If(do_w):
+            m.d.sync += produce.eq(wrap(produce))
+        with m.If(issue):
+            m.d.sync += consume.eq(wrap(consume))
+        m.d.sync += [
+            in_ram.eq(in_ram + do_w - issue),
+            self.level.eq(self.level + do_w - do_r),
+            v1.eq(issue),
+            v2.eq(v1),
+            v3.eq(v2),
+            rd_q.eq(ram.rdata),
+        ]
+        # Output shift register: a pop shifts down by one, the arriving word lands in the first free entry.
+        for i in range(self.OBUF):
+            nxt_v = ov[i + 1] if i + 1 < self.OBUF else 0
+            nxt_d = ob[i + 1] if i + 1 < self.OBUF else ob[i]
+            post_v = Mux(do_r, nxt_v, ov[i])
+            post_d = Mux(do_r, nxt_d, ob[i])
+            below = 1 if i == 0 else Mux(do_r, ov[i], ov[i - 1])  # entry i-1 holds a word after the pop
+            land = v3 & ~post_v & below
+            m.d.sync += [ov[i].eq(post_v | land), ob[i].eq(Mux(land, rd_q, post_d))]
+        return m
+
+
+class SkidBuffer(wiring.Component):
+    """Register slice: ``o.valid``/``o.payload`` and ``i.ready`` are flip-flops, full rate, no bubbles.
+
+    The second entry catches the beat that was accepted while ``o.ready`` fell; ``i.ready`` is "that entry is
+    free", so nothing combinational crosses from ``o.ready`` to ``i.ready``.  Clear it with a
+    ``ResetInserter`` (both entries empty one clock later).
+    """
+
+    def __init__(self, shape: ShapeLike) -> None:
+        self.shape = shape
+        super().__init__({"i": In(stream.Signature(shape)), "o": Out(stream.Signature(shape))})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        skid_v = Signal()
+        skid_d = Signal.like(self.i.payload)
+        take = self.i.valid & self.i.ready
+        m.d.comb += self.i.ready.eq(~skid_v)
+        with m.If(~self.o.valid | self.o.ready):
+            with m.If(skid_v):
+                m.d.sync += [self.o.payload.eq(skid_d), self.o.valid.eq(1), skid_v.eq(0)]
+            with m.Else():
+                m.d.sync += [self.o.payload.eq(self.i.payload), self.o.valid.eq(take)]
+        with m.Elif(take):
+            m.d.sync += [skid_d.eq(self.i.payload), skid_v.eq(1)]
+        return m
+
+
+def _always_ready(port: object) -> bool:
+    return port.signature.always_ready if hasattr(port, "signature") else False
+
+
+async def put(ctx: object, port: object, payload: object) -> None:
+    """Testbench: offer ``payload`` on ``port`` (a stream the testbench drives) until it is taken."""
+    ctx.set(port.payload, payload)
+    ctx.set(port.valid, 1)
+    if _always_ready(port):
+        await ctx.tick()
+    else:
+        await ctx.tick().until(port.ready)
+    ctx.set(port.valid, 0)
+
+
+async def get(ctx: object, port: object) -> object:
+    """Testbench: take one beat from ``port`` (a stream the testbench reads); its payload at the transfer."""
+    if not _always_ready(port):
+        ctx.set(port.ready, 1)
+    (payload,) = await ctx.tick().sample(port.payload).until(port.valid)
+    if not _always_ready(port):
+        ctx.set(port.ready, 0)
+    return payload
