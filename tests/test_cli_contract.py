@@ -311,3 +311,74 @@ def test_tiny_sigma_is_a_config_error_in_the_library_too(sigma: float) -> None:
 
     with pytest.raises(ConfigError, match="sigma"):
         Config.from_sigma(sigma, 7)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Paths: a folder where a file belongs, an output that cannot be written. Exit 2, one line, nothing written.
+
+
+def _path_cases(t: Path, img: Path) -> list[tuple[str, list[str], str]]:
+    f = t / "plain-file"
+    d = t / "a-folder"
+    cal = ["--calibration"]
+    return [
+        ("detect image folder", ["detect", str(d)], "directory"),
+        ("detect background folder", ["detect", str(img), "--background", str(d)], "directory"),
+        ("detect video folder", ["detect", "--video", str(d)], "directory"),
+        ("detect calibration folder", ["detect", str(img), *cal, str(d)], str(d)),
+        ("detect out under a file", ["detect", str(img), "--out", str(f / "o")], "not a folder"),
+        ("detect out is a file", ["detect", str(img), "--out", str(f)], "not a folder"),
+        ("demo out under a file", ["demo", "--out", str(f / "o")], "not a folder"),
+        ("demo calibration folder", ["demo", *cal, str(d)], str(d)),
+        ("sim image folder", ["sim", str(d), "--device", "amaranth"], "directory"),
+        ("sim vcd under a file", ["sim", str(img), "--device", "amaranth", "--vcd", str(f / "x.vcd")], "--vcd"),
+        ("calibrate camera image folder", ["calibrate", "camera", str(d), "--pattern", "9x6", "--square", "25",
+                                           "--out", str(t / "c.yml")], str(d)),
+        ("calibrate camera out folder", ["calibrate", "camera", str(img), "--pattern", "9x6", "--square", "25",
+                                         "--out", str(d)], "is a folder"),
+        ("calibrate camera out under a file", ["calibrate", "camera", str(img), "--pattern", "9x6", "--square",
+                                               "25", "--out", str(f / "c.yml")], "--out"),
+        ("calibrate camera plots under a file", ["calibrate", "camera", str(img), "--pattern", "9x6", "--square",
+                                                 "25", "--out", str(t / "c.yml"), "--plots", str(f / "p")],
+         "--plots"),
+        ("calibrate laser calibration folder", ["calibrate", "laser", str(img), *cal, str(d), "--wall-distance",
+                                                "500"], str(d)),
+        ("calibrate wall upstream folder", ["calibrate", "wall", "--upstream-yml", str(d), "--out",
+                                            str(t / "c.yml")], str(d)),
+        ("bench write folder", ["bench", "--write", str(d)], "is a folder"),
+        ("bench write under a file", ["bench", "--write", str(f / "b.md")], "--write"),
+        ("build out is a file", ["build", "--board", "de1-soc", "--out", str(f)], "not a folder"),
+        ("synth workdir is a file", ["synth", "--workdir", str(f)], "not a folder"),
+    ]
+
+
+_CASE_IDS = [c[0] for c in _path_cases(Path("t"), Path("i"))]
+
+
+@pytest.mark.parametrize("case", _CASE_IDS)
+def test_bad_paths_exit_2_before_writing(case: str, line_image: Path, tmp_path: Path,
+                                         capfd: pytest.CaptureFixture) -> None:
+    (tmp_path / "plain-file").write_text("x\n")
+    (tmp_path / "a-folder").mkdir()
+    argv, needle = next((a, n) for c, a, n in _path_cases(tmp_path, line_image) if c == case)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    rc, out, err = _run(argv, capfd)
+    assert rc == 2 and _one_line_error(err), (case, rc, err)
+    assert needle in err, (case, err)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
+def test_progress_off_a_terminal_is_a_line_per_tenth() -> None:
+    import io
+
+    from plazer.progress import Progress
+
+    buf = io.StringIO()
+    with Progress(1000, "amaranth sim", "words", file=buf) as p:
+        for done in range(0, 1001, 7):
+            p.update_to(done)
+        p.update_to(1000)
+    lines = buf.getvalue().splitlines()
+    assert [int(x.split(":")[1].split("%")[0]) for x in lines] == list(range(10, 101, 10))
+    assert all(x.startswith("amaranth sim: ") and "words" in x for x in lines)
+    assert "left" in lines[0] and "left" not in lines[-1]

@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     if backend == "amaranth":
         from ..regmap import pixel_words
 
+        options.announce_amaranth("plazer sim", frame.shape[0] * frame.shape[1], chosen=args.device is None)
         bar = Progress(pixel_words(frame.shape[1], frame.shape[0]), "amaranth sim", "words")
         progress = bar.update_to
     else:
