@@ -28,21 +28,16 @@ _CTYPES = {"__u8": "c_uint8", "__u16": "c_uint16", "__u32": "c_uint32", "__u64":
 _IOC_DIR = {"_IO": 0, "_IOW": 1, "_IOR": 2, "_IOWR": 3}  # _IOC_WRITE = 1, _IOC_READ = 2
 
 
-_SPELLED: dict[str, str] = {}  # each constant as the header writes it (hex stays hex in the output)
-
-
 def _strip_comments(text: str) -> str:
     text = re.sub(r"/\*.*?\*/", " ", text, flags=re.S)
     return re.sub(r"//[^\n]*", " ", text)
 
 
-def parse(text: str) -> tuple[dict[str, int], dict[str, list[tuple[str, str, int]]], dict[str, tuple]]:
-    """``(constants, structs, ioctls)``: numeric defines; struct -> [(field, u-type, count)]; ioctl name ->
-    (direction, type, nr, argument type)."""
+def parse(text: str) -> tuple[dict[str, str], dict[str, list[tuple[str, str, int]]], dict[str, tuple]]:
+    """``(constants, structs, ioctls)``: numeric defines as the header spells them (hex stays hex); struct ->
+    [(field, u-type, count)]; ioctl name -> (direction, type, nr, argument type)."""
     src = _strip_comments(text)
-    consts: dict[str, int] = {}
-    spelled = _SPELLED
-    spelled.clear()
+    consts: dict[str, str] = {}
     ioctls: dict[str, tuple] = {}
     for name, value in re.findall(r"^#define\s+(\w+)\s+(.+?)\s*$", src, flags=re.M):
         m = re.fullmatch(r"(_IO|_IOR|_IOW|_IOWR)\(\s*(\w+)\s*,\s*(\w+)\s*(?:,\s*(struct\s+\w+|\w+)\s*)?\)", value)
@@ -50,8 +45,7 @@ def parse(text: str) -> tuple[dict[str, int], dict[str, list[tuple[str, str, int
             kind, typ, nr, arg = m.groups()
             ioctls[name] = (_IOC_DIR[kind], typ, nr, re.sub(r"^struct\s+", "", arg) if arg else None)
         elif re.fullmatch(r"0[xX][0-9a-fA-F]+|\d+", value):
-            consts[name] = int(value, 0)
-            spelled[name] = value
+            consts[name] = value
     structs: dict[str, list[tuple[str, str, int]]] = {}
     for name, body in re.findall(r"struct\s+(\w+)\s*\{(.*?)\};", src, flags=re.S):
         fields = []
@@ -60,7 +54,7 @@ def parse(text: str) -> tuple[dict[str, int], dict[str, list[tuple[str, str, int
             if not m:
                 raise ValueError(f"struct {name}: cannot read the declaration {decl!r}")
             typ, field, count = m.groups()
-            n = 1 if count is None else (consts[count] if count in consts else int(count, 0))
+            n = 1 if count is None else int(consts.get(count, count), 0)
             fields.append((field, typ, n))
         structs[name] = fields
     return consts, structs, ioctls
@@ -86,8 +80,8 @@ def render(text: str, source: str = "firmware/include/uapi/plazer.h") -> str:
         "import ctypes",
         "",
     ]
-    for name in consts:
-        out.append(f"{name} = {_SPELLED[name]}")
+    for name, value in consts.items():
+        out.append(f"{name} = {value}")
     for name, fields in structs.items():
         out += ["", "", f"class {name}(ctypes.Structure):", f'    """``struct {name}``."""', "", "    _fields_ = ["]
         for f, t, n in fields:
@@ -98,7 +92,7 @@ def render(text: str, source: str = "firmware/include/uapi/plazer.h") -> str:
     for name, (d, typ, nr, arg) in ioctls.items():
         size = 0 if arg is None else (ctypes.sizeof(_struct(structs[arg])) if arg in structs
                                        else ctypes.sizeof(getattr(ctypes, _CTYPES[arg])))
-        number = (d << 30) | (size << 16) | (consts[typ] << 8) | int(nr, 0)
+        number = (d << 30) | (size << 16) | (int(consts[typ], 0) << 8) | int(nr, 0)
         out.append(f"{name} = {number:#010x}  # dir {d}, type {typ}, nr {nr}, size {size}"
                    + (f" ({arg})" if arg else ""))
     out += ["", "STRUCTS = {", *(f'    "{n}": {n},' for n in structs), "}",
