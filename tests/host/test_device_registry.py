@@ -64,3 +64,30 @@ def test_default_is_the_best_available() -> None:
     best = devices.get()
     assert best.name == devices.available()[0]
     assert devices.get(registers=True).has_registers
+
+
+def test_a_device_with_registers_runs_frames_through_the_driver() -> None:
+    """Kinds without their own runner (serial:, uio:, mem:) process frames with the ordinary driver over the
+    transport they open, kept open from one frame to the next; here the transport is the simulated SoC."""
+    from plazer.sim.amaranth_soc import AmaranthTransport
+
+    opened = []
+
+    def open_(arg: str | None, **options: object) -> AmaranthTransport:
+        opened.append(arg)
+        return AmaranthTransport(taps=3, max_width=8, max_height=6, fifo_depth=16)
+
+    ref = devices.DeviceRef(devices.DeviceKind("test", "a simulated SoC", usage="test:ARG", open=open_),
+                            "x", "test:x")
+    rng = np.random.default_rng(5)
+    cfg = model.Config.from_sigma(0.8, 3, threshold=30, min_weight=1)
+    try:
+        for seed in range(2):
+            frame = rng.integers(0, 40, size=(6, 8, 3), dtype=np.uint8)
+            frame[2 + seed, :, 0] = 250
+            r = ref.run(frame, cfg)
+            assert r.stats["bit_exact"] and r.positions == model.process(frame, cfg)
+            assert r.stats["device"] == "test:x" and r.stats["frame_count"] == seed + 1
+    finally:
+        ref.close()
+    assert opened == ["x"]  # one transport for both frames
