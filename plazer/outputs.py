@@ -205,6 +205,9 @@ class OutputSet:
             raise RuntimeError("OutputSet.commit() outside its with-block")
         t, st = self.target, self.staging
         try:
+            # Everything in the staging folder now is the set (files a tool wrote there itself included).
+            names = [*self.written, *sorted(e.name for e in st.iterdir() if e.name not in self.written)]
+            self.written = [n for n in names if n != MANIFEST]
             (st / MANIFEST).write_text("".join(f"{n}\n" for n in self.written), encoding="utf-8")
             mode = 0o777 & ~_umask()
             fd = os.open(t.parent, os.O_RDONLY)

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
-from pathlib import Path
 
-from .. import spec
+from .. import outputs, spec
 from ..errors import ConfigError
 from . import options
 
@@ -51,6 +51,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _moved(x: object, old: str, new: str) -> object:
+    """The result's paths as they are once the build folder is in place."""
+    if isinstance(x, dict):
+        return {k: _moved(v, old, new) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_moved(v, old, new) for v in x]
+    if isinstance(x, str) and x.startswith(old):
+        return new + x[len(old):]
+    return x
+
+
 def _progress(stages: tuple[str, ...]) -> tuple[object, object]:
     from tqdm import tqdm
 
@@ -69,16 +80,21 @@ def _progress(stages: tuple[str, ...]) -> tuple[object, object]:
 
 def run(args: argparse.Namespace) -> int:
     taps = args.taps
-    out = args.out or f"build/{args.board}"
-    if Path(out).exists() and not Path(out).is_dir():
-        raise ConfigError(f"--out {out}: exists and is not a folder")
+    if args.board != "ulx3s-85f" and (args.freq is not None or args.baud is not None):
+        raise ConfigError("--freq/--baud apply to the ULX3S only (the DE1-SoC runs from its 50 MHz clock)")
+    # The build folder is one output set: a failed or interrupted build leaves the previous one whole.
+    target = outputs.OutputSet(args.out or f"build/{args.board}", "--out")
     t0 = time.monotonic()
-    if args.board == "ulx3s-85f":
-        result, ok = _ulx3s(args, taps, out)
-    else:
-        if args.freq is not None or args.baud is not None:
-            raise ConfigError("--freq/--baud apply to the ULX3S only (the DE1-SoC runs from its 50 MHz clock)")
-        result, ok = _de1soc(args, taps, out)
+    with target:
+        staging = str(target.staging)
+        if args.board == "ulx3s-85f":
+            result, ok = _ulx3s(args, taps, staging)
+        else:
+            result, ok = _de1soc(args, taps, staging)
+        if "error" not in result:
+            target.commit()
+            result = _moved(result, os.path.abspath(staging), os.path.abspath(target.target))
+            result = _moved(result, staging, str(target.target))
     result["wall_s"] = round(time.monotonic() - t0, 1)
     if args.json:
         print(json.dumps(result, indent=None, sort_keys=False))

@@ -236,15 +236,18 @@ _INSTALL_HINTS = {
 }
 
 
-# CPU seconds per pixel of the whole SoC in Amaranth's simulator, driven over its bus (the demo frame, 640x480);
-# measured with `time plazer demo --device amaranth` (user time) on the project's build machine.
-AMARANTH_S_PER_PIXEL = 1.5e-3
+# CPU seconds per pixel of a whole `plazer demo --device amaranth` run (render, elaboration, the SoC driven over
+# its bus in Amaranth's simulator) divided by the frame's 307,200 pixels: `time plazer demo --device amaranth`
+# gave 180 s of user time on the project's 2-core build machine.
+AMARANTH_S_PER_PIXEL = 5.9e-4
 
 
 def announce_amaranth(verb: str, pixels: int, *, chosen: bool) -> None:
     """Say so when a frame goes through Amaranth's simulator: minutes instead of a fraction of a second."""
     s = AMARANTH_S_PER_PIXEL * pixels
-    took = f"about {max(1, round(s / 60))} minutes" if s >= 90 else f"about {max(1, round(s))} s"
+    if s < 60:  # small frames: the wait is short enough not to need a word
+        return
+    took = f"about {max(1, round(s / 60))} minutes"
     why = "the compiled simulator (verilator) is not installed, so " if chosen else ""
     hint = f" For a run in seconds: {install_hint('verilator')}." if chosen else ""
     print(f"{verb}: {why}the frame runs in Amaranth's simulator: {took} of CPU time, progress below.{hint}",
