@@ -150,6 +150,9 @@ class Field:
         return f"<Field {reg}.{self.name} [{self.lsb + self.width - 1}:{self.lsb}] {self.access.value}>"
 
 
+_DECLARED: list[type] = []  # every Register subclass, so validate() can tell one left out of the map
+
+
 def _upper_snake(camel: str) -> str:
     return re.sub(r"(?<=[a-z0-9])(?=[A-Z])", "_", camel).upper()
 
@@ -181,6 +184,7 @@ class Register:
                 pos = v._bind(attr, pos)
                 fields.append(v)
         cls.fields = tuple(fields)
+        _DECLARED.append(cls)
 
     def __init__(self) -> None:
         for f in self.fields:
@@ -629,6 +633,8 @@ REGMAP = RegisterMap(
     },
 )
 REGMAP.validate()
+for _cls in _DECLARED:  # a declaration left out of _REGISTERS would silently be no register at all
+    _check(_cls in {type(r) for r in REGMAP.registers}, f"{_cls.name} is declared but not in the map")
 
 #: COEF0..COEF7 in distance order (the kernel's taps from the centre out), for code that loops over them.
 COEFS: tuple[Register, ...] = tuple(REGMAP[cls.name] for cls in _COEFS)
