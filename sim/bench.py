@@ -87,7 +87,7 @@ def bench_amaranth() -> dict:
     from .system import run_frame
 
     frame, config = _demo()
-    r = run_frame(frame, config, backend="amaranth")
+    r = run_frame(frame, config, simulator="amaranth")
     s = r.stats
     return {**s, "cycles_per_s": s["bus_cycles"] / s["wall_s"]}
 
@@ -154,9 +154,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-amaranth", action="store_true", help="skip the (minutes long) Amaranth frame")
     ap.add_argument("--amaranth-json", type=Path, help="use this `plazer sim --backend amaranth --json` result")
     args = ap.parse_args(argv)
-    from .system import backend_available
+    from .system import simulator_available
 
-    v = bench_verilator(args.frames) if backend_available("verilator") else None
+    v = bench_verilator(args.frames) if simulator_available("verilator") else None
     if args.amaranth_json:
         a = json.loads(args.amaranth_json.read_text())
         a["cycles_per_s"] = a["bus_cycles"] / a["wall_s"]
