@@ -29,13 +29,13 @@ from . import kmod_abi as abi
 
 __all__ = ["KmodTransport", "config_struct", "READABLE"]
 
-_CAPS = REGMAP["CAPS"]
+_CAPS = REGMAP.caps
 _STATUS_FIELD = {"ID": "id", "VERSION": "version", "FIFO_DEPTH": "fifo_depth", "STATUS": "status",
                  "ERRORS": "errors", "FRAME_COUNT": "frame_count", "CYCLES": "cycles",
                  "STALL_CYCLES": "stall_cycles", "FIFO_LEVEL": "fifo_level"}
 #: Registers the ABI reports (by address).
 READABLE = frozenset(REGMAP.addr(n) for n in (*_STATUS_FIELD, "CAPS"))
-_SOFT_RESET = REGMAP["CTRL"].field("SOFT_RESET").mask
+_SOFT_RESET = REGMAP.ctrl.soft_reset.mask
 _WHY = {errno.EINVAL: "bad value or not configured", errno.ERANGE: "exceeds what the device supports",
         errno.ETIMEDOUT: "the frame did not finish in time", errno.EIO: "the device flagged an error",
         errno.EAGAIN: "another user is processing a frame", errno.EFAULT: "bad buffer",
@@ -129,8 +129,8 @@ class KmodTransport(Transport):
         st = self.status()
         name = register_name(addr)
         if name == "CAPS":
-            vals = {"MAX_WIDTH": st.max_width, "MAX_HEIGHT": st.max_height, "TAPS": st.taps}
-            return sum(v << _CAPS.field(k).lsb for k, v in vals.items())
+            return (st.max_width << _CAPS.max_width.lsb | st.max_height << _CAPS.max_height.lsb
+                    | st.taps << _CAPS.taps.lsb)
         return int(getattr(st, _STATUS_FIELD[name]))
 
     def _write32(self, addr: int, value: int) -> None:

@@ -12,14 +12,13 @@ from plazer import protocol as P
 from plazer.device import BusError, DeviceError
 from plazer.regmap import REGMAP, UNMAPPED_VALUE
 
-SOFT_RESET = REGMAP["CTRL"].field("SOFT_RESET").mask
+SOFT_RESET = REGMAP.ctrl.soft_reset.mask
 ALIASES = [(0x2028, 7), (0x10010, SOFT_RESET), (0xFFFFFFFC, 1)]
 
-addr = REGMAP.addr
 
 
 def check_no_alias(t: object) -> None:
-    t.write32(addr("THRESHOLD"), 99)
+    t.write32(REGMAP.threshold.offset, 99)
     for a, v in ALIASES:
         with pytest.raises(BusError, match=f"bus error at {a:#010x}"):
             t.write32(a, v)
@@ -27,7 +26,7 @@ def check_no_alias(t: object) -> None:
             t.read32(a)
     with pytest.raises(DeviceError):
         t.write_burst(0x2080, [1, 2])
-    assert t.read32(addr("THRESHOLD")) == 99  # neither aliased onto THRESHOLD nor soft-reset
+    assert t.read32(REGMAP.threshold.offset) == 99  # neither aliased onto THRESHOLD nor soft-reset
 
 
 def test_amaranth() -> None:
@@ -48,7 +47,7 @@ def test_verilator_and_its_c_harness() -> None:
         assert t.raw_write32(0x10010, SOFT_RESET) == 1
         assert t.raw_read32(0x10010) == (UNMAPPED_VALUE, 1)
         assert t.cycles == c0
-        assert t.read32(addr("THRESHOLD")) == 99 and t.last_err == 0
+        assert t.read32(REGMAP.threshold.offset) == 99 and t.last_err == 0
     finally:
         t.close()
 
@@ -64,4 +63,4 @@ def test_serial_bridge() -> None:
     # The bridge on its own: a write beyond the window is answered with FLAGS.BUS_ERROR and not executed.
     r = t._run([(P.Cmd.WRITE, 0x2028, 1, [7])])[0]
     assert r.status == P.Status.OK and r.bus_error
-    assert t.read32(addr("THRESHOLD")) == 99
+    assert t.read32(REGMAP.threshold.offset) == 99

@@ -28,7 +28,6 @@ from plazer.transports.kmod import KmodTransport
 
 W, H, TAPS = 12, 8, 3
 
-addr = REGMAP.addr
 
 
 def test_generated_abi_is_current() -> None:
@@ -86,15 +85,15 @@ def test_frame_through_the_ioctls_is_bit_exact(module: FakePlazerModule) -> None
 
 def test_registers_the_abi_shows(module: FakePlazerModule) -> None:
     with kmod(module) as t:
-        assert t.read32(addr("ID")) == ID_MAGIC
-        caps = t.read32(addr("CAPS"))
+        assert t.read32(REGMAP.id.offset) == ID_MAGIC
+        caps = t.read32(REGMAP.caps.offset)
         assert caps & 0xFFF == W and (caps >> 12) & 0xFFF == H
-        assert t.can_read(addr("STATUS")) and not t.can_read(addr("THRESHOLD"))
+        assert t.can_read(REGMAP.status.offset) and not t.can_read(REGMAP.threshold.offset)
         with pytest.raises(DeviceError, match="THRESHOLD is not reachable through /dev/plazer"):
-            t.read32(addr("THRESHOLD"))
+            t.read32(REGMAP.threshold.offset)
         with pytest.raises(DeviceError, match="writing THRESHOLD is not possible"):
-            t.write32(addr("THRESHOLD"), 1)
-        t.write32(addr("ERRORS"), 0xFFFFFFFF)  # PLAZER_IOC_CLEAR_ERRORS
+            t.write32(REGMAP.threshold.offset, 1)
+        t.write32(REGMAP.errors.offset, 0xFFFFFFFF)  # PLAZER_IOC_CLEAR_ERRORS
         assert module.calls[-1] == "PLAZER_IOC_CLEAR_ERRORS"
         with pytest.raises(DeviceError, match="bus error at 0x00002028"):
             t.read32(0x2028)

@@ -21,8 +21,6 @@ from plazer.device import BusError, Device, DeviceError
 from plazer.regmap import ADDR_BYTES, FIFO_DEPTH, ID_MAGIC, REGMAP
 from plazer.transports.mmio import MemTransport, UioTransport, wait_uio_irq
 
-addr = REGMAP.addr
-
 
 def window_file(tmp_path: Path, size: int = ADDR_BYTES, name: str = "uio0") -> Path:
     p = tmp_path / name
@@ -38,22 +36,22 @@ def test_uio_words_land_at_their_offsets(tmp_path: Path) -> None:
     f = window_file(tmp_path)
     with UioTransport(f) as t:
         assert not t.has_irq  # a plain file carries no interrupt
-        t.write32(addr("THRESHOLD"), 0x12345678)
+        t.write32(REGMAP.threshold.offset, 0x12345678)
         t.write32(ADDR_BYTES - 4, 0xCAFEF00D)
-        assert t.read32(addr("THRESHOLD")) == 0x12345678
-        t.write_burst(addr("PIXEL"), [1, 2, 3])  # a FIFO port: every word to one address, the last one stays
-        assert t.read_block(addr("COLS"), 4).tolist() == [0, 0, 0, 0]
+        assert t.read32(REGMAP.threshold.offset) == 0x12345678
+        t.write_burst(REGMAP.pixel.offset, [1, 2, 3])  # a FIFO port: every word to one address, the last one stays
+        assert t.read_block(REGMAP.cols.offset, 4).tolist() == [0, 0, 0, 0]
     w = words(f)
-    assert w[addr("THRESHOLD") // 4] == 0x12345678 and w[-1] == 0xCAFEF00D and w[addr("PIXEL") // 4] == 3
+    assert w[REGMAP.threshold.offset // 4] == 0x12345678 and w[-1] == 0xCAFEF00D and w[REGMAP.pixel.offset // 4] == 3
 
 
 def test_mem_maps_at_the_physical_address(tmp_path: Path) -> None:
     base = 4 * mmap.ALLOCATIONGRANULARITY
     f = window_file(tmp_path, base + ADDR_BYTES, "mem")
     with MemTransport(base, path=f) as t:
-        t.write32(addr("ID"), ID_MAGIC)
-        t.write32(addr("ROWS") + 8, 77)
-    assert words(f, base)[0] == ID_MAGIC and words(f, base)[(addr("ROWS") + 8) // 4] == 77
+        t.write32(REGMAP.id.offset, ID_MAGIC)
+        t.write32(REGMAP.rows.offset + 8, 77)
+    assert words(f, base)[0] == ID_MAGIC and words(f, base)[(REGMAP.rows.offset + 8) // 4] == 77
     assert not f.read_bytes()[:base].strip(b"\0")  # nothing written below the base
 
 
@@ -84,18 +82,18 @@ def test_open_errors_are_device_errors(tmp_path: Path) -> None:
 
 def _fake_soc(t: UioTransport, *, depth: int = FIFO_DEPTH) -> None:
     """Just enough of a SoC in the file for Device.open: ID, VERSION, CAPS, FIFO_DEPTH."""
-    caps = REGMAP["CAPS"]
-    t.write32(addr("ID"), ID_MAGIC)
-    t.write32(addr("VERSION"), REGMAP["VERSION"].reset)
-    t.write32(addr("CAPS"), (16 << caps.field("MAX_WIDTH").lsb) | (8 << caps.field("MAX_HEIGHT").lsb)
-              | (15 << caps.field("TAPS").lsb))
-    t.write32(addr("FIFO_DEPTH"), depth)
+    caps = REGMAP.caps
+    t.write32(REGMAP.id.offset, ID_MAGIC)
+    t.write32(REGMAP.version.offset, REGMAP.version.reset)
+    t.write32(REGMAP.caps.offset, (16 << caps.max_width.lsb) | (8 << caps.max_height.lsb)
+              | (15 << caps.taps.lsb))
+    t.write32(REGMAP.fifo_depth.offset, depth)
 
 
 def test_a_full_fifo_ends_in_an_error_naming_fifo_level(tmp_path: Path) -> None:
     with UioTransport(window_file(tmp_path)) as t:
         _fake_soc(t, depth=4)
-        t.write32(addr("FIFO_LEVEL"), 4)  # the FIFO never drains: no pipeline behind the file
+        t.write32(REGMAP.fifo_level.offset, 4)  # the FIFO never drains: no pipeline behind the file
         dev = Device.open(t)
         dev.timeout_s = 0.05
         t0 = time.monotonic()
@@ -109,7 +107,7 @@ def test_done_never_set_ends_in_an_error_naming_status(tmp_path: Path) -> None:
         _fake_soc(t)
         dev = Device.open(t)
         dev.timeout_s = 0.05
-        t.write32(addr("STATUS"), REGMAP["STATUS"].field("BUSY").mask)
+        t.write32(REGMAP.status.offset, REGMAP.status.busy.mask)
         with pytest.raises(DeviceError, match=r"frame not done within 0.05 s.*STATUS reads 0x00000001 \(BUSY\)"):
             dev.wait()
 

@@ -28,7 +28,7 @@ def test_map_json_lists_registers_and_every_error_bit(capsys: pytest.CaptureFixt
     m = json.loads(out)
     regs = {r["name"]: r for r in m["registers"]}
     assert list(regs) == [r.name for r in REGMAP.registers]
-    assert [f["name"] for f in regs["ERRORS"]["fields"]] == [f.name for f in REGMAP["ERRORS"].fields]
+    assert [f["name"] for f in regs["ERRORS"]["fields"]] == [f.name for f in REGMAP.errors.fields]
     assert all(f["access"] == "W1C" for f in regs["ERRORS"]["fields"])
     assert regs["ID"]["reset"] == ID_MAGIC and {w["name"] for w in m["windows"]} == {"COLS", "ROWS"}
 
@@ -56,7 +56,7 @@ def window(tmp_path: Path) -> Path:
     f = tmp_path / "uio9"
     w = np.zeros(ADDR_BYTES // 4, dtype="<u4")
     w[0] = ID_MAGIC
-    w[REGMAP["CTRL"].offset // 4] = 0x00020000
+    w[REGMAP.ctrl.offset // 4] = 0x00020000
     f.write_bytes(w.tobytes())
     return f
 
