@@ -169,13 +169,15 @@ class RegisterAccess:
         raw = self.read_raw()
         return raw if self.register.single else RegisterValue(self.register, raw)
 
-    def write(self, value: int | None = None, **fields: object) -> None:
-        """One bus write: the raw word ``value``, or the named fields (the others 0).  Fields are checked."""
-        if value is not None and fields:
+    def write(self, raw: int | None = None, /, **fields: object) -> None:
+        """One bus write: the raw word, or the named fields (the others 0).  Fields are checked.
+
+        ``raw`` is positional only, so a register whose field is called ``value`` takes ``write(value=5)``."""
+        if raw is not None and fields:
             raise ConfigError(f"{self.register.name}: give a raw value or fields, not both")
-        if value is None:
-            value = self._encode(fields, 0)
-        self.write_raw(int(value))
+        if raw is None:
+            raw = self._encode(fields, 0)
+        self.write_raw(int(raw))
 
     def modify(self, **fields: object) -> None:
         """Read, replace the named fields, write back; strobes and W1C flags are written as 0 so that neither
