@@ -29,7 +29,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +38,7 @@ from .errors import ConfigError, InputFileError
 from .ranging import RangeScan
 
 __all__ = ["write_csv", "write_json", "write_ply", "read_ply", "scan_status", "CSV_FIELDS", "OutputSet",
-           "OutputFile", "OUTPUT_NAMES", "MANIFEST"]
+           "OutputFile", "OUTPUT_NAMES", "MANIFEST", "folder_lock"]
 
 # Every file name a plazer verb writes into an output folder: with the folder's manifest, what marks a file
 # as one of plazer's (replaced by the next run) rather than the user's (carried over).
@@ -80,6 +80,17 @@ def _exchange(a: Path, b: Path) -> bool:
     if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
         return False
     raise OSError(err, os.strerror(err), str(b))
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path | str) -> Iterator[None]:
+    """Runs that replace outputs in ``folder`` take turns (an advisory lock on the folder itself)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # also releases the lock
 
 
 def _pid_alive(pid: int) -> bool:
@@ -210,9 +221,7 @@ class OutputSet:
             self.written = [n for n in names if n != MANIFEST]
             (st / MANIFEST).write_text("".join(f"{n}\n" for n in self.written), encoding="utf-8")
             mode = 0o777 & ~_umask()
-            fd = os.open(t.parent, os.O_RDONLY)
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX)  # runs on the same folder take turns to swap
+            with folder_lock(t.parent):  # runs on the same folder take turns to swap
                 if t.is_dir() and not t.is_symlink():
                     mode = t.stat().st_mode & 0o7777
                     self._carry_over(t)
@@ -229,8 +238,6 @@ class OutputSet:
                     os.rename(st, t)
                     self.staging = None
                     return
-            finally:
-                os.close(fd)  # also releases the lock
         except OSError as e:
             raise _fs_error(f"{self._where()}: cannot put the new files in place", e) from None
         # The staging path now holds the old set.

@@ -114,3 +114,33 @@ def test_nan_laser_origin_refused(tmp_path: Path, capfd: pytest.CaptureFixture) 
                    "--laser-origin", "nan,0,0"])
     err = capfd.readouterr().err
     assert rc == 2 and "--laser-origin" in err and err.count("\n") == 1
+
+
+def test_concurrent_updates_keep_every_section(tmp_path: Path) -> None:
+    """Two calibrations writing different sections of one file at once: neither loses the other's section."""
+    import threading
+
+    from plazer.calibrate.wall import WallModel
+
+    p = tmp_path / "cal.yml"
+    calfile.update(p, (640, 480), camera=DEMO_CAMERA)
+    errors: list[BaseException] = []
+
+    def writer(**section: object) -> None:
+        try:
+            for _ in range(15):
+                calfile.update(p, (640, 480), **section)
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=writer, kwargs={"laser": DEMO_LASER}),
+               threading.Thread(target=writer, kwargs={"wall": WallModel(rpc=0.001, ro=0.01, h_m=0.1,
+                                                                         centre_row=240.0)})]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    cal = calfile.load(p)
+    assert cal.camera is not None and cal.laser is not None and cal.wall is not None
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["cal.yml"]

@@ -264,9 +264,19 @@ def update(path: str | Path, image_size: tuple[int, int], *, camera: Camera | No
            ) -> tuple[Calibration, list[str]]:
     """Replace some sections of the file at ``path`` (creating it) and save; returns it and notes for the user.
 
-    A file for another image size is not merged into: its sections describe another camera mode.
+    A file for another image size is not merged into: its sections describe another camera mode.  Two updates of
+    the same file take turns, so neither loses the other's section.
     """
+    from ..outputs import OutputFile, folder_lock
+
     p = Path(path)
+    OutputFile(p, "calibration file")  # its folder exists and it is no folder
+    with folder_lock(p.parent):
+        return _update(p, image_size, camera, laser, wall, provenance)
+
+
+def _update(p: Path, image_size: tuple[int, int], camera: Camera | None, laser: LaserPlane | None,
+            wall: WallModel | None, provenance: dict | None) -> tuple[Calibration, list[str]]:
     notes: list[str] = []
     old = Calibration(None, None, None, tuple(image_size), {})
     if p.exists():

@@ -262,7 +262,7 @@ def install_hint(name: str) -> str | None:
 def add_device_option(parser: argparse.ArgumentParser, *, default_note: str, choices: tuple[str, ...] | None = None
                       ) -> None:
     """``--device NAME`` (``--backend`` is the older spelling of the same option)."""
-    known = ", ".join(choices) if choices else "model, amaranth, verilator, pipeline, serial:PORT[@BAUD], ..."
+    known = ", ".join(choices or backends.usages())
     parser.add_argument("--device", "--backend", dest="device", default=None, metavar="NAME",
                         help=f"where frames are processed: {known} ({default_note})")
 
