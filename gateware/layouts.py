@@ -101,13 +101,5 @@ ResultLayout = data.StructLayout(
 
 #: Sticky error flags; each stays set until ``clear_errors`` is pulsed.  Any of them drops the frame it occurred
 #: in (no results) and the framer waits for the next start-of-frame.
-ErrorLayout = data.StructLayout(
-    {
-        "short_line": 1,  # end-of-line before ``width`` pixels
-        "long_line": 1,  # no end-of-line on the line's ``width``-th pixel
-        "no_sof": 1,  # a pixel arrived while no frame was open (after reset/clear) without start-of-frame
-        "extra_line": 1,  # pixels after a complete frame without a new start-of-frame (more lines than height)
-        "sof_mid_frame": 1,  # a start-of-frame inside an open frame (that frame is dropped, the new one starts)
-        "bad_config": 1,  # start-of-frame with width/height outside 1..max: the frame is dropped
-    }
-)
+#: The flags and their meanings are :data:`plazer.spec.FRAMING_ERRORS` (also the PIPE_ERRORS register's fields).
+ErrorLayout = data.StructLayout(dict.fromkeys(spec.FRAMING_ERRORS, 1))

@@ -449,7 +449,7 @@ class _Core(wiring.Component):
             bank.cycles.data.eq(cnt.cycles), bank.stall_cycles.data.eq(cnt.stalls),
             bank.frame_count.data.eq(res.frame_count),
             bank.fifo_level.data.eq(port.level),
-            bank.pipe_errors.data.eq(pipe.errors.as_value()),
+            *(bank.field(f).data.eq(getattr(pipe.errors, f.attr)) for f in regmap.REGMAP.pipe_errors),
             self.soft_reset.eq(bank.ctrl.soft_reset.strobe),
         ]
 

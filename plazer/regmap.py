@@ -506,10 +506,18 @@ class Errors(Register, offset=0x018):
                               " refused, nothing changed.")
 
 
-class PipeErrors(Register, offset=0x01C):
-    """The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING)."""
+def _pipe_errors() -> type:
+    """PIPE_ERRORS: one flag per entry of spec.FRAMING_ERRORS (the pipeline's ErrorLayout), in its order."""
 
-    value = Field(RO, 16, "Bit i = field i of the pipeline's ErrorLayout (docs/gateware.md).")
+    def body(ns: dict) -> None:
+        ns["__doc__"] = "The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING)."
+        for name, doc in spec.FRAMING_ERRORS.items():
+            ns[name] = Field(RO, 1, doc)
+
+    return types.new_class("PipeErrors", (Register,), {"offset": 0x01C}, body)
+
+
+PipeErrors = _pipe_errors()
 
 
 class FrameWidth(Register, offset=0x020):

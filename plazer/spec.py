@@ -120,6 +120,19 @@ class SegmentMode(hdl_enum.IntEnum, shape=1):
     STRONGEST = 1  # only the contiguous run of w > 0 with the largest sum of w (first wins a tie)
 
 
+# --------------------------------------------------------------------------------------------------------------
+# Framing errors the pipeline flags, in bit order.  Each is sticky until cleared and drops the frame it occurred
+# in (no results); the framer then waits for the next start-of-frame.  The gateware's ErrorLayout and the
+# PIPE_ERRORS register's fields are both made from this table.
+FRAMING_ERRORS = {
+    "short_line": "End-of-line before FRAME_WIDTH pixels.",
+    "long_line": "No end-of-line on the line's FRAME_WIDTH-th pixel.",
+    "no_sof": "A pixel arrived while no frame was open (after reset or clear) without start-of-frame.",
+    "extra_line": "Pixels after a complete frame without a new start-of-frame (more lines than the height).",
+    "sof_mid_frame": "A start-of-frame inside an open frame (that frame is dropped, the new one starts).",
+    "bad_config": "Start-of-frame with width or height outside 1..max: the frame is dropped.",
+}
+
 WEIGHT_MAX = INTENSITY_MAX  # largest per-pixel weight (sub-pixel mode with threshold 0)
 
 # --------------------------------------------------------------------------------------------------------------

@@ -184,10 +184,25 @@
 /* PIPE_ERRORS (RO): The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING). */
 #define PLAZER_PIPE_ERRORS_ADDR 0x001cu
 #define PLAZER_PIPE_ERRORS_RESET 0x00000000u
-#define PLAZER_PIPE_ERRORS_FIELDS_MASK 0x0000ffffu
-#define PLAZER_PIPE_ERRORS_VALUE_OFFSET 0u
-#define PLAZER_PIPE_ERRORS_VALUE_SIZE 16u
-#define PLAZER_PIPE_ERRORS_VALUE_MASK 0x0000ffffu
+#define PLAZER_PIPE_ERRORS_FIELDS_MASK 0x0000003fu
+#define PLAZER_PIPE_ERRORS_SHORT_LINE_OFFSET 0u
+#define PLAZER_PIPE_ERRORS_SHORT_LINE_SIZE 1u
+#define PLAZER_PIPE_ERRORS_SHORT_LINE_MASK 0x00000001u
+#define PLAZER_PIPE_ERRORS_LONG_LINE_OFFSET 1u
+#define PLAZER_PIPE_ERRORS_LONG_LINE_SIZE 1u
+#define PLAZER_PIPE_ERRORS_LONG_LINE_MASK 0x00000002u
+#define PLAZER_PIPE_ERRORS_NO_SOF_OFFSET 2u
+#define PLAZER_PIPE_ERRORS_NO_SOF_SIZE 1u
+#define PLAZER_PIPE_ERRORS_NO_SOF_MASK 0x00000004u
+#define PLAZER_PIPE_ERRORS_EXTRA_LINE_OFFSET 3u
+#define PLAZER_PIPE_ERRORS_EXTRA_LINE_SIZE 1u
+#define PLAZER_PIPE_ERRORS_EXTRA_LINE_MASK 0x00000008u
+#define PLAZER_PIPE_ERRORS_SOF_MID_FRAME_OFFSET 4u
+#define PLAZER_PIPE_ERRORS_SOF_MID_FRAME_SIZE 1u
+#define PLAZER_PIPE_ERRORS_SOF_MID_FRAME_MASK 0x00000010u
+#define PLAZER_PIPE_ERRORS_BAD_CONFIG_OFFSET 5u
+#define PLAZER_PIPE_ERRORS_BAD_CONFIG_SIZE 1u
+#define PLAZER_PIPE_ERRORS_BAD_CONFIG_MASK 0x00000020u
 
 /* FRAME_WIDTH (RW): Frame width in pixels (1..CAPS.MAX_WIDTH; START refuses anything else). */
 #define PLAZER_FRAME_WIDTH_ADDR 0x0020u
@@ -602,13 +617,53 @@ static inline uint32_t plazer_errors_bad_value_replace(uint32_t reg, uint32_t va
 {
 	return (reg & ~PLAZER_ERRORS_BAD_VALUE_MASK) | ((value << PLAZER_ERRORS_BAD_VALUE_OFFSET) & PLAZER_ERRORS_BAD_VALUE_MASK);
 }
-static inline uint32_t plazer_pipe_errors_value_extract(uint32_t reg)
+static inline uint32_t plazer_pipe_errors_short_line_extract(uint32_t reg)
 {
-	return (reg & PLAZER_PIPE_ERRORS_VALUE_MASK) >> PLAZER_PIPE_ERRORS_VALUE_OFFSET;
+	return (reg & PLAZER_PIPE_ERRORS_SHORT_LINE_MASK) >> PLAZER_PIPE_ERRORS_SHORT_LINE_OFFSET;
 }
-static inline uint32_t plazer_pipe_errors_value_replace(uint32_t reg, uint32_t value)
+static inline uint32_t plazer_pipe_errors_short_line_replace(uint32_t reg, uint32_t value)
 {
-	return (reg & ~PLAZER_PIPE_ERRORS_VALUE_MASK) | ((value << PLAZER_PIPE_ERRORS_VALUE_OFFSET) & PLAZER_PIPE_ERRORS_VALUE_MASK);
+	return (reg & ~PLAZER_PIPE_ERRORS_SHORT_LINE_MASK) | ((value << PLAZER_PIPE_ERRORS_SHORT_LINE_OFFSET) & PLAZER_PIPE_ERRORS_SHORT_LINE_MASK);
+}
+static inline uint32_t plazer_pipe_errors_long_line_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_ERRORS_LONG_LINE_MASK) >> PLAZER_PIPE_ERRORS_LONG_LINE_OFFSET;
+}
+static inline uint32_t plazer_pipe_errors_long_line_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_ERRORS_LONG_LINE_MASK) | ((value << PLAZER_PIPE_ERRORS_LONG_LINE_OFFSET) & PLAZER_PIPE_ERRORS_LONG_LINE_MASK);
+}
+static inline uint32_t plazer_pipe_errors_no_sof_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_ERRORS_NO_SOF_MASK) >> PLAZER_PIPE_ERRORS_NO_SOF_OFFSET;
+}
+static inline uint32_t plazer_pipe_errors_no_sof_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_ERRORS_NO_SOF_MASK) | ((value << PLAZER_PIPE_ERRORS_NO_SOF_OFFSET) & PLAZER_PIPE_ERRORS_NO_SOF_MASK);
+}
+static inline uint32_t plazer_pipe_errors_extra_line_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_ERRORS_EXTRA_LINE_MASK) >> PLAZER_PIPE_ERRORS_EXTRA_LINE_OFFSET;
+}
+static inline uint32_t plazer_pipe_errors_extra_line_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_ERRORS_EXTRA_LINE_MASK) | ((value << PLAZER_PIPE_ERRORS_EXTRA_LINE_OFFSET) & PLAZER_PIPE_ERRORS_EXTRA_LINE_MASK);
+}
+static inline uint32_t plazer_pipe_errors_sof_mid_frame_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_ERRORS_SOF_MID_FRAME_MASK) >> PLAZER_PIPE_ERRORS_SOF_MID_FRAME_OFFSET;
+}
+static inline uint32_t plazer_pipe_errors_sof_mid_frame_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_ERRORS_SOF_MID_FRAME_MASK) | ((value << PLAZER_PIPE_ERRORS_SOF_MID_FRAME_OFFSET) & PLAZER_PIPE_ERRORS_SOF_MID_FRAME_MASK);
+}
+static inline uint32_t plazer_pipe_errors_bad_config_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_ERRORS_BAD_CONFIG_MASK) >> PLAZER_PIPE_ERRORS_BAD_CONFIG_OFFSET;
+}
+static inline uint32_t plazer_pipe_errors_bad_config_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_ERRORS_BAD_CONFIG_MASK) | ((value << PLAZER_PIPE_ERRORS_BAD_CONFIG_OFFSET) & PLAZER_PIPE_ERRORS_BAD_CONFIG_MASK);
 }
 static inline uint32_t plazer_frame_width_value_extract(uint32_t reg)
 {

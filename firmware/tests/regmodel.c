@@ -106,9 +106,9 @@ void rm_tick(struct regmodel *m)
 	n = m->fifo_level < m->drain_per_tick ? m->fifo_level : m->drain_per_tick;
 	m->fifo_level -= n;
 	m->consumed_words += n;
-	if (m->inject_error_at && m->consumed_words >= m->inject_error_at && !(m->errors & 0x40u)) {
+	if (m->inject_error_at && m->consumed_words >= m->inject_error_at && !(m->errors & PLAZER_ERRORS_FRAMING_MASK)) {
 		m->errors |= PLAZER_ERRORS_FRAMING_MASK;
-		m->pipe_errors |= 1;
+		m->pipe_errors |= PLAZER_PIPE_ERRORS_SHORT_LINE_MASK;
 		rm_abort(m); /* the pipeline drops a broken frame and emits nothing */
 		return;
 	}

@@ -182,3 +182,11 @@ def test_accepts_in_c_matches_the_map(tmp_path: Path) -> None:
     want = [str(int(REGMAP.at(a).accepts(v))) for a, v in cases]
     assert got == want
     assert "0" in want and "1" in want
+
+
+def test_pipe_errors_fields_are_the_pipelines_error_layout() -> None:
+    """PIPE_ERRORS is read as the pipeline's ErrorLayout word, so its fields must sit where the layout's do."""
+    from plazer.gateware.layouts import ErrorLayout
+
+    assert [(f.attr, f.lsb, f.width) for f in REGMAP.pipe_errors] == \
+        [(name, fld.offset, fld.width) for name, fld in ErrorLayout]
