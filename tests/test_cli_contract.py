@@ -75,6 +75,11 @@ def _snapshot(d: Path) -> dict[str, bytes]:
 
 
 def test_detect_with_a_bad_calibration_leaves_out_exactly_as_it_was(line_image: Path, tmp_path: Path) -> None:
+    import cv2
+
+    good = tmp_path / "good.png"
+    cv2.imwrite(str(good), np.load(line_image)[:, :, ::-1])
+    line_image = good
     d = tmp_path / "D"
     r = _plazer("detect", str(line_image), "--out", str(d), "--threshold", "30", "--min-weight", "5")
     assert r.returncode == 0, r.stderr
