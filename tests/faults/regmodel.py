@@ -1,0 +1,255 @@
+"""A Python model of the SoC's register semantics, built from :data:`plazer.regmap.REGMAP`.
+
+The model is what docs/architecture.md ("How firmware runs a frame") and docs/registers.md promise, written
+as plain Python so a state machine can hold it next to the real SoC and compare them after every step:
+
+- every field behaves as its access type says (RW storage, RO, W1C, PULSE reads 0, WO data port), with
+  locked fields refusing a change while BUSY and raising ERRORS.BUSY_WRITE;
+- START is refused with BAD_CONFIG while the frame size is 0 or above CAPS, with START_BUSY while BUSY;
+  a good START sets BUSY, clears DONE and expects ``pixel_words(W, H)`` words;
+- PIXEL words with no frame armed, or past the frame's count, are dropped with PIXEL_IDLE;
+- the frame's last word commits it (DONE, FRAME_COUNT + 1, the windows show its positions, computed with
+  :func:`plazer.model.process` from the configuration that was in the registers at START);
+- ABORT drops the frame, SOFT_RESET returns everything to its reset value, holes and window words past the
+  build's size read ``UNMAPPED_VALUE`` and raise ERRORS.UNMAPPED.
+
+Time is not modelled: a frame commits at once when its last word arrives, so the state machine lets the
+simulated SoC run until it is quiet before it compares.  The model never raises an error bit it does not
+know the hardware raises; a register or field it does not know is reported, not guessed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from plazer.errors import ConfigError
+from plazer.model import Config, Positions, process
+from plazer.regmap import ADDR_BYTES, REGMAP, UNMAPPED_VALUE, Access, Field, Register, pixel_words
+
+__all__ = ["SoCModel", "Read", "UNKNOWN"]
+
+UNKNOWN = None  # a read whose value the model cannot predict (live counters, results never committed)
+
+_CTRL, _STATUS, _ERRORS = REGMAP["CTRL"], REGMAP["STATUS"], REGMAP["ERRORS"]
+_BY_OFFSET = {r.offset: r for r in REGMAP.registers}
+# Registers whose value is live hardware state the model does not follow cycle by cycle.
+_LIVE = {"CYCLES", "STALL_CYCLES"}
+
+
+@dataclass(frozen=True)
+class Read:
+    """What a read returns according to the model: ``value`` (or UNKNOWN) and whether it is unmapped."""
+
+    value: int | None
+    unmapped: bool = False
+
+
+class SoCModel:
+    """Register-level model of one ``PlazerSoC(taps, max_width, max_height, fifo_depth)``."""
+
+    def __init__(self, *, taps: int, max_width: int, max_height: int, fifo_depth: int) -> None:
+        self.taps, self.max_width, self.max_height, self.fifo_depth = taps, max_width, max_height, fifo_depth
+        self.windows = {w.name: w for w in REGMAP.windows}
+        self.window_words = {"COLS": min(self.windows["COLS"].words, (max_width + 1) // 2),
+                             "ROWS": min(self.windows["ROWS"].words, (max_height + 1) // 2)}
+        self.soft_reset()
+
+    # ---- state ------------------------------------------------------------------------------------------
+    def soft_reset(self) -> None:
+        """Power-on / CTRL.SOFT_RESET state.  The results buffer's memory is not reset: its content is unknown
+        until a frame commits."""
+        self.fields: dict[tuple[str, str], int] = {}
+        for r in REGMAP.registers:
+            for f in r.fields:
+                if f.access in (Access.RW, Access.W1C):
+                    self.fields[(r.name, f.name)] = f.reset or 0
+        self.busy = False
+        self.frame_count = 0
+        self.expected_words = 0
+        self.words: list[int] = []
+        self.frame_cfg: Config | None = None
+        self.frame_shape = (0, 0)
+        self.results: Positions | None = None
+
+    def get(self, reg: str, fld: str = "VALUE") -> int:
+        return self.fields[(reg, fld)]
+
+    def _set_error(self, name: str) -> None:
+        self.fields[("ERRORS", name)] = 1
+
+    @property
+    def errors(self) -> set[str]:
+        return {f.name for f in _ERRORS.fields if self.fields[("ERRORS", f.name)]}
+
+    @property
+    def done(self) -> bool:
+        return bool(self.get("STATUS", "DONE"))
+
+    def status_value(self) -> int:
+        err = bool(self.errors)
+        irq = bool(self.get("CTRL", "IRQ_EN")) and (self.done or err)
+        bits = {"BUSY": self.busy, "DONE": self.done, "ERROR": err, "IRQ": irq}
+        return sum(int(bits[f.name]) << f.lsb for f in _STATUS.fields)
+
+    def errors_value(self) -> int:
+        return sum(self.fields[("ERRORS", f.name)] << f.lsb for f in _ERRORS.fields)
+
+    def config(self) -> Config | None:
+        """The registers as a :class:`plazer.model.Config` (None when they hold no valid configuration)."""
+        half = self.taps // 2
+        coefs = [self.get(f"COEF{d}") for d in range(half + 1)]
+        kernel = coefs[:0:-1] + coefs
+        try:
+            return Config(threshold=self.get("THRESHOLD"), min_weight=self.get("MIN_WEIGHT"),
+                          channel_weights=tuple(self.get("CHANNEL_WEIGHTS", c) for c in "RGB"),
+                          kernel=tuple(kernel), shift=self.get("COEF_SHIFT"),
+                          weight_mode=self.get("CTRL", "WEIGHT_MODE"),
+                          segment_mode=self.get("CTRL", "SEGMENT_MODE"))
+        except ConfigError:
+            return None
+
+    def cfg_ok(self) -> bool:
+        w, h = self.get("FRAME_WIDTH"), self.get("FRAME_HEIGHT")
+        return 1 <= w <= self.max_width and 1 <= h <= self.max_height
+
+    @property
+    def words_left(self) -> int:
+        return self.expected_words - len(self.words) if self.busy else 0
+
+    # ---- bus ----------------------------------------------------------------------------------------------
+    def mapped_register(self, addr: int) -> Register | None:
+        return _BY_OFFSET.get(addr)
+
+    def _window_of(self, addr: int) -> tuple[str, int] | None:
+        for name, w in self.windows.items():
+            if w.offset <= addr < w.offset + w.size:
+                return name, (addr - w.offset) // 4
+        return None
+
+    def is_unmapped(self, addr: int) -> bool:
+        addr &= ADDR_BYTES - 1
+        if addr in _BY_OFFSET:
+            return False
+        win = self._window_of(addr)
+        return win is None or win[1] >= self.window_words[win[0]]
+
+    def write(self, addr: int, value: int) -> None:
+        """One bus write of a whole word."""
+        value &= 0xFFFFFFFF
+        addr &= ADDR_BYTES - 1
+        r = _BY_OFFSET.get(addr)
+        if r is None:
+            if self.is_unmapped(addr):
+                self._set_error("UNMAPPED")
+            return  # window words are read-only: the write is accepted and ignored
+        if r.name == "PIXEL":
+            self._pixel(value)
+            return
+        strobes = {f.name for f in r.fields if f.access is Access.PULSE and value & f.mask}
+        busy_at_write = self.busy
+        for f in r.fields:
+            v = (value & f.mask) >> f.lsb
+            key = (r.name, f.name)
+            if f.access is Access.RW:
+                if f.locked and busy_at_write and v != self.fields[key]:
+                    self._set_error("BUSY_WRITE")
+                else:
+                    self.fields[key] = v
+            elif f.access is Access.W1C and v:
+                self.fields[key] = 0
+        if r is _CTRL:
+            self._strobes(strobes)
+
+    def _strobes(self, strobes: set[str]) -> None:
+        if "SOFT_RESET" in strobes:
+            self.soft_reset()
+            return
+        if "START" in strobes:
+            if self.busy:
+                self._set_error("START_BUSY")
+            elif not self.cfg_ok():
+                self._set_error("BAD_CONFIG")
+            else:
+                self.busy = True
+                self.fields[("STATUS", "DONE")] = 0
+                w, h = self.get("FRAME_WIDTH"), self.get("FRAME_HEIGHT")
+                self.frame_shape = (w, h)
+                self.expected_words = pixel_words(w, h)
+                self.words = []
+                self.frame_cfg = self.config()
+                return  # START and ABORT together are not a sequence the model describes
+        if "ABORT" in strobes:
+            self.busy = False
+            self.words = []
+            self.expected_words = 0
+
+    def _pixel(self, word: int) -> None:
+        if not self.busy or len(self.words) >= self.expected_words:
+            self._set_error("PIXEL_IDLE")
+            return
+        self.words.append(word)
+        if len(self.words) == self.expected_words:
+            self._commit()
+
+    def _commit(self) -> None:
+        w, h = self.frame_shape
+        raw = np.array(self.words, dtype="<u4").view(np.uint8)[:3 * w * h]
+        frame = raw.reshape(h, w, 3)
+        self.results = process(frame, self.frame_cfg) if self.frame_cfg is not None else None
+        self.busy = False
+        self.words = []
+        self.expected_words = 0
+        self.fields[("STATUS", "DONE")] = 1
+        self.frame_count = (self.frame_count + 1) & 0xFFFFFFFF
+
+    def read(self, addr: int) -> Read:
+        """One bus read; unmapped reads raise ERRORS.UNMAPPED as the hardware does."""
+        addr &= ADDR_BYTES - 1
+        if self.is_unmapped(addr):
+            self._set_error("UNMAPPED")
+            return Read(UNMAPPED_VALUE, unmapped=True)
+        r = _BY_OFFSET.get(addr)
+        if r is None:
+            name, word = self._window_of(addr)
+            if self.results is None:
+                return Read(UNKNOWN)
+            pos = self.results.columns if name == "COLS" else self.results.rows
+            lo = int(pos[2 * word]) if 2 * word < len(pos) else UNKNOWN
+            hi = int(pos[2 * word + 1]) if 2 * word + 1 < len(pos) else UNKNOWN
+            if lo is UNKNOWN or hi is UNKNOWN:
+                return Read(UNKNOWN)  # beyond the last frame's size: whatever an earlier frame left
+            return Read(lo | hi << 16)
+        return Read(self.register_value(r))
+
+    def register_value(self, r: Register) -> int | None:
+        if r.name in _LIVE:
+            return UNKNOWN
+        if r.name == "STATUS":
+            return self.status_value()
+        if r.name == "ERRORS":
+            return self.errors_value()
+        if r.name == "FRAME_COUNT":
+            return self.frame_count
+        if r.name == "FIFO_LEVEL":
+            return 0  # the SoC is compared only when quiet: the pipeline has taken every word pushed
+        if r.name == "PIPE_ERRORS":
+            return 0  # the SoC frames the stream itself: no bus input makes a framing error
+        v = 0
+        for f in r.fields:
+            v |= self._field_read(r, f) << f.lsb
+        return v
+
+    def _field_read(self, r: Register, f: Field) -> int:
+        if f.access in (Access.PULSE, Access.WO):
+            return 0
+        if (r.name, f.name) in self.fields:
+            return self.fields[(r.name, f.name)]
+        if f.reset is not None:
+            return f.reset
+        hw = {("CAPS", "MAX_WIDTH"): self.max_width, ("CAPS", "MAX_HEIGHT"): self.max_height,
+              ("CAPS", "TAPS"): self.taps, ("FIFO_DEPTH", "VALUE"): self.fifo_depth}
+        if (r.name, f.name) not in hw:
+            raise KeyError(f"the register model does not know {r.name}.{f.name}")
+        return hw[(r.name, f.name)]
