@@ -5,6 +5,8 @@ as plain Python so a state machine can hold it next to the real SoC and compare 
 
 - every field behaves as its access type says (RW storage, RO, W1C, PULSE reads 0, WO data port), with
   locked fields refusing a change while BUSY and raising ERRORS.BUSY_WRITE;
+- a write that does not fit a register holding storage (a bit no field covers, a value above a field's
+  limit) changes nothing, fires no strobe and raises ERRORS.BAD_VALUE;
 - START is refused with BAD_CONFIG while the frame size is 0 or above CAPS, with START_BUSY while BUSY;
   a good START sets BUSY, clears DONE and expects ``pixel_words(W, H)`` words;
 - PIXEL words with no frame armed, or past the frame's count, are dropped with PIXEL_IDLE;
@@ -146,6 +148,9 @@ class SoCModel:
             return  # window words are read-only: the write is accepted and ignored
         if r.name == "PIXEL":
             self._pixel(value)
+            return
+        if r.checked and not r.accepts(value):
+            self._set_error("BAD_VALUE")  # refused whole: no field stored, no strobe
             return
         strobes = {f.name for f in r.fields if f.access is Access.PULSE and value & f.mask}
         busy_at_write = self.busy

@@ -29,7 +29,7 @@ from regmodel import SoCModel
 from reliability import record, scale
 
 from plazer import spec
-from plazer.device import Device, DeviceError, Transport, addr
+from plazer.device import Device, DeviceError, Transport
 from plazer.model import Config, process
 from plazer.regmap import ADDR_BYTES, FIFO_DEPTH, REGMAP, Access, pack_pixels, pixel_words
 
@@ -41,11 +41,10 @@ W, H, TAPS = 32, 16, 3
 LAG = 4  # clocks a registered status bit may trail its cause
 SETTLE = 6 * W * H  # clocks after which the SoC is quiet: the largest frame has left the pipeline
 _CTRL = REGMAP["CTRL"]
+addr = REGMAP.addr
 _STROBES = [f for f in _CTRL.fields if f.access is Access.PULSE]
-# Values a host may legitimately write to a configuration field (the spec's range, which can be narrower
-# than the field: channel weights are 9 bits wide but at most 256).
-_SPEC_MAX = {("CHANNEL_WEIGHTS", c): spec.CHANNEL_WEIGHT_MAX for c in "RGB"}
-_SPEC_MAX.update({("FRAME_WIDTH", "VALUE"): W + 3, ("FRAME_HEIGHT", "VALUE"): H + 3})
+# Frame sizes a little past the build's maximum (the field itself is much wider).
+_SPEC_MAX = {("FRAME_WIDTH", "VALUE"): W + 3, ("FRAME_HEIGHT", "VALUE"): H + 3}
 
 
 def test_frame(h: int, w: int, seed: int) -> np.ndarray:
@@ -81,7 +80,7 @@ class ModelledTransport(Transport):
         if want.value is not None and got != want.value:
             self.mismatches.append(f"read {a:#06x}: SoC {got:#010x}, model {want.value:#010x}")
 
-    def read32(self, a: int) -> int:
+    def _read32(self, a: int) -> int:
         # A few idle clocks first: the IRQ line and BUSY_WRITE are registered (they follow their cause one or
         # two clocks later, docs/registers.md), and the model describes the SoC once such lags have passed.
         self.inner.tick(LAG)
@@ -89,27 +88,27 @@ class ModelledTransport(Transport):
         self._check(a, v)
         return v
 
-    def write32(self, a: int, value: int) -> None:
+    def _write32(self, a: int, value: int) -> None:
         self.model.write(a, value)
         self.inner.write32(a, value)
 
-    def write_burst(self, a: int, words: object) -> None:
+    def _write_burst(self, a: int, words: object) -> None:
         for w in words:
             self.model.write(a, int(w))
         self.inner.write_burst(a, words)
 
-    def read_block(self, a: int, n: int) -> np.ndarray:
+    def _read_block(self, a: int, n: int) -> np.ndarray:
         self.inner.tick(LAG)
         out = self.inner.read_block(a, n)
         for i, v in enumerate(out):
             self._check(a + 4 * i, int(v))
         return out
 
-    def push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray) -> None:
+    def _push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray, timeout_s: float) -> None:
         # Paced by FIFO_LEVEL inside the harness, so no word overflows: each one is a plain PIXEL write.
         for w in words:
             self.model.write(data_addr, int(w))
-        self.inner.push_fifo(data_addr, level_addr, depth, words)
+        self.inner.push_fifo(data_addr, level_addr, depth, words, timeout_s)
 
     def wait_irq(self, timeout_s: float) -> bool:
         return self.inner.wait_irq(timeout_s)
@@ -131,7 +130,7 @@ configs = st.builds(
 
 
 def _field_value(reg: object, f: object) -> st.SearchStrategy[int]:
-    top = min(f.max, _SPEC_MAX.get((reg.name, f.name), f.max))
+    top = min(f.limit, _SPEC_MAX.get((reg.name, f.name), f.limit))
     return st.one_of(st.just(0), st.just(top), st.integers(0, top))
 
 
@@ -171,6 +170,8 @@ any_addr = st.one_of(
 )
 any_write = st.one_of(
     st.sampled_from(REGMAP.registers).flatmap(_register_write),
+    # any word at all: for registers with storage, most do not fit and must be refused whole (BAD_VALUE)
+    st.tuples(st.sampled_from([r.offset for r in REGMAP.registers]), st.integers(0, 0xFFFFFFFF)),
     st.tuples(st.one_of(st.sampled_from(_HOLES), _window_addrs()), st.integers(0, 0xFFFFFFFF)),
 )
 
