@@ -7,6 +7,7 @@ maximum frame size) are classes taking those parameters, so two pipelines built 
 
 from __future__ import annotations
 
+from amaranth.hdl import Shape, ShapeLike
 from amaranth.lib import data
 from amaranth.lib import enum as hdl_enum
 
@@ -14,6 +15,9 @@ from plazer import spec
 
 __all__ = [
     "PixelLayout",
+    "RGBLayout",
+    "MarkLayout",
+    "TokenLayout",
     "ConfigLayout",
     "ChannelWeightsLayout",
     "ResultLayout",
@@ -49,6 +53,58 @@ PixelLayout = data.StructLayout(
         "last": 1,
     }
 )
+
+#: The value the framer's tokens carry into the intensity stage.
+RGBLayout = data.StructLayout({"r": spec.PIXEL_BITS, "g": spec.PIXEL_BITS, "b": spec.PIXEL_BITS})
+
+
+class MarkLayout(data.StructLayout):
+    """Where a token's pixel sits, worked out once by the framer so no later stage counts rows or columns.
+
+    With ``h = taps // 2``, the blurred pixel a token finally carries is (row - h, col - h); it is
+    ``interior`` (inside the valid-only region) when ``row >= 2h`` and ``col >= 2h``.  ``tag`` is a payload
+    of the user's choosing that every stage carries along unchanged (zero bits in the pipeline).
+    """
+
+    def __init__(self, max_width: int = spec.MAX_WIDTH, max_height: int = spec.MAX_HEIGHT,
+                 tag_shape: ShapeLike = 0):
+        super().__init__(
+            {
+                "first": 1,  # the frame's first pixel: stages load their per-frame configuration copies
+                "col": width_bits(max_width),
+                "row": height_bits(max_height),
+                "interior": 1,
+                "first_row": 1,  # row == 2h: first interior row, the column accumulators restart
+                "first_col": 1,  # col == 2h: first interior column, the row accumulator restarts
+                "col_final": 1,  # last row, col >= h: column col-h's result is due
+                "row_final": 1,  # last column, row >= h: row row-h's result is due
+                "eof": 1,  # last pixel of a good frame
+                "tag": tag_shape,
+            }
+        )
+
+
+class TokenLayout(data.StructLayout):
+    """The one payload of the stream between stages: a ``value`` and its :class:`MarkLayout` fields.
+
+    Only the value's shape changes along the pipeline (RGB888 out of the framer, 8 bits after the
+    intensity stage), so two stages built for the same frame geometry connect with ``wiring.connect``.
+    """
+
+    def __init__(self, value_shape: ShapeLike, max_width: int = spec.MAX_WIDTH,
+                 max_height: int = spec.MAX_HEIGHT, tag_shape: ShapeLike = 0):
+        self.marks = MarkLayout(max_width, max_height, tag_shape)
+        super().__init__({"value": value_shape, **{name: field.shape for name, field in self.marks}})
+        self._value_bits = Shape.cast(value_shape).width
+
+    def marks_of(self, token: data.View) -> data.View:
+        """The :class:`MarkLayout` part of a token as one view, for stages that delay it as a whole.
+
+        The value is the first field and the marks follow in their own order, so they are one contiguous
+        run of bits: one delay line for all of them instead of one per field.
+        """
+        return data.View(self.marks, token.as_value()[self._value_bits :])
+
 
 ChannelWeightsLayout = data.StructLayout(
     {"r": spec.CHANNEL_WEIGHT_BITS, "g": spec.CHANNEL_WEIGHT_BITS, "b": spec.CHANNEL_WEIGHT_BITS}

@@ -201,7 +201,7 @@ def run_stage(
 
     async def feeder(ctx: object) -> None:
         if config is not None:
-            ctx.set(dut.config if hasattr(dut, "config") else dut.weights, config)
+            ctx.set(dut.config, config)
         for p in inputs:
             while gap and rng.random() < gap:
                 ctx.set(dut.i.valid, 0)

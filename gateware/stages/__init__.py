@@ -5,11 +5,15 @@ from .divider import Divider
 from .framer import Framer
 from .hblur import HorizontalBlur
 from .intensity import Intensity
+from .readout import Readout
 from .row_centroid import RowCentroid
+from .stage import Stage, TokenStage
 from .vblur import VerticalBlur
 from .weight import Weight
 
 __all__ = [
+    "Stage",
+    "TokenStage",
     "Framer",
     "Intensity",
     "VerticalBlur",
@@ -18,4 +22,5 @@ __all__ = [
     "ColumnCentroid",
     "RowCentroid",
     "Divider",
+    "Readout",
 ]

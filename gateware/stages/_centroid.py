@@ -1,18 +1,25 @@
-"""What the column and row centroid stages share: run tracking, the final sums and the frame-end tail."""
+"""The centroid stage both axes share: the token's coordinates in the axis' terms, the ``w * index`` products,
+run tracking, the final sums and the frame-end tail.  Only where a line's running sums live differs (block
+RAM for the columns, registers for the row being streamed): :meth:`Centroid.accumulate`."""
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, Signal, Value
-from amaranth.lib import data
+from collections.abc import Callable
+
+from amaranth.hdl import Module, Mux, ShapeLike, Signal, Value
+from amaranth.lib import data, stream
+from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
-from ..layouts import INDEX_BITS, width_bits
-from .divider import DEN_BITS, NUM_BITS
+from ..layouts import INDEX_BITS, Axis, TokenLayout, height_bits, width_bits
+from ._common import Latch, adder_tree, delay_line, lut_product_terms
+from .divider import DEN_BITS, NUM_BITS, DivisionLayout
+from .stage import Stage
 
 
-def centroid_in_layout(index_bits: int, tag_shape: object) -> data.StructLayout:
-    """Token of one blurred pixel as a centroid stage sees it.
+def sample_layout(index_bits: int, tag_shape: ShapeLike) -> data.StructLayout:
+    """One weighted pixel as a centroid stage sees it, in its own axis' terms (made from the token on entry).
 
     ``line`` is the accumulator (column for the column stage, row for the row stage) and the result's index;
     ``index`` the coordinate along the line that S1 weighs with.  ``interior`` is set when the pixel lies
@@ -141,27 +148,16 @@ def finals_output(
     tail_tag = Signal(tag.shape(), name=f"{name}_tail_tag")
     tail_val = Signal(FinalLayout, name=f"{name}_tail_val")
     o = out
+
+    def emit(val: Value, index: Value, tg: Value) -> list:
+        return [o.valid.eq(1), o.payload.num.eq(val.num), o.payload.den.eq(val.den),
+                o.payload.no_return.eq(val.no_return), o.payload.index.eq(index), o.payload.tag.eq(tg)]
+
     m.d.sync += o.valid.eq(0)
     with m.If(v_r):
-        m.d.sync += [
-            o.valid.eq(1),
-            o.payload.num.eq(tok_r.num),
-            o.payload.den.eq(tok_r.den),
-            o.payload.no_return.eq(tok_r.no_return),
-            o.payload.index.eq(line_r),
-            o.payload.tag.eq(tag_r),
-        ]
+        m.d.sync += emit(tok_r, line_r, tag_r)
     with m.Elif((tail_left != 0) & ~tail_hold):
-        m.d.sync += [
-            o.valid.eq(1),
-            o.payload.num.eq(tail_val.num),
-            o.payload.den.eq(tail_val.den),
-            o.payload.no_return.eq(tail_val.no_return),
-            o.payload.index.eq(tail_line),
-            o.payload.tag.eq(tail_tag),
-            tail_left.eq(tail_left - 1),
-            tail_line.eq(tail_line + 1),
-        ]
+        m.d.sync += [*emit(tail_val, tail_line, tail_tag), tail_left.eq(tail_left - 1), tail_line.eq(tail_line + 1)]
     with m.If(eof_valid):
         few = cfg.lines <= h
         m.d.sync += [
@@ -172,3 +168,95 @@ def finals_output(
             tail_val.den.eq(Mux(cfg.all_lit, 1, 0)),
             tail_val.no_return.eq(Mux(cfg.all_lit, too_small_len, 1)),
         ]
+
+
+class Centroid(Stage):
+    """Per-line centroid sums over the token stream (counterpart: :func:`plazer.model.centroid_sums` /
+    :func:`plazer.model.strongest_segment_sums`); the lines are columns or rows (:attr:`AXIS`).
+
+    Every interior token adds ``(w, w * index)`` to its line's running run (``w * index`` is shift-and-add,
+    no DSP); in strongest-segment mode a zero weight ends the run and the best run is kept.  A line's final
+    sums leave on its last token; the lines of the border band are emitted by the stage itself after the
+    frame's last token (see :func:`finals_output`).  The output is the divider's input stream, one line per
+    clock, in line order.  Ports: ``i`` (:class:`~plazer.gateware.layouts.TokenLayout` with 8-bit weights),
+    ``o`` (:func:`~plazer.gateware.stages.divider.DivisionLayout`), ``config``
+    (:func:`centroid_config_layout`).  Latency: :attr:`STATE_LEVEL` + 4.
+    """
+
+    AXIS: int
+    PREFIX: str
+    #: level at which :meth:`accumulate` has the line's state after the token
+    STATE_LEVEL: int
+
+    def __init__(self, taps: int, max_width: int, max_height: int, tag_shape: ShapeLike,
+                 s0_bits: int, s1_bits: int):
+        self.taps, self.max_width, self.max_height = taps, max_width, max_height
+        column = self.AXIS == Axis.COLUMN
+        self.max_lines, max_length = (max_width, max_height) if column else (max_height, max_width)
+        index_bits = height_bits(max_height - 1) if column else width_bits(max_width - 1)
+        self.in_layout = TokenLayout(spec.INTENSITY_BITS, max_width, max_height, tag_shape)
+        self.sample = sample_layout(index_bits, tag_shape)
+        self.state = state_layout(s0_bits, s1_bits)
+        self.s1_bits = s1_bits
+        super().__init__(
+            {
+                "i": In(stream.Signature(self.in_layout, always_ready=True)),
+                "o": Out(stream.Signature(DivisionLayout(tag_shape), always_ready=True)),
+                "config": In(centroid_config_layout(self.max_lines, max_length)),
+            },
+            self.STATE_LEVEL + 4,
+        )
+
+    def accumulate(self, m: Module, sample: list[data.View], valid: list[Value], wi: Value,
+                   strongest: Callable[[int], Value]) -> Value:
+        """Update the running state of each interior sample's line with ``(weight, wi)``; return the line's
+        state after the sample at level :attr:`STATE_LEVEL`.  ``sample[k]`` / ``valid[k]`` are the sample at
+        level ``k``, ``wi`` its ``w * index`` at level 4, ``strongest(k)`` the segment mode at level ``k``."""
+        raise NotImplementedError
+
+    def _sample_of(self, m: Module) -> Signal:
+        """The entering token in this axis' terms (level 0)."""
+        h = self.taps // 2
+        t = self.i.payload
+        s = Signal(self.sample, name=f"{self.PREFIX}_sample")
+        if self.AXIS == Axis.COLUMN:
+            line, index, reset, final = t.col, t.row, t.first_row, t.col_final
+        else:
+            line, index, reset, final = t.row, t.col, t.first_col, t.row_final
+        m.d.comb += [
+            s.weight.eq(t.value),
+            s.index.eq(index - h),
+            s.line.eq(line - h),
+            s.reset.eq(reset),
+            s.final.eq(final),
+            s.interior.eq(t.interior),
+            s.eof.eq(t.eof),
+            s.first.eq(t.first),
+            s.tag.eq(t.tag),
+        ]
+        return s
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        name, depth = self.PREFIX, self.STATE_LEVEL + 2
+        valid = delay_line(m, self.i.valid, depth, f"{name}_valid")
+        tok = delay_line(m, self._sample_of(m), depth, f"{name}_tok")  # tok[k] = the sample at level k
+        latch = Latch(m, self.config, valid, [t.first for t in tok], name)
+        wi, tree = adder_tree(m, lut_product_terms(tok[1].index, tok[1].weight), f"{name}_wi", self.s1_bits)
+        assert tree == 3
+
+        def strongest(level: int) -> Value:
+            return latch.at(level).segment_mode == spec.SegmentMode.STRONGEST
+
+        state = self.accumulate(m, tok, valid, wi, strongest)
+        # two more levels: compare, then select (pick_registered)
+        f_s0, f_s1 = pick_registered(m, state, tok[self.STATE_LEVEL].interior, name)
+        t = tok[depth]
+        f_valid = Signal(name=f"{name}_f_valid")
+        f_eof = Signal(name=f"{name}_f_eof")
+        m.d.comb += [f_valid.eq(valid[depth] & t.final), f_eof.eq(valid[depth] & t.eof)]
+        finals_output(
+            m, level_valid=f_valid, s0=f_s0, s1=f_s1, line=t.line, eof_valid=f_eof, tag=t.tag,
+            cfg=latch.at(depth), taps=self.taps, out=self.o, name=name,
+        )
+        return m

@@ -4,43 +4,19 @@ and turns accepted pixels into the tokens the rest of the pipeline consumes."""
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
-from ..layouts import ConfigLayout, ErrorLayout, PixelLayout, height_bits, width_bits
+from ..layouts import ConfigLayout, ErrorLayout, PixelLayout, RGBLayout, TokenLayout, height_bits, width_bits
 
-__all__ = ["Framer", "token_layout"]
-
-
-def token_layout(max_width: int = spec.MAX_WIDTH, max_height: int = spec.MAX_HEIGHT) -> data.StructLayout:
-    """One accepted pixel and where it sits: the flags every later stage needs, computed once here.
-
-    With ``h = taps // 2``: the blurred pixel this token finally carries is (row - h, col - h), and it is
-    ``interior`` (inside the valid-only region) when row >= 2h and col >= 2h.
-    """
-    return data.StructLayout(
-        {
-            "r": spec.PIXEL_BITS,
-            "g": spec.PIXEL_BITS,
-            "b": spec.PIXEL_BITS,
-            "first": 1,
-            "col": width_bits(max_width),
-            "row": height_bits(max_height),
-            "interior": 1,
-            "first_row": 1,  # row == 2h: first interior row, column accumulators restart
-            "first_col": 1,  # col == 2h: first interior column, the row accumulator restarts
-            "col_final": 1,  # last row, col >= h: column col-h's result is due
-            "row_final": 1,  # last column, row >= h: row row-h's result is due
-            "eof": 1,  # last pixel of a good frame
-            "bank": 1,  # which result bank this frame writes
-        }
-    )
+__all__ = ["Framer"]
 
 
 class Framer(wiring.Component):
-    """Frame checker and token generator.
+    """Frame checker and token generator: accepted pixels out as :class:`~plazer.gateware.layouts.TokenLayout`
+    tokens (RGB888 value), with the marks every later stage needs computed once here.
 
     Rules (documented in docs/gateware.md): a frame opens on a pixel with ``first``; the framer then expects
     exactly ``height`` lines of ``width`` pixels, each line's last pixel carrying ``last``.  Violations set a
@@ -49,12 +25,14 @@ class Framer(wiring.Component):
     ``abort`` drops the open frame.  The frame is judged on its ``height`` lines: pixels after them without
     ``first`` raise ``extra_line`` (the frame's results are already out) and are dropped.
 
-    Flow control (``i.ready`` low): while both result banks are taken (results not yet read out); for a new
-    frame within ``holdoff`` clocks of the previous one (only frames smaller than the pipeline depth: the
-    stages latch their config from :attr:`frame_config` as the start-of-frame token passes them); and
-    ``min_line - width`` clocks after each line of a frame narrower than ``min_line`` (the line buffers and
-    column accumulators need that read-modify-write distance).  Frames of ``min_line`` pixels or wider that
-    fit the bank read-out stream at one pixel per clock with no bubbles.
+    Flow control (``i.ready`` low): from a good frame's last pixel until ``release`` says its results have
+    left the pipeline's result store (it holds one frame; the double buffer a host reads from is
+    :class:`~plazer.gateware.results.ResultsBuffer`, downstream); for a new frame within ``holdoff`` clocks
+    of the previous one (only frames smaller than the pipeline depth: the stages latch their config from
+    :attr:`frame_config` as the start-of-frame token passes them); and ``min_line - width`` clocks after
+    each line of a frame narrower than ``min_line`` (the line buffers and column accumulators need that
+    read-modify-write distance).  Inside a frame of ``min_line`` pixels or wider, one pixel per clock with
+    no bubbles.
     """
 
     def __init__(
@@ -68,7 +46,7 @@ class Framer(wiring.Component):
     ):
         self.taps, self.max_width, self.max_height = taps, max_width, max_height
         self.holdoff, self.min_line = holdoff, min_line
-        self.tok_layout = token_layout(max_width, max_height)
+        self.tok_layout = TokenLayout(RGBLayout, max_width, max_height)
         super().__init__(
             {
                 "i": In(stream.Signature(PixelLayout)),
@@ -78,9 +56,9 @@ class Framer(wiring.Component):
                 "errors": Out(ErrorLayout),
                 "clear_errors": In(1),
                 "abort": In(1),
-                "release": In(1),  # the oldest pending bank has been read out
+                "release": In(1),  # the stored frame's results have been read out
                 "open": Out(1),
-                "pending": Out(2),  # good frames whose results are not yet fully read out
+                "pending": Out(1),  # a good frame's results are not yet fully read out
             }
         )
 
@@ -119,12 +97,10 @@ class Framer(wiring.Component):
         idle = Signal(init=1)
         row = Signal(height_bits(self.max_height))
         col = Signal(width_bits(self.max_width))
-        have_bank = Signal(init=1)
-        bank = Signal()
-        pending = Signal(2)
+        store_free = Signal(init=1)  # the result store can take the next frame
         since_sof = Signal(range(self.holdoff + 1), init=self.holdoff)
         stall = Signal(range(self.min_line + 1))
-        m.d.comb += [self.open.eq(open_), self.pending.eq(pending)]
+        m.d.comb += [self.open.eq(open_), self.pending.eq(~store_free)]
 
         # `holding` / `stalling` are registered flags (not counter compares) to keep `i.ready` shallow.
         holding = Signal()
@@ -137,7 +113,7 @@ class Framer(wiring.Component):
         m.d.sync += stalling.eq((stall != 0) & (stall != 1))
 
         between = ~open_ | self.abort
-        m.d.comb += self.i.ready.eq(have_bank & ~stalling & ~(between & holding))
+        m.d.comb += self.i.ready.eq(store_free & ~stalling & ~(between & holding))
         accept = self.i.valid & self.i.ready
 
         # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
@@ -176,9 +152,9 @@ class Framer(wiring.Component):
                          stall_len.eq(self.min_line - cin.width)]
         m.d.sync += [
             tok_valid.eq(emit),
-            tok.r.eq(px.r),
-            tok.g.eq(px.g),
-            tok.b.eq(px.b),
+            tok.value.r.eq(px.r),
+            tok.value.g.eq(px.g),
+            tok.value.b.eq(px.b),
             tok.first.eq(px.first),
             tok.col.eq(cur_col),
             tok.row.eq(cur_row),
@@ -188,7 +164,6 @@ class Framer(wiring.Component):
             tok.col_final.eq(last_row & (cur_col >= h)),
             tok.row_final.eq(end_of_line & (cur_row >= h)),
             tok.eof.eq(eof),
-            tok.bank.eq(bank),
         ]
 
         with m.If(self.abort):
@@ -230,17 +205,11 @@ class Framer(wiring.Component):
                         at_last_row.eq(Mux(px.first, cin.height == 1, at_last_row)),
                     ]
 
-        # Result banks: the framer writes one, the read-out drains the other.  A good frame hands its bank
-        # over; the next frame takes the other bank at once if it is free, else input waits for `release`.
-        after_release = pending - self.release
-        m.d.sync += pending.eq(after_release + eof)
+        # One frame's results are stored at a time: a good frame holds the store until it is read out.
         with m.If(eof):
-            with m.If(after_release == 0):
-                m.d.sync += bank.eq(~bank)
-            with m.Else():
-                m.d.sync += have_bank.eq(0)
-        with m.Elif(~have_bank & self.release):
-            m.d.sync += [bank.eq(~bank), have_bank.eq(1)]
+            m.d.sync += store_free.eq(0)
+        with m.Elif(self.release):
+            m.d.sync += store_free.eq(1)
         with m.If(self.clear_errors):
             m.d.sync += idle.eq(~open_)
         return m

@@ -31,7 +31,7 @@ def test_intensity(weights: tuple) -> None:
     frame = rng.integers(0, 256, (4, 25, 3), dtype=np.uint8)
     frame[0, :3] = 255
     flat = frame.reshape(-1, 3)
-    inputs = [{"r": int(p[0]), "g": int(p[1]), "b": int(p[2]), "first": i == 0, "tag": i & 1}
+    inputs = [{"value": {"r": int(p[0]), "g": int(p[1]), "b": int(p[2])}, "first": i == 0, "tag": i & 1}
               for i, p in enumerate(flat)]
     out = run_stage(Intensity(1), inputs, config=dict(zip("rgb", weights)), gap=0.3)
     got = np.array([o["value"] for o in out], dtype=np.uint8).reshape(frame.shape[:2])
@@ -80,7 +80,7 @@ def test_weight(mode: spec.WeightMode, threshold: int) -> None:
     b = np.arange(256, dtype=np.uint8).reshape(16, 16)
     inputs = [{"value": int(v), "first": i == 0, "tag": 0} for i, v in enumerate(b.ravel())]
     out = run_stage(Weight(1), inputs, config={"threshold": threshold, "weight_mode": int(mode)}, gap=0.1)
-    got = np.array([o["weight"] for o in out], dtype=np.uint8).reshape(b.shape)
+    got = np.array([o["value"] for o in out], dtype=np.uint8).reshape(b.shape)
     assert np.array_equal(got, model.weight(b, threshold, mode))
 
 
@@ -99,23 +99,18 @@ def test_divider() -> None:
     assert [o["index"] for o in out] == [i % 640 for i in range(len(cases))]
 
 
-def _centroid_tokens(w: np.ndarray, taps: int, axis: int) -> list:
+def _centroid_tokens(w: np.ndarray, taps: int) -> list:
     """Tokens as the framer makes them for a weight image whose band outside the interior is zero."""
     height, width = w.shape
     h = taps // 2
     toks = []
-    for r in range(height + h):  # the token of input (r, c) carries weight (r - h, c - h)
-        if r >= height:
-            break
+    for r in range(height):  # the token of input (r, c) carries weight (r - h, c - h)
         for c in range(width):
-            y, x = r - h, c - h
             interior = r >= 2 * h and c >= 2 * h
-            wt = int(w[y, x]) if interior else 0
-            line, index = (x, y) if axis == 0 else (y, x)
             toks.append({
-                "weight": wt, "index": index % (1 << 9 if axis == 0 else 1 << 10), "line": line % 1024,
-                "interior": interior, "reset": (r == 2 * h) if axis == 0 else (c == 2 * h),
-                "final": (r == height - 1 and c >= h) if axis == 0 else (c == width - 1 and r >= h),
+                "value": int(w[r - h, c - h]) if interior else 0, "col": c, "row": r, "interior": interior,
+                "first_row": r == 2 * h, "first_col": c == 2 * h,
+                "col_final": r == height - 1 and c >= h, "row_final": c == width - 1 and r >= h,
                 "eof": r == height - 1 and c == width - 1, "first": r == 0 and c == 0, "tag": 0,
             })
     return toks
@@ -134,7 +129,7 @@ def test_centroids(axis: int, segment: spec.SegmentMode, taps: int) -> None:
     cfg = {"segment_mode": int(segment), "min_weight": 3, "all_lit": 0,
            "lines": width if axis == 0 else height, "length": height if axis == 0 else width}
     stage = (ColumnCentroid if axis == 0 else RowCentroid)(taps, 32, 32, 1)
-    finals = run_stage(stage, _centroid_tokens(w, taps, axis), config=cfg, gap=0.0 if axis == 0 else 0.3)
+    finals = run_stage(stage, _centroid_tokens(w, taps), config=cfg, gap=0.0 if axis == 0 else 0.3)
     sums = model.strongest_segment_sums if segment is spec.SegmentMode.STRONGEST else model.centroid_sums
     s0, s1 = sums(w, axis)
     exp = model.positions_from_sums(s0, s1, 3)
