@@ -8,7 +8,7 @@ from amaranth.hdl import Module, Mux, Signal, Value
 from plazer import spec
 
 from ._common import Latch, adder_tree
-from ._dsp import registered_multiply
+from ._dsp import registered_products
 
 ACC_BITS = 25  # 15 taps x 4095 x 255 < 2**24, plus the rounding constant
 
@@ -33,11 +33,8 @@ def symmetric_fir(
     # coefficients go into the multiplier's input registers (base+1), the product leaves its output
     # register (base+2): one MULT18X18D per distance, both its registers used.
     cfg = latch.at(base)
-    prods = []
-    for d in range(h + 1):
-        pre = window[h] if d == 0 else window[h - d] + window[h + d]
-        prods.append(registered_multiply(m, pre, cfg.coef[d], spec.PIXEL_BITS + 1 + spec.COEF_BITS,
-                                         f"{name}_mul{d}", platform))
+    pairs = [(window[h] if d == 0 else window[h - d] + window[h + d], cfg.coef[d]) for d in range(h + 1)]
+    prods = registered_products(m, pairs, spec.PIXEL_BITS + 1 + spec.COEF_BITS, f"{name}_mul", platform)
     acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
     lvl = base + 2 + tree
     # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
