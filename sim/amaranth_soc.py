@@ -23,6 +23,7 @@ from . import busmaster as wb
 __all__ = ["AmaranthTransport", "CLOCK_HZ"]
 
 CLOCK_HZ = 150e6
+_CHUNK = 256  # clocks between two looks at the in-design pixel pusher
 
 
 class _CountingContext:
@@ -48,10 +49,17 @@ class AmaranthTransport(Transport):
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
                  max_height: int = spec.MAX_HEIGHT, fifo_depth: int = FIFO_DEPTH, vcd: str | None = None,
                  progress: Callable[[int], None] | None = None) -> None:
-        from plazer.gateware.soc import PlazerSoC
+        from plazer.gateware.soc import ADDR_WIDTH, PlazerSoC
+
+        from plazer.regmap import pixel_words
+
+        from .pusher import PixelPusher, SharedBus
 
         self.soc = PlazerSoC(taps=taps, max_width=max_width, max_height=max_height, fifo_depth=fifo_depth)
-        self.sim = Simulator(self.soc)
+        # the pixel push runs as RTL beside the testbench: see push_fifo
+        self.pusher = PixelPusher(ADDR_WIDTH, pixel_words(max_width, max_height))
+        self.top = SharedBus(self.soc, self.pusher)
+        self.sim = Simulator(self.top)
         self.sim.add_clock(1 / CLOCK_HZ)
         self.sim.add_process(self._server)  # a process: no settle after each set
         self.cycles = 0
@@ -68,7 +76,8 @@ class AmaranthTransport(Transport):
     # The testbench: waits for an operation, runs it, publishes the result.
     async def _server(self, ctx: object) -> None:
         cctx = _CountingContext(ctx, self)
-        bus = self.soc.bus
+        self._raw_ctx = ctx
+        bus = self.top.bus
         wb.idle(ctx, bus)
         while True:
             if self._op is None:
@@ -120,25 +129,46 @@ class AmaranthTransport(Transport):
     def _push_fifo(self, data_addr: int, level_addr: int, depth: int, words: np.ndarray, timeout_s: float) -> None:
         vals = [int(w) for w in np.asarray(words, dtype=np.uint32)]
         limit = int(timeout_s * CLOCK_HZ)
+        p = self.pusher
+        if not vals:
+            return
+        if len(vals) > p.words.depth:
+            raise ValueError(f"{len(vals)} words do not fit the simulated pusher ({p.words.depth})")
 
         async def op(ctx: object, bus: object) -> tuple[int, int]:
-            # The same loop as Transport.push_fifo, in the testbench so each word costs one clock only.
-            i, n = 0, len(vals)
-            since = self.cycles
-            while i < n:
-                level, _ = await wb.read(ctx, bus, level_addr)
-                self.polls += 1
-                free = depth - level
-                if free > 0:
-                    k = min(free, n - i)
-                    await wb.write_burst(ctx, bus, data_addr, vals[i:i + k])
-                    i += k
-                    since = self.cycles
+            # The same transactions as Transport.push_fifo, made by PixelPusher inside the design: Python only
+            # loads the words, then sleeps up to _CHUNK clocks at a time, never past the push's end (each word
+            # left takes a clock at least), so the clock count is exactly that of a testbench doing the push.
+            for i, v in enumerate(vals):
+                ctx.set(p.words.data[i], v)
+            for name, value in (("count", len(vals)), ("data_adr", data_addr >> 2),
+                                ("level_adr", level_addr >> 2), ("depth", depth), ("go", 1)):
+                ctx.set(getattr(p, name), value)
+            _, _, clock0, polls0 = await ctx.tick().sample(self.top.clock, p.polls)
+            ctx.set(p.go, 0)
+            looks, pushed, since, last = 0, 0, clock0, 0
+            while True:
+                wait = min(_CHUNK, len(vals) - pushed)
+                if wait > 1:  # wake half a clock before the wait-th edge from here, then take that edge
+                    await self._raw_ctx.delay((wait - 0.5) / CLOCK_HZ)
+                _, _, active, pushed, polls, level, clock = await ctx.tick().sample(
+                    p.active, p.pushed, p.polls, p.level, self.top.clock)
+                looks += 1
+                if pushed != last:
+                    since, last = clock, pushed
                     if self.progress:
-                        self.progress(i)
-                elif self.cycles - since > limit:
-                    return i, level
-            return i, 0
+                        self.progress(pushed)
+                if not active:
+                    break
+                if clock - since > limit:  # the FIFO has had no room for too long: stop the pusher
+                    ctx.set(p.stop, 1)
+                    await ctx.tick()
+                    ctx.set(p.stop, 0)
+                    looks += 1
+                    break
+            self.cycles += clock - clock0 - looks  # the sleeps; ctx counted the ticks
+            self.polls += polls - polls0
+            return pushed, level if pushed < len(vals) else 0
 
         pushed, level = self._call(op)
         if pushed < len(vals):

@@ -92,7 +92,7 @@ def bench_amaranth() -> dict:
     return {**s, "cycles_per_s": s["bus_cycles"] / s["wall_s"]}
 
 
-def section(v: dict | None, a: dict | None) -> str:
+def section(v: dict | None, a: dict | None, before: dict | None = None) -> str:
     load = os.getloadavg()[0]
     lines = [HEADING, "", f"Measured {time.strftime('%Y-%m-%d %H:%M')} on {platform.machine()}, "
              f"{os.cpu_count()} cores, Python {platform.python_version()} (1-min load average {load:.1f} "
@@ -108,9 +108,10 @@ def section(v: dict | None, a: dict | None) -> str:
                      f"{'yes' if v['bit_exact'] else 'NO'} |")
         lines.append(f"| verilator, bare C++ testbench | {1 / v['bare_wall_s_best']:.2f} | - | "
                      f"{v['bare_cpu_s']:.3f} (best) | {v['bare_cycles']} bus | - | - |")
-    if a:
-        lines.append(f"| amaranth (pysim) | {1 / a['wall_s']:.4f} | {a['wall_s']:.1f} | {a['cpu_s']:.1f} | "
-                     f"{a['cycles']} | {a['cycles_per_pixel']:.4f} | {'yes' if a['bit_exact'] else 'NO'} |")
+    for run, label in ((a, "amaranth (pysim)"), (before, f"amaranth (pysim), {(before or {}).get('label', 'before')}")):
+        if run:
+            lines.append(f"| {label} | {1 / run['wall_s']:.4f} | {run['wall_s']:.1f} | {run['cpu_s']:.1f} | "
+                         f"{run['cycles']} | {run['cycles_per_pixel']:.4f} | {'yes' if run['bit_exact'] else 'NO'} |")
     lines.append("")
     if v:
         lines.append(f"- Harness cost: the compiled simulator through `plazer.device` + ctypes takes "
@@ -141,9 +142,15 @@ def section(v: dict | None, a: dict | None) -> str:
                          "(`nox -s soc_fullframe` does the same), fed in with `--amaranth-json`. Its CYCLES is one "
                          "higher because that transport starts the pixel push one idle clock after START.")
         lines.append(f"- Amaranth's simulator: {a['bus_cycles'] / a['cpu_s']:.0f} clocks per CPU second "
-                     f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC, bus "
-                     "master included; the pipeline is most of the per-clock work (the SoC glue is split into "
-                     "small modules so pysim re-evaluates little of it per clock).")
+                     f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC. The pixel "
+                     "push is made by a bus master inside the simulated design (`sim/pusher.py`: the same FIFO-level "
+                     "reads and write bursts as `Transport.push_fifo`, the same cycle counts), so the Python "
+                     "testbench wakes every 256 clocks instead of every clock; what remains is Amaranth's cost per "
+                     "signal update, in the pipeline and in the bus, register bank and FIFO.")
+    if before:
+        lines.append("- The earlier Amaranth row is the same `plazer sim --scene demo --backend amaranth --json` "
+                     "command on an earlier tree, fed in with `--amaranth-before`; CPU seconds are the figure to "
+                     "compare on a shared machine (wall seconds depend on its load).")
     return "\n".join(lines) + "\n"
 
 
@@ -153,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=5)
     ap.add_argument("--no-amaranth", action="store_true", help="skip the (minutes long) Amaranth frame")
     ap.add_argument("--amaranth-json", type=Path, help="use this `plazer sim --backend amaranth --json` result")
+    ap.add_argument("--amaranth-before", type=Path,
+                    help="an earlier tree's `plazer sim --backend amaranth --json` result, shown as a second row; "
+                         "its 'label' key (e.g. the commit and date) names the row")
     args = ap.parse_args(argv)
     from .system import simulator_available
 
@@ -164,7 +174,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         a = None if args.no_amaranth else bench_amaranth()
     print(json.dumps({"verilator": v, "amaranth": a}))
-    text = section(v, a)
+    before = json.loads(args.amaranth_before.read_text()) if args.amaranth_before else None
+    text = section(v, a, before)
     if args.write:
         update_section(args.write, HEADING, text.removeprefix(HEADING).lstrip("\n"))
         print(f"wrote {HEADING!r} in {args.write}", file=sys.stderr)

@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from amaranth.hdl import Module, Signal
@@ -191,21 +192,32 @@ def demo_frame(seed: int = 0, *, synthetic: bool = False) -> tuple[np.ndarray, m
 SECTION = "## Pipeline full frame (Amaranth simulator)"
 
 
-def _section(r: dict) -> str:
+def _row(r: dict, label: str) -> str:
+    return (f"| {label} | {r['bit_exact']} | {r['pixels']} | {r['cycles']} | {r['latency']} | {r['sim_cycles_per_s']} "
+            f"| {r['wall_s']} | {r['cpu_s']} |\n")
+
+
+def _section(r: dict, before: dict | None = None) -> str:
     import datetime
     import os
     import platform
 
+    today = datetime.date.today().isoformat()
+    rows = _row(r, f"this tree ({today})")
+    if before is not None:
+        rows += _row(before, before.get("label", "before"))
     return (
-        f"`nox -s fullframe` ({datetime.date.today().isoformat()}, {platform.machine()}, {os.cpu_count()} cores, "
+        f"`nox -s fullframe` / `python -m plazer.sim.fullframe --taps {r['taps']}` ({today}, {platform.machine()}, "
+        f"{os.cpu_count()} cores, "
         f"shared with other jobs): the {r['frame']} {r['width']}x{r['height']} frame through the {r['taps']}-tap "
         "pipeline in Amaranth's Python simulator, pixels fed from a ROM inside the design, results read back "
         "through ResultsBuffer.\n\n"
-        "| bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) | sim cycles/s (wall) "
-        "| wall (s) | CPU (s) |\n"
-        "|---|---:|---:|---:|---:|---:|---:|\n"
-        f"| {r['bit_exact']} | {r['pixels']} | {r['cycles']} | {r['latency']} | {r['sim_cycles_per_s']} "
-        f"| {r['wall_s']} | {r['cpu_s']} |\n"
+        "| run | bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) "
+        "| sim cycles/s (wall) | wall (s) | CPU (s) |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|\n" + rows + (
+            "\nThe earlier row is the same command on an earlier tree (its JSON line given with `--before`); CPU "
+            "seconds are the figure to compare on a shared machine (wall seconds depend on its load).\n"
+            if before is not None else "")
     )
 
 
@@ -216,6 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--synthetic", action="store_true", help="a synthetic sine-shaped line instead of the demo scene")
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--write", help="markdown file whose full-frame section to replace with this run")
+    ap.add_argument("--before", help="JSON line of an earlier run of this command, shown beside this one in --write; "
+                                     "its 'label' key (e.g. the commit and date) names the row")
     args = ap.parse_args(argv)
     frame, cfg, kind = demo_frame(args.seed, synthetic=args.synthetic)
     r = run_fullframe(frame, cfg, args.taps, progress=not args.no_progress)
@@ -240,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.write:
         from plazer.benchmarks import update_section
 
-        update_section(args.write, SECTION, _section(result))
+        before = json.loads(Path(args.before).read_text()) if args.before else None
+        update_section(args.write, SECTION, _section(result, before))
     return 0 if result["bit_exact"] and result["sizes_ok"] else 1
 
 

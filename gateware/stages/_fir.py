@@ -4,6 +4,7 @@ registered adder tree, round-half-up normalisation shift and clamp (``docs/fixed
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal, Value
+from amaranth.lib import data
 
 from plazer import spec
 
@@ -21,7 +22,7 @@ def fir_latency(taps: int) -> int:
 
 def symmetric_fir(
     m: Module, window: list[Value], base: int, latch: Latch, name: str, platform: object = None
-) -> Signal:
+) -> Value:
     """Build the FIR on a ``taps`` long window that is valid at pipeline level ``base``.
 
     ``latch`` gives the per-level copies of the stage config (``coef`` array, ``shift``).  Returns the
@@ -37,15 +38,16 @@ def symmetric_fir(
     prods = registered_products(m, pairs, spec.PIXEL_BITS + 1 + spec.COEF_BITS, f"{name}_mul", platform)
     acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
     lvl = base + 2 + tree
+    # The three registers below are one signal (a struct): fewer signal updates in Amaranth's simulator.
+    tail = Signal(data.StructLayout({"rounded": ACC_BITS, "shifted": ACC_BITS, "out": spec.PIXEL_BITS}),
+                  name=f"{name}_norm")
+    rounded, shifted, out = tail.rounded, tail.shifted, tail.out
     # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
     shift = latch.at(lvl).shift
-    rounded = Signal(ACC_BITS, name=f"{name}_rnd")
     m.d.sync += rounded.eq(acc + ((1 << shift) >> 1))
     # lvl+1 -> lvl+2: the barrel shift; lvl+2 -> lvl+3: the clamp, kept apart to keep both paths short.
     shift2 = latch.at(lvl + 1).shift
-    shifted = Signal(ACC_BITS, name=f"{name}_shr")
     m.d.sync += shifted.eq(rounded >> shift2)
-    out = Signal(spec.PIXEL_BITS, name=f"{name}_out")
     m.d.sync += out.eq(Mux(shifted[spec.PIXEL_BITS :].any(), spec.PIXEL_MAX, shifted[: spec.PIXEL_BITS]))
     assert lvl + 3 == base + fir_latency(taps)
     return out
