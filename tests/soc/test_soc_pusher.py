@@ -48,3 +48,41 @@ def test_pusher_matches_python_bus_master() -> None:
     # CYCLES, STALL_CYCLES, clocks of the whole sequence and level reads: the same transactions, clock for clock
     assert fast[2:] == slow[2:]
     assert fast[5] > 1
+
+
+def test_pusher_stops_on_a_full_fifo() -> None:
+    """A FIFO that never frees space: the pusher only polls the level, and ``stop`` ends the push."""
+    from amaranth.sim import Simulator
+    from plazer.sim.pusher import PixelPusher
+
+    p = PixelPusher(8, 4)
+    seen: dict = {}
+
+    async def subordinate(ctx: object) -> None:  # acks every access at once, reads say "full" (level 4)
+        async for _, _, cyc, we in ctx.tick().sample(p.bus.cyc, p.bus.we):
+            ctx.set(p.bus.ack, cyc)
+            ctx.set(p.bus.dat_r, 4)
+            seen["wrote"] = seen.get("wrote", False) or bool(cyc and we)
+
+    async def bench(ctx: object) -> None:
+        ctx.set(p.count, 3)
+        ctx.set(p.depth, 4)
+        ctx.set(p.go, 1)
+        await ctx.tick()
+        ctx.set(p.go, 0)
+        await ctx.tick().repeat(20)
+        seen["active"] = ctx.get(p.active)
+        ctx.set(p.stop, 1)
+        await ctx.tick()
+        ctx.set(p.stop, 0)
+        await ctx.tick()
+        seen["after"] = (ctx.get(p.active), ctx.get(p.pushed), ctx.get(p.level), ctx.get(p.polls))
+
+    sim = Simulator(p)
+    sim.add_clock(1e-8)
+    sim.add_process(subordinate)
+    sim.add_testbench(bench)
+    sim.run()
+    assert seen["active"] == 1 and not seen["wrote"]
+    active, pushed, level, polls = seen["after"]
+    assert (active, pushed, level) == (0, 0, 4) and polls >= 10
