@@ -126,35 +126,19 @@ class LaserLinePipeline(wiring.Component):
                           ("row_divider", rd), ("readout", ro)):
             m.submodules[name] = sub
 
-        # Wiring in small modules of its own: Amaranth's simulator re-runs a module's whole combinational logic
-        # whenever one of its inputs changes, so the token links (changing every clock) stay apart from the
-        # configuration fan-out (changing once a frame).  In hardware the split changes nothing.
-        def link(name: str, src: object, dst: object) -> None:
-            m.submodules[f"link_{name}"] = lm = Module()
-            wiring.connect(lm, src, dst)
-
-        link("in", wiring.flipped(self.i), fr.i)
-        link("intensity", fr.o, it.i)
-        link("vblur", it.o, vb.i)
-        link("hblur", vb.o, hb.i)
-        link("weight", hb.o, wt.i)
-        for stage in (cc, rc):
-            m.submodules[f"link_{stage.PREFIX}"] = lm = Module()
-            lm.d.comb += [stage.i.valid.eq(wt.o.valid), stage.i.payload.eq(wt.o.payload)]
-        link("col_divider", cc.o, cd.i)
-        link("row_divider", rc.o, rd.i)
-        link("readout_cols", cd.o, ro.cols)
-        link("readout_rows", rd.o, ro.rows)
-        link("out", ro.o, wiring.flipped(self.o))
-
-        fc = fr.frame_config
-        m.submodules.config = cm = Module()
-        all_lit = (fc.weight_mode == spec.WeightMode.BINARY) & (fc.threshold == 0)
-        cm.d.comb += [
+        wiring.connect(m, wiring.flipped(self.i), fr.i)
+        m.d.comb += [
             fr.config.eq(self.config),
             fr.abort.eq(self.abort),
             fr.clear_errors.eq(self.clear_errors),
             self.errors.eq(fr.errors),
+        ]
+        fc = fr.frame_config
+        wiring.connect(m, fr.o, it.i)
+        wiring.connect(m, it.o, vb.i)
+        wiring.connect(m, vb.o, hb.i)
+        wiring.connect(m, hb.o, wt.i)
+        m.d.comb += [
             it.config.eq(fc.weights),
             vb.config.coef.eq(fc.coef),
             vb.config.shift.eq(fc.shift),
@@ -162,22 +146,33 @@ class LaserLinePipeline(wiring.Component):
             hb.config.shift.eq(fc.shift),
             wt.config.threshold.eq(fc.threshold),
             wt.config.weight_mode.eq(fc.weight_mode),
-            ro.width.eq(fc.width),
-            ro.height.eq(fc.height),
-            fr.release.eq(ro.release),
         ]
+        all_lit = (fc.weight_mode == spec.WeightMode.BINARY) & (fc.threshold == 0)
         for stage, lines, length in ((cc, fc.width, fc.height), (rc, fc.height, fc.width)):
-            cm.d.comb += [
+            m.d.comb += [
+                stage.i.valid.eq(wt.o.valid),
+                stage.i.payload.eq(wt.o.payload),
                 stage.config.segment_mode.eq(fc.segment_mode),
                 stage.config.min_weight.eq(fc.min_weight),
                 stage.config.all_lit.eq(all_lit),
                 stage.config.lines.eq(lines),
                 stage.config.length.eq(length),
             ]
+        wiring.connect(m, cc.o, cd.i)
+        wiring.connect(m, rc.o, rd.i)
+        wiring.connect(m, cd.o, ro.cols)
+        wiring.connect(m, rd.o, ro.rows)
 
         # Commit: a fixed delay after the frame's last token every result of that frame is stored.  The frame
         # config still holds the frame's size then: the framer takes no pixel between the two.
-        m.d.comb += ro.commit.eq(delay(m, fr.o.valid & fr.o.payload.eof, self.commit_delay, "commit"))
+        last_token = fr.o.valid & fr.o.payload.eof
+        m.d.comb += [
+            ro.commit.eq(delay(m, last_token, self.commit_delay, "commit")),
+            ro.width.eq(fc.width),
+            ro.height.eq(fc.height),
+            fr.release.eq(ro.release),
+        ]
+        wiring.connect(m, ro.o, wiring.flipped(self.o))
 
         # busy: a frame open, tokens or results in flight, or results waiting to be read out.
         inflight = Signal(range(self.commit_delay + 2))

@@ -83,22 +83,22 @@ def pick(state: Value) -> tuple[Value, Value]:
     return Mux(take, state.cur_s0, state.best_s0), Mux(take, state.cur_s1, state.best_s1)
 
 
-def pick_registered(m: Module, state: Value, interior: Value, name: str) -> tuple[Value, Value]:
+def pick_registered(m: Module, state: Value, interior: Value, name: str) -> tuple[Signal, Signal]:
     """:func:`pick` over two register stages (compare, then select), zero when not ``interior``.
 
     Returns (S0, S1) registers valid two clocks after ``state``: the 18-bit compare and the 44-bit select
     with its fanout do not fit one 150 MHz cycle together.
     """
-    # Each level is one signal (a struct): the same flip-flops, fewer signals for the simulator to update.
-    lvl1 = Signal(data.StructLayout({"take": 1, "snap": state.shape(), "keep": 1}), name=f"{name}_pick")
-    m.d.sync += [lvl1.take.eq(state.cur_s0 > state.best_s0), lvl1.snap.eq(state), lvl1.keep.eq(interior)]
-    snap = lvl1.snap
-    lvl2 = Signal(data.StructLayout({"s0": len(state.cur_s0), "s1": len(state.cur_s1)}), name=f"{name}_final")
+    take = Signal(name=f"{name}_take")
+    snap = Signal(state.shape(), name=f"{name}_snap")
+    keep = Signal(name=f"{name}_keep")
+    m.d.sync += [take.eq(state.cur_s0 > state.best_s0), snap.eq(state), keep.eq(interior)]
+    s0 = Signal(len(state.cur_s0), name=f"{name}_f_s0")
+    s1 = Signal(len(state.cur_s1), name=f"{name}_f_s1")
     m.d.sync += [
-        lvl2.s0.eq(Mux(lvl1.take, snap.cur_s0, snap.best_s0) & lvl1.keep.replicate(len(lvl2.s0))),
-        lvl2.s1.eq(Mux(lvl1.take, snap.cur_s1, snap.best_s1) & lvl1.keep.replicate(len(lvl2.s1))),
+        s0.eq(Mux(take, snap.cur_s0, snap.best_s0) & keep.replicate(len(s0))),
+        s1.eq(Mux(take, snap.cur_s1, snap.best_s1) & keep.replicate(len(s1))),
     ]
-    s0, s1 = lvl2.s0, lvl2.s1
     return s0, s1
 
 
@@ -135,14 +135,18 @@ def finals_output(
         tok.den.eq(Mux(cfg.all_lit, 1, s0)),
         tok.no_return.eq(Mux(cfg.all_lit, too_small_len, (s0 < mw) | (s0 == 0))),
     ]
-    # one more register: the sums -> (num, den, no_return) arithmetic gets a clock of its own.  ``hold``: the
-    # frame's last token's final is in ``fin`` this clock, so the tail waits one more.
-    fin = Signal(data.StructLayout({"tok": FinalLayout, "valid": 1, "line": len(line), "tag": tag.shape(),
-                                    "hold": 1}), name=f"{name}_fin")
-    m.d.sync += [fin.tok.eq(tok), fin.valid.eq(level_valid), fin.line.eq(line), fin.tag.eq(tag),
-                 fin.hold.eq(eof_valid)]
-    tail = Signal(data.StructLayout({"left": range(h + 1), "line": INDEX_BITS, "tag": tag.shape(),
-                                     "val": FinalLayout}), name=f"{name}_tail")
+    # one more register: the sums -> (num, den, no_return) arithmetic gets a clock of its own
+    tok_r = Signal(FinalLayout, name=f"{name}_tok_r")
+    v_r = Signal(name=f"{name}_v_r")
+    line_r = Signal.like(line, name=f"{name}_line_r")
+    tag_r = Signal.like(tag, name=f"{name}_tag_r")
+    m.d.sync += [tok_r.eq(tok), v_r.eq(level_valid), line_r.eq(line), tag_r.eq(tag)]
+    tail_hold = Signal(name=f"{name}_tail_hold")  # the frame's last token final is in tok_r this clock
+    m.d.sync += tail_hold.eq(eof_valid)
+    tail_left = Signal(range(h + 1), name=f"{name}_tail_left")
+    tail_line = Signal(INDEX_BITS, name=f"{name}_tail_line")
+    tail_tag = Signal(tag.shape(), name=f"{name}_tail_tag")
+    tail_val = Signal(FinalLayout, name=f"{name}_tail_val")
     o = out
 
     def emit(val: Value, index: Value, tg: Value) -> list:
@@ -150,19 +154,19 @@ def finals_output(
                 o.payload.no_return.eq(val.no_return), o.payload.index.eq(index), o.payload.tag.eq(tg)]
 
     m.d.sync += o.valid.eq(0)
-    with m.If(fin.valid):
-        m.d.sync += emit(fin.tok, fin.line, fin.tag)
-    with m.Elif((tail.left != 0) & ~fin.hold):
-        m.d.sync += [*emit(tail.val, tail.line, tail.tag), tail.left.eq(tail.left - 1), tail.line.eq(tail.line + 1)]
+    with m.If(v_r):
+        m.d.sync += emit(tok_r, line_r, tag_r)
+    with m.Elif((tail_left != 0) & ~tail_hold):
+        m.d.sync += [*emit(tail_val, tail_line, tail_tag), tail_left.eq(tail_left - 1), tail_line.eq(tail_line + 1)]
     with m.If(eof_valid):
         few = cfg.lines <= h
         m.d.sync += [
-            tail.left.eq(Mux(few, cfg.lines, h)),
-            tail.line.eq(Mux(few, 0, cfg.lines - h)),
-            tail.tag.eq(tag),
-            tail.val.num.eq(Mux(cfg.all_lit, const_num, 0)),
-            tail.val.den.eq(Mux(cfg.all_lit, 1, 0)),
-            tail.val.no_return.eq(Mux(cfg.all_lit, too_small_len, 1)),
+            tail_left.eq(Mux(few, cfg.lines, h)),
+            tail_line.eq(Mux(few, 0, cfg.lines - h)),
+            tail_tag.eq(tag),
+            tail_val.num.eq(Mux(cfg.all_lit, const_num, 0)),
+            tail_val.den.eq(Mux(cfg.all_lit, 1, 0)),
+            tail_val.no_return.eq(Mux(cfg.all_lit, too_small_len, 1)),
         ]
 
 

@@ -83,19 +83,17 @@ class Latch:
     """
 
     def __init__(self, m: Module, config: Value, valid: list[Value], first: list[Value], name: str):
-        self._m, self._cfg, self._valid, self._first = m, config, valid, first
-        # All levels' copies are one array signal (the simulator updates one signal per clock, not one per
-        # copy); the levels nobody asks for are never loaded, and synthesis drops their constant flip-flops.
-        self._copies = Signal(data.ArrayLayout(config.shape(), len(valid)), name=f"{name}_cfg")
-        self._loaded: set[int] = set()
+        self._m, self._cfg, self._valid, self._first, self._name = m, config, valid, first, name
+        self._copies: dict[int, Value] = {}
 
     def at(self, level: int) -> Value:
         """The copy valid for the token at ``level`` (``level >= 1``)."""
-        assert 1 <= level < len(self._valid)
-        if level not in self._loaded:
+        assert level >= 1
+        if level not in self._copies:
+            reg = Signal(self._cfg.shape(), name=f"{self._name}_cfg{level}")
             with self._m.If(self._valid[level - 1] & self._first[level - 1]):
-                self._m.d.sync += self._copies[level].eq(self._cfg)
-            self._loaded.add(level)
+                self._m.d.sync += reg.eq(self._cfg)
+            self._copies[level] = reg
         return self._copies[level]
 
 

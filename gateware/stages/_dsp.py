@@ -9,9 +9,8 @@ routes into and out of the DSP column took 8 ns, more than a 150 MHz cycle.
 from __future__ import annotations
 
 from amaranth.hdl import ClockSignal, Const, Module, Signal, Value
-from amaranth.lib import data
 
-__all__ = ["registered_multiply", "registered_products"]
+__all__ = ["registered_multiply"]
 
 LATENCY = 2
 
@@ -52,23 +51,3 @@ def Instance_(*args: object, **kwargs: object) -> object:  # noqa: N802 - thin a
     from amaranth.hdl import Instance
 
     return Instance(*args, **kwargs)
-
-
-def registered_products(m: Module, pairs: list[tuple[Value, Value]], width: int, name: str,
-                        platform: object) -> list[Value]:
-    """``[a * b for a, b in pairs]``, each :func:`registered_multiply`'d: one DSP per pair on ECP5.
-
-    Elsewhere the operand and product registers of all pairs are three array signals rather than three
-    signals per pair: the same flip-flops, but Amaranth's simulator updates 3 signals per clock, not 3n.
-    """
-    from ..bram import use_ecp5_primitives
-
-    if use_ecp5_primitives(platform):
-        return [registered_multiply(m, a, b, width, f"{name}{k}", platform) for k, (a, b) in enumerate(pairs)]
-    n = len(pairs)
-    ra = Signal(data.ArrayLayout(max(len(a) for a, _ in pairs), n), name=f"{name}_a")
-    rb = Signal(data.ArrayLayout(max(len(b) for _, b in pairs), n), name=f"{name}_b")
-    p = Signal(data.ArrayLayout(width, n), name=f"{name}_p")
-    for k, (a, b) in enumerate(pairs):
-        m.d.sync += [ra[k].eq(a), rb[k].eq(b), p[k].eq(ra[k] * rb[k])]
-    return [p[k] for k in range(n)]

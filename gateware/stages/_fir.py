@@ -4,12 +4,11 @@ registered adder tree, round-half-up normalisation shift and clamp (``docs/fixed
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal, Value
-from amaranth.lib import data
 
 from plazer import spec
 
 from ._common import Latch, adder_tree
-from ._dsp import registered_products
+from ._dsp import registered_multiply
 
 ACC_BITS = 25  # 15 taps x 4095 x 255 < 2**24, plus the rounding constant
 
@@ -22,7 +21,7 @@ def fir_latency(taps: int) -> int:
 
 def symmetric_fir(
     m: Module, window: list[Value], base: int, latch: Latch, name: str, platform: object = None
-) -> Value:
+) -> Signal:
     """Build the FIR on a ``taps`` long window that is valid at pipeline level ``base``.
 
     ``latch`` gives the per-level copies of the stage config (``coef`` array, ``shift``).  Returns the
@@ -34,20 +33,22 @@ def symmetric_fir(
     # coefficients go into the multiplier's input registers (base+1), the product leaves its output
     # register (base+2): one MULT18X18D per distance, both its registers used.
     cfg = latch.at(base)
-    pairs = [(window[h] if d == 0 else window[h - d] + window[h + d], cfg.coef[d]) for d in range(h + 1)]
-    prods = registered_products(m, pairs, spec.PIXEL_BITS + 1 + spec.COEF_BITS, f"{name}_mul", platform)
+    prods = []
+    for d in range(h + 1):
+        pre = window[h] if d == 0 else window[h - d] + window[h + d]
+        prods.append(registered_multiply(m, pre, cfg.coef[d], spec.PIXEL_BITS + 1 + spec.COEF_BITS,
+                                         f"{name}_mul{d}", platform))
     acc, tree = adder_tree(m, prods, f"{name}_sum", ACC_BITS)
     lvl = base + 2 + tree
-    # The three registers below are one signal (a struct): fewer signal updates in Amaranth's simulator.
-    tail = Signal(data.StructLayout({"rounded": ACC_BITS, "shifted": ACC_BITS, "out": spec.PIXEL_BITS}),
-                  name=f"{name}_norm")
-    rounded, shifted, out = tail.rounded, tail.shifted, tail.out
     # lvl -> lvl+1: add the rounding constant (1 << shift) >> 1.
     shift = latch.at(lvl).shift
+    rounded = Signal(ACC_BITS, name=f"{name}_rnd")
     m.d.sync += rounded.eq(acc + ((1 << shift) >> 1))
     # lvl+1 -> lvl+2: the barrel shift; lvl+2 -> lvl+3: the clamp, kept apart to keep both paths short.
     shift2 = latch.at(lvl + 1).shift
+    shifted = Signal(ACC_BITS, name=f"{name}_shr")
     m.d.sync += shifted.eq(rounded >> shift2)
+    out = Signal(spec.PIXEL_BITS, name=f"{name}_out")
     m.d.sync += out.eq(Mux(shifted[spec.PIXEL_BITS :].any(), spec.PIXEL_MAX, shifted[: spec.PIXEL_BITS]))
     assert lvl + 3 == base + fir_latency(taps)
     return out

@@ -4,13 +4,12 @@ and turns accepted pixels into the tokens the rest of the pipeline consumes."""
 from __future__ import annotations
 
 from amaranth.hdl import Module, Mux, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
 
 from ..layouts import ConfigLayout, ErrorLayout, PixelLayout, RGBLayout, TokenLayout, height_bits, width_bits
-from ._common import delay_line
 
 __all__ = ["Framer"]
 
@@ -71,19 +70,15 @@ class Framer(wiring.Component):
         # The config port is registered twice before use (and its validity check once), so no path runs from
         # the config registers of the host through the checks into 174 latch enables: the frame uses the
         # config as it was two clocks before its start-of-frame pixel is accepted.
-        # cin_next: cin one clock later, what frame_config loads one clock after the accept
-        _, cin1, cin, cin_next = delay_line(m, self.config, 3, "framer_cin")
-        # The framer's flags and counters are one signal: the same flip-flops, but one signal update per clock
-        # in Amaranth's simulator instead of twenty.
-        w_bits, h_bits = width_bits(self.max_width), height_bits(self.max_height)
-        state = Signal(data.StructLayout({
-            "bad_cfg": 1, "open": 1, "after_frame": 1, "idle": 1, "row": h_bits, "col": w_bits,
-            "store_free": 1, "since_sof": range(self.holdoff + 1), "stall": range(self.min_line + 1),
-            "holding": 1, "stalling": 1, "wm1": w_bits, "wm2": w_bits, "hm2": h_bits, "at_eol": 1,
-            "at_last_row": 1, "load_cfg_r": 1, "narrow": 1, "stall_len": range(self.min_line + 1),
-        }), init={"idle": 1, "store_free": 1, "since_sof": self.holdoff}, name="framer_state")
-        bad_cfg = state.bad_cfg
+        layout = ConfigLayout(self.taps, self.max_width, self.max_height)
+        cin1 = Signal(layout)
+        cin = Signal(layout)
+        cin_next = Signal(layout)  # cin one clock later: what frame_config loads, one clock after the accept
+        bad_cfg = Signal()
         m.d.sync += [
+            cin1.eq(self.config),
+            cin.eq(cin1),
+            cin_next.eq(cin),
             bad_cfg.eq((cin1.width == 0) | (cin1.width > self.max_width)
                        | (cin1.height == 0) | (cin1.height > self.max_height)),
         ]
@@ -97,13 +92,19 @@ class Framer(wiring.Component):
 
         # after_frame: the last frame completed (a non-first pixel now means extra lines);
         # idle: nothing seen since reset/clear (a non-first pixel means a missing start-of-frame).
-        open_, after_frame, idle, row, col = state.open, state.after_frame, state.idle, state.row, state.col
-        store_free = state.store_free  # the result store can take the next frame
-        since_sof, stall = state.since_sof, state.stall
+        open_ = Signal()
+        after_frame = Signal()
+        idle = Signal(init=1)
+        row = Signal(height_bits(self.max_height))
+        col = Signal(width_bits(self.max_width))
+        store_free = Signal(init=1)  # the result store can take the next frame
+        since_sof = Signal(range(self.holdoff + 1), init=self.holdoff)
+        stall = Signal(range(self.min_line + 1))
         m.d.comb += [self.open.eq(open_), self.pending.eq(~store_free)]
 
         # `holding` / `stalling` are registered flags (not counter compares) to keep `i.ready` shallow.
-        holding, stalling = state.holding, state.stalling
+        holding = Signal()
+        stalling = Signal()
         with m.If(since_sof != self.holdoff):
             m.d.sync += since_sof.eq(since_sof + 1)
         m.d.sync += holding.eq((since_sof != self.holdoff) & (since_sof != self.holdoff - 1))
@@ -121,7 +122,11 @@ class Framer(wiring.Component):
         # width-1 / height-1 are latched with the frame (wm1, hm1): equality with a register, no subtractor
         # Registered "this pixel ends its line / is in the last row" flags, updated as the counters move
         # (compares against width-2 / height-2 of the frame), so the per-pixel decision is one mux deep.
-        wm1, wm2, hm2, at_eol, at_last_row = state.wm1, state.wm2, state.hm2, state.at_eol, state.at_last_row
+        wm1 = Signal.like(cfg.width)
+        wm2 = Signal.like(cfg.width)
+        hm2 = Signal.like(cfg.height)
+        at_eol = Signal()
+        at_last_row = Signal()
         end_of_line = Mux(px.first, cin.width == 1, at_eol)
         last_row = Mux(px.first, cin.height == 1, at_last_row)
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
@@ -129,19 +134,19 @@ class Framer(wiring.Component):
 
         # frame_config loads one clock after the accept, from a registered enable (174 flip-flops of fanout)
         load_cfg = Signal()
-        load_cfg_r = state.load_cfg_r
+        load_cfg_r = Signal()
         m.d.sync += load_cfg_r.eq(load_cfg)
         with m.If(load_cfg_r):
             m.d.sync += cfg.eq(cin_next)
         # ... so the token waits one clock too: stages see the new frame_config when its first token arrives
-        tok_reg = Signal(data.StructLayout({"valid": 1, "tok": self.tok_layout}), name="framer_tok")
-        tok, tok_valid = tok_reg.tok, tok_reg.valid
+        tok = Signal(self.tok_layout)
+        tok_valid = Signal()
         m.d.sync += [self.o.valid.eq(tok_valid), self.o.payload.eq(tok)]
         emit = Signal()
         eof = Signal()
         m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
-        narrow = state.narrow  # frame narrower than min_line: the stall after each line, latched with the frame
-        stall_len = state.stall_len
+        narrow = Signal()  # frame narrower than min_line: the stall after each line, latched with the frame
+        stall_len = Signal.like(stall)
         with m.If(accept & px.first):
             m.d.sync += [narrow.eq(cin.width < self.min_line),
                          stall_len.eq(self.min_line - cin.width)]

@@ -52,32 +52,29 @@ class Readout(wiring.Component):
         for mem, w, bits in ((col_mem, self.cols, cbits), (row_mem, self.rows, rbits)):
             m.d.comb += [mem.waddr.eq(w.payload.index[:bits]), mem.wdata.eq(w.payload.pos), mem.we.eq(w.valid)]
 
-        # The read-out's registers are one signal: one update per clock in Amaranth's simulator, not ten.
-        # last_col/last_row: the frame's size minus one (the read-out compares against them every clock);
-        # committed: a complete frame is stored and not yet read out; phase: 0 columns, 1 rows; credits: FIFO
-        # places not yet promised to a read in flight (a counter, so `issue` is two gates deep); remaining:
-        # beats left in this phase after the current one (a zero test instead of an index compare);
-        # started: `remaining` holds this frame's column count; rd_valid/rd_meta: reads in flight.
-        m.submodules.out_fifo = ofifo = fifo.SyncFIFO(width=ResultLayout.size, depth=4)
-        assert BlockRAM.READ_LATENCY == 2
-        regs = Signal(data.StructLayout({
-            "last_col": width_bits(self.max_width), "last_row": height_bits(self.max_height), "committed": 1,
-            "phase": 1, "idx": INDEX_BITS, "credits": range(ofifo.depth + 1), "remaining": INDEX_BITS,
-            "started": 1, "rd_valid": BlockRAM.READ_LATENCY,
-            "rd_meta": data.ArrayLayout(ResultLayout, BlockRAM.READ_LATENCY),
-        }), init={"credits": ofifo.depth}, name="readout")
-        last_col, last_row, committed, phase, idx = regs.last_col, regs.last_row, regs.committed, regs.phase, regs.idx
-        credits, remaining, started, rd_valid, rd_meta = (regs.credits, regs.remaining, regs.started, regs.rd_valid,
-                                                          regs.rd_meta)
+        # stored minus one: the read-out compares its index against them every clock
+        last_col = Signal(width_bits(self.max_width))
+        last_row = Signal(height_bits(self.max_height))
+        committed = Signal()  # a complete frame is stored and not yet read out
         release = Signal()
         with m.If(self.commit):
             m.d.sync += [committed.eq(1), last_col.eq(self.width - 1), last_row.eq(self.height - 1)]
         with m.Elif(release):
             m.d.sync += committed.eq(0)
 
+        phase = Signal()  # 0: columns, 1: rows
+        idx = Signal(INDEX_BITS)
+        m.submodules.out_fifo = ofifo = fifo.SyncFIFO(width=ResultLayout.size, depth=4)
+        rd_valid = Signal(BlockRAM.READ_LATENCY)  # reads in flight
+        rd_meta = Signal(data.ArrayLayout(ResultLayout, BlockRAM.READ_LATENCY))
         m.d.comb += [col_mem.raddr.eq(idx[:cbits]), row_mem.raddr.eq(idx[:rbits])]
         issue = Signal()
         end_of_phase = Signal()
+        # FIFO places not yet promised to a read in flight: a counter, so `issue` is two gates deep.
+        credits = Signal(range(ofifo.depth + 1), init=ofifo.depth)
+        # beats left in this phase after the current one: a zero test instead of an index compare
+        remaining = Signal(INDEX_BITS)
+        started = Signal()  # `remaining` holds this frame's column count
         m.d.sync += credits.eq(credits - issue + (ofifo.r_en & ofifo.r_rdy))
         m.d.comb += [issue.eq(started & committed & (credits != 0)), end_of_phase.eq(remaining == 0)]
         with m.If(~started & committed):
