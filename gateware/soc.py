@@ -32,6 +32,8 @@ from .bus import Decoder, ReadWaitState
 from .bus import Signature as BusSignature
 from .csr import CSR_ADDR_WIDTH, CSRBank
 from .layouts import PixelLayout
+from .stages._dsp import LATENCY as MULTIPLY_LATENCY
+from .stages._dsp import registered_multiply
 from .stream import BlockQueue, SkidBuffer
 
 __all__ = [
@@ -162,8 +164,13 @@ class FrameControl(wiring.Component):
     START and ABORT come from the bus as strobes in the cycle of the write and act one clock later, from
     flip-flops (the SoC holds every register read back by the same clock, :class:`~plazer.gateware.bus.
     ReadWaitState`, so the firmware sees no difference).  ``lock`` (the CSR bank's configuration lock)
-    already covers the clock between START and BUSY.  FRAME_WIDTH/HEIGHT may be written as late as the clock
-    before START: the size check and the pixel and word counts are registers that are ready in time.
+    already covers the clock between START and BUSY.
+
+    FRAME_WIDTH/HEIGHT may be written as late as the clock before START.  The pixel count is one DSP multiply
+    with registered operands and product, so it is ready at ``frame.start`` (one clock after START was
+    taken); the frame's word count, a clock later.  The frame takes a word at ``frame.start`` whatever its
+    size (every frame is at least one word) and, in the next clock, unless that first word was its only one;
+    from then on the count of words left decides.
     """
 
     def __init__(self, max_width: int, max_height: int) -> None:
@@ -184,17 +191,14 @@ class FrameControl(wiring.Component):
         m = Module()
         frame = self.frame
         start, abort, size_ok = Signal(), Signal(), Signal()
-        words = Signal(range(self.max_words + 1))  # pixel_words(W, H), from the registered pixel count
-        one_word = Signal()
-        assert regmap.PIXEL_BYTES == 3
         m.d.sync += [
             start.eq(self.start), abort.eq(self.abort),
             size_ok.eq((self.width >= 1) & (self.width <= self.max_width)
                        & (self.height >= 1) & (self.height <= self.max_height)),
-            frame.pixels.eq(self.width * self.height),
-            words.eq(((frame.pixels << 1) + frame.pixels + 3) >> 2),
-            one_word.eq(words == 1),
         ]
+        assert MULTIPLY_LATENCY == 2  # FRAME_* written the clock before START -> pixels at frame.start
+        m.d.comb += frame.pixels.eq(registered_multiply(
+            m, self.width[:18], self.height[:18], len(frame.pixels), "pixels", platform))
         take = Signal()
         m.d.comb += [
             take.eq(start & ~frame.busy & size_ok),
@@ -210,17 +214,33 @@ class FrameControl(wiring.Component):
         with m.Elif(frame.flush | self.done):
             m.d.sync += frame.busy.eq(0)
 
-        # Words the frame still takes.  ``left`` is loaded at ``frame.start`` (when ``words`` is valid), so in
-        # that clock the frame takes a word whatever ``left`` says (every frame is at least one word);
-        # ``have`` is ``left != 0`` as a register.
+        # From the pixel count at ``frame.start``: pixel_words(W, H) - k for the k = 0, 1, 2 words the frame
+        # may have taken by the next clock (``load``), and whether each of them leaves any.
+        assert regmap.PIXEL_BYTES == 3
+        words = [Signal(range(self.max_words + 1), name=f"words_less_{k}") for k in range(3)]
+        bytes_ = (frame.pixels << 1) + frame.pixels
+        one_pixel, two_pixels = Signal(), Signal()
+        load, early = Signal(), Signal()  # the clock after frame.start; a word was taken at frame.start
+        m.d.sync += [words[k].eq((bytes_ + 3 - 4 * k) >> 2) for k in range(3)]
+        m.d.sync += [
+            one_pixel.eq(frame.pixels == 1), two_pixels.eq(frame.pixels == 2),
+            load.eq(frame.start), early.eq(frame.start & self.accept),
+        ]
+        taken = Signal(range(3))  # words of the frame taken by the end of ``load``
+        m.d.comb += taken.eq(early + self.accept)
+
         left = Signal(range(self.max_words + 1))
-        have = Signal()
-        m.d.comb += frame.wants.eq(frame.busy & (frame.start | have))
+        have = Signal()  # ``left != 0``, as a register
+        m.d.comb += frame.wants.eq(frame.busy & (frame.start | (load & ~(early & one_pixel)) | have))
         with m.If(frame.flush & ~take):  # START and ABORT in one write: START wins, as for BUSY
             m.d.sync += [left.eq(0), have.eq(0)]
-        with m.Elif(frame.start):
-            m.d.sync += [left.eq(Mux(self.accept, words - 1, words)), have.eq(~(self.accept & one_word))]
-        with m.Elif(self.accept):
+        with m.Elif(load & frame.busy):
+            with m.Switch(taken):
+                for k in range(3):
+                    with m.Case(k):
+                        m.d.sync += left.eq(words[k])
+            m.d.sync += have.eq(Mux(taken == 0, 1, Mux(taken == 1, ~one_pixel, ~(one_pixel | two_pixels))))
+        with m.Elif(self.accept & have):
             m.d.sync += [left.eq(left - 1), have.eq(left != 1)]
         return m
 

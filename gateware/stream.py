@@ -86,8 +86,9 @@ class BlockQueue(_QueueBase):
         do_r = Signal()
         issue = Signal()
         held = Signal(range(self.OBUF + 3))
+        full = Signal()  # ``level == depth``, as a register: ``i.ready`` (and a writer's overflow) from a flip-flop
         m.d.comb += [
-            self.i.ready.eq(self.level != d),
+            self.i.ready.eq(~full),
             do_w.eq(self.i.valid & self.i.ready),
             self.o.valid.eq(ov[0]),
             self.o.payload.eq(ob[0]),
@@ -105,6 +106,10 @@ class BlockQueue(_QueueBase):
             m.d.sync += produce.eq(wrap(produce))
         with m.If(issue):
             m.d.sync += consume.eq(wrap(consume))
+        with m.If(do_w & ~do_r):
+            m.d.sync += full.eq(self.level == d - 1)
+        with m.Elif(do_r & ~do_w):
+            m.d.sync += full.eq(0)
         m.d.sync += [
             in_ram.eq(in_ram + do_w - issue),
             self.level.eq(self.level + do_w - do_r),

@@ -355,3 +355,30 @@ def test_every_padding_and_odd_sizes_bit_exact(dev: Device, h: int, w: int) -> N
                                           channel_weights=(77, 150, 29)))
     assert dev.process(f) == process(f, cfg)
     assert dev.errors() == set()
+
+
+@pytest.mark.parametrize("h,w", [(1, 1), (1, 2), (1, 3), (2, 2), (1, 5), (3, 4)])
+@pytest.mark.parametrize("extra", [0, 1])
+def test_back_to_back_sizes_start_and_pixels(dev: Device, h: int, w: int, extra: int) -> None:
+    """FRAME_WIDTH, FRAME_HEIGHT, START and every pixel word in consecutive clocks (the tightest a master can
+    go): the frame takes exactly pixel_words(W, H) words, a word more is dropped and flagged PIXEL_IDLE."""
+    from plazer.sim import busmaster as wb
+
+    cfg = dev.configure(Config.from_sigma(1.0, 3, threshold=10, min_weight=1))
+    f = frame(seed=h * 10 + w)[:h, :w]
+    words = [int(x) for x in pack_pixels(f)] + [0x12345678] * extra
+    ctrl = sum(int(v) << R.ctrl.field(k).lsb for k, v in {**dev.ctrl_fields(cfg), "start": 1}.items())
+
+    async def op(ctx: object, bus: object) -> None:
+        await wb.write(ctx, bus, R.frame_width.offset, w, keep=True)
+        await wb.write(ctx, bus, R.frame_height.offset, h, keep=True)
+        await wb.write(ctx, bus, R.ctrl.offset, ctrl, keep=True)
+        await wb.write_burst(ctx, bus, R.pixel.offset, words)
+
+    dev.clear_errors()
+    dev.t._call(op)
+    dev._shape = (w, h)
+    dev.t.tick(200)
+    assert dev.status().done
+    assert dev.errors() == ({"PIXEL_IDLE"} if extra else set())
+    assert dev.results() == process(f, cfg)
