@@ -166,10 +166,12 @@ async def put(ctx: object, port: object, payload: object) -> None:
     """Testbench: offer ``payload`` on ``port`` (a stream the testbench drives) until it is taken."""
     ctx.set(port.payload, payload)
     ctx.set(port.valid, 1)
-    if _always_ready(port):
-        await ctx.tick()
-    else:
-        await ctx.tick().until(port.ready)
+    # A loop of plain ticks rather than ``tick().until()``: a background testbench left waiting when the
+    # simulation ends is then closed quietly (``until`` runs an async generator that cannot be).
+    while True:
+        _, _, ready = await ctx.tick().sample(port.ready)
+        if ready:
+            break
     ctx.set(port.valid, 0)
 
 
@@ -177,7 +179,10 @@ async def get(ctx: object, port: object) -> object:
     """Testbench: take one beat from ``port`` (a stream the testbench reads); its payload at the transfer."""
     if not _always_ready(port):
         ctx.set(port.ready, 1)
-    (payload,) = await ctx.tick().sample(port.payload).until(port.valid)
+    while True:
+        _, _, valid, payload = await ctx.tick().sample(port.valid, port.payload)
+        if valid:
+            break
     if not _always_ready(port):
         ctx.set(port.ready, 0)
     return payload

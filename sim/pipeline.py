@@ -15,6 +15,7 @@ import numpy as np
 from amaranth.sim import Simulator
 from plazer.gateware.layouts import Axis, ErrorLayout
 from plazer.gateware.pipeline import LaserLinePipeline
+from plazer.gateware.stream import get, put
 
 from plazer import model, spec
 
@@ -132,10 +133,7 @@ def simulate(
             else:
                 while in_stall and rng.random() < in_stall:
                     await ctx.tick()
-                ctx.set(dut.i.payload, {"r": it.r, "g": it.g, "b": it.b, "first": it.first, "last": it.last})
-                ctx.set(dut.i.valid, 1)
-                await ctx.tick().until(dut.i.ready)
-                ctx.set(dut.i.valid, 0)
+                await put(ctx, dut.i, {"r": it.r, "g": it.g, "b": it.b, "first": it.first, "last": it.last})
         state["fed"] = True
 
     async def collector(ctx: object) -> None:
@@ -204,20 +202,14 @@ def run_stage(
             ctx.set(dut.config, config)
         for p in inputs:
             while gap and rng.random() < gap:
-                ctx.set(dut.i.valid, 0)
                 await ctx.tick()
-            ctx.set(dut.i.payload, p)
-            ctx.set(dut.i.valid, 1)
-            await ctx.tick()
-        ctx.set(dut.i.valid, 0)
+            await put(ctx, dut.i, p)
         await ctx.tick().repeat(flush)
         done["fed"] = True
 
     async def collector(ctx: object) -> None:
         while True:
-            _, _, valid, payload = await ctx.tick().sample(dut.o.valid, dut.o.payload)
-            if valid:
-                out.append(_pyval(payload))
+            out.append(_pyval(await get(ctx, dut.o)))
 
     sim = Simulator(dut)
     sim.add_clock(1e-8)
