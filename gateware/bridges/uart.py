@@ -434,14 +434,17 @@ class Executor(wiring.Component):
                         idx.eq(0), flags.eq(0), k.eq(0),
                     ]
                     with m.If(~j.nak & ((j.header.cmd == Cmd.WRITE) | (j.header.cmd == Cmd.WRITE_FIXED))):
-                        m.next = "W_BURST"
+                        m.next = "BURST"
                     with m.Else():
                         m.next = "HEADER"
-            # writes: the whole burst goes to the bus first, the acknowledgement follows
-            with m.State("W_BURST"):
+            # one burst per frame: a write's goes to the bus before the acknowledgement, a read's after the header
+            with m.State("BURST"):
                 m.d.comb += burst.valid.eq(1)
                 with m.If(burst.ready):
-                    m.next = "W_READ"
+                    with m.If(is_write):
+                        m.next = "W_READ"
+                    with m.Else():
+                        m.next = "R_RESULT"
             with m.State("W_READ"):
                 m.next = "W_READ2"  # block RAM read latency: 2 cycles
             with m.State("W_READ2"):
@@ -478,12 +481,8 @@ class Executor(wiring.Component):
                         with m.Elif(hdr.cmd == Cmd.STATUS):
                             m.next = "S_WORD"
                         with m.Else():
-                            m.next = "R_BURST"
+                            m.next = "BURST"
             # reads: one bus access per word, each word sent as soon as it arrives
-            with m.State("R_BURST"):
-                m.d.comb += burst.valid.eq(1)
-                with m.If(burst.ready):
-                    m.next = "R_RESULT"
             with m.State("R_RESULT"):
                 m.d.comb += result.ready.eq(1)
                 with m.If(result.valid):
