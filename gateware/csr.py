@@ -107,6 +107,15 @@ class CSRBank(wiring.Component):
         dat_r = Signal(32)
         regs = self.regmap.registers
 
+        # Whether the write's value fits, per checked register and in parallel with the address decode: each
+        # register's write enable and strobes take only their own check (one AND after the decode), which
+        # keeps the value check's multiplexer off the write path (150 MHz on ECP5); the multiplexed ``fits``
+        # only feeds the registered ``bad_value``.
+        fits_of = {}
+        for r in regs:
+            if r.checked:
+                fits_of[r] = Signal(name=f"fits_{r.attr}")
+                m.d.comb += fits_of[r].eq(self._fits(r, bus.dat_w))
         mapped = Signal()
         fits = Signal()  # the write's value fits the addressed register (always true for unchecked ones)
         m.d.comb += fits.eq(1)
@@ -115,12 +124,10 @@ class CSRBank(wiring.Component):
                 with m.Case(r.offset // 4):
                     m.d.comb += mapped.eq(1)
                     if r.checked:
-                        m.d.comb += fits.eq(self._fits(r, bus.dat_w))
+                        m.d.comb += fits.eq(fits_of[r])
         write = Signal()
-        take = Signal()  # a write that acts
         m.d.comb += [
             write.eq(req & bus.we & mapped),
-            take.eq(write & fits),
             bus.ack.eq(write | ack_r),
             bus.err.eq(req & ~mapped),
             bus.dat_r.eq(Mux(mapped, dat_r, UNMAPPED_VALUE)),
@@ -135,7 +142,7 @@ class CSRBank(wiring.Component):
             if not comb_fields:
                 continue
             wr = Signal(name=f"wr_{r.attr}")
-            m.d.comb += wr.eq(take & (word == r.offset // 4))
+            m.d.comb += wr.eq(req & bus.we & (word == r.offset // 4) & fits_of.get(r, 1))
             for f in comb_fields:
                 port = self.field(f)
                 if f.access is Access.PULSE:
@@ -153,12 +160,13 @@ class CSRBank(wiring.Component):
                 m.d.comb += getattr(self, r.attr).any.eq(Cat(self.field(f).data for f in w1c).any())
         m.d.sync += self.busy_write.eq(0)
 
-        with m.If(take):
+        with m.If(req & bus.we):
             with m.Switch(word):
                 for r in regs:
                     with m.Case(r.offset // 4):
-                        for f in r.fields:
-                            self._write_field(m, f, bus.dat_w[f.lsb:f.lsb + f.width])
+                        with m.If(fits_of.get(r, 1)):
+                            for f in r.fields:
+                                self._write_field(m, f, bus.dat_w[f.lsb:f.lsb + f.width])
 
         with m.If(req & ~bus.we & ~ack_r):
             with m.Switch(word):
