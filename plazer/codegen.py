@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from . import spec
-from .regmap import REGMAP, Access, Register, RegisterMap
+from .regmap import COEFS, REGMAP, Access, Register, RegisterMap
 
 ROOT = Path(__file__).resolve().parent.parent
 HEADER = Path("firmware/include/plazer_regs.h")
@@ -76,6 +76,9 @@ def c_header(rm: RegisterMap = REGMAP) -> str:
             for name, value in (f.values or {}).items():
                 w(f"#define {p}_{name} {value}u")
         w("")
+    w(f"/* {COEFS[0].name}..{COEFS[-1].name}: the kernel taps by distance d from the centre, one word apart */")
+    w(f"#define PLAZER_COEF_ADDR(d) (PLAZER_{COEFS[0].name}_ADDR + 4u * (uint32_t)(d))")
+    w("")
     w("/* Results windows: word i holds position 2i in bits 15:0 and 2i+1 in bits 31:16 (Q10.6) */")
     for win in rm.windows:
         w(f"#define PLAZER_{win.name}_ADDR 0x{win.offset:04x}u")

@@ -646,3 +646,5 @@ for _cls in _DECLARED:  # a declaration left out of _REGISTERS would silently be
 
 #: COEF0..COEF7 in distance order (the kernel's taps from the centre out), for code that loops over them.
 COEFS: tuple[Register, ...] = tuple(REGMAP[cls.name] for cls in _COEFS)
+_check(all(c.offset == COEFS[0].offset + 4 * d for d, c in enumerate(COEFS)), "COEF0..COEF7 one word apart")
+_check(len(COEFS) == REGMAP.constants["N_COEF"], "N_COEF is the number of COEF registers")

@@ -252,7 +252,7 @@ int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
 	 */
 	half = cfg->taps / 2;
 	for (d = 0; d < PLAZER_N_COEF; d++)
-		wr(dev, PLAZER_COEF0_ADDR + 4u * d, d <= half ? cfg->coef[half + d] : 0u);
+		wr(dev, PLAZER_COEF_ADDR(d), d <= half ? cfg->coef[half + d] : 0u);
 	ctrl = plazer_ctrl_weight_mode_replace(0, cfg->weight_mode);
 	ctrl = plazer_ctrl_segment_mode_replace(ctrl, cfg->segment_mode);
 	wr(dev, PLAZER_CTRL_ADDR, ctrl);

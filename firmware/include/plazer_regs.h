@@ -410,6 +410,9 @@
 #define PLAZER_PIXEL_DATA_RESET 0u
 #define PLAZER_PIXEL_DATA_LIMIT 0xffffffffu
 
+/* COEF0..COEF7: the kernel taps by distance d from the centre, one word apart */
+#define PLAZER_COEF_ADDR(d) (PLAZER_COEF0_ADDR + 4u * (uint32_t)(d))
+
 /* Results windows: word i holds position 2i in bits 15:0 and 2i+1 in bits 31:16 (Q10.6) */
 #define PLAZER_COLS_ADDR 0x0800u
 #define PLAZER_COLS_WORDS 320u

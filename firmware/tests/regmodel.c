@@ -134,8 +134,8 @@ uint32_t rm_read32(void *ctx, uint32_t addr)
 		return rm_window(m->cols, (addr - PLAZER_COLS_ADDR) / 4);
 	if (addr >= PLAZER_ROWS_ADDR && addr < PLAZER_ROWS_ADDR + 4u * PLAZER_ROWS_WORDS && addr % 4 == 0)
 		return rm_window(m->rows, (addr - PLAZER_ROWS_ADDR) / 4);
-	if (addr >= PLAZER_COEF0_ADDR && addr <= PLAZER_COEF7_ADDR && addr % 4 == 0)
-		return m->coef[(addr - PLAZER_COEF0_ADDR) / 4];
+	if (addr >= PLAZER_COEF_ADDR(0) && addr < PLAZER_COEF_ADDR(PLAZER_N_COEF) && addr % 4 == 0)
+		return m->coef[(addr - PLAZER_COEF_ADDR(0)) / 4];
 	switch (addr) {
 	case PLAZER_ID_ADDR: return m->id;
 	case PLAZER_VERSION_ADDR: return m->version;
@@ -226,8 +226,8 @@ void rm_write32(void *ctx, uint32_t addr, uint32_t value)
 		m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
 		return;
 	}
-	if (addr >= PLAZER_COEF0_ADDR && addr <= PLAZER_COEF7_ADDR && addr % 4 == 0) {
-		rm_locked(m, &m->coef[(addr - PLAZER_COEF0_ADDR) / 4], value, PLAZER_COEF0_VALUE_MASK);
+	if (addr >= PLAZER_COEF_ADDR(0) && addr < PLAZER_COEF_ADDR(PLAZER_N_COEF) && addr % 4 == 0) {
+		rm_locked(m, &m->coef[(addr - PLAZER_COEF_ADDR(0)) / 4], value, PLAZER_COEF0_VALUE_MASK);
 		return;
 	}
 	switch (addr) {

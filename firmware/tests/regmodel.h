@@ -17,6 +17,7 @@
 #include <stdint.h>
 
 #include "libplazer.h"
+#include "plazer_regs.h"
 
 #define RM_MAX_BYTES (640u * 480u * 3u + 4u)
 
@@ -32,7 +33,7 @@ struct regmodel {
 
 	/* registers */
 	uint32_t ctrl, status_done, errors, pipe_errors;
-	uint32_t width, height, threshold, min_weight, channel_weights, coef_shift, coef[8];
+	uint32_t width, height, threshold, min_weight, channel_weights, coef_shift, coef[PLAZER_N_COEF];
 	uint32_t frame_count, cycles, stall_cycles;
 	int busy;
 
