@@ -238,8 +238,8 @@ _INSTALL_HINTS = {
 
 # CPU seconds per pixel of a whole `plazer demo --device amaranth` run (render, elaboration, the SoC driven over
 # its bus in Amaranth's simulator) divided by the frame's 307,200 pixels: `time plazer demo --device amaranth`
-# gave 180 s of user time on the project's 2-core build machine.
-AMARANTH_S_PER_PIXEL = 5.9e-4
+# gave 201 s of user time on the project's 2-core build machine (the split SoC of this version).
+AMARANTH_S_PER_PIXEL = 6.5e-4
 
 
 def announce_amaranth(verb: str, pixels: int, *, chosen: bool) -> None:
