@@ -165,6 +165,8 @@ NUMERIC_OPTIONS += [
     (["synth"], "--taps", "int", (spec.MIN_TAPS, spec.MAX_TAPS)),
     (["synth"], "--seed", "int", (0, 2**31 - 1)),
     (["bench"], "--reps", "int", (1, 1_000_000)),
+    (["regs", "watch", "STATUS"], "--interval", "float", (0, 3600)),
+    (["regs", "watch", "STATUS"], "--count", "int", (1, math.inf)),
 ]
 
 # Text as a user could type it: every float (NaN, infinities, subnormals, huge), ints of any size, and odd forms.
