@@ -29,21 +29,29 @@ PARTS = [
       ("mismatches", "SoC differs from the model"), ("lost", "good frame after recovery not bit-exact")],
      ["mismatches", "lost"]),
     ("uart", "UART link faults (bridge gateware in Amaranth's simulator)",
-     "Bytes corrupted, cut and duplicated (and stray bytes inserted) in both directions of the simulated "
-     "serial link, a bounded number per sequence and only within a bounded stretch of it, between "
-     "SerialTransport and the UART bridge; the bridge's target logs every bus write it executes.",
+     "Bits flipped, bytes dropped, duplicated or inserted (often a SYNC byte) and chunks cut short, in both "
+     "directions of the simulated serial link between SerialTransport and the UART bridge "
+     "(plazer.sim.faults.FaultyLink): one to three per sequence, all within the next 120 bytes sent and 50 "
+     "received, then a clean write and read-back.  Every word written is unique and the bridge's target logs "
+     "every access it executes (plazer.sim.faults.LoggedTarget), so twice-executed, lost and wrong are counted "
+     "exactly.  Sequences run with faults host-to-device only, device-to-host only and both.",
      [("sequences", "sequences tried"), ("operations", "transport calls"), ("faults", "faults injected"),
       ("recoveries", "link recovered (clean read-back after the faults)"),
+      ("retries", "frames sent again after a NAK"),
+      ("recovered_by_count", "writes whose reply was lost, found executed by the bridge's frame count"),
       ("reported_failures", "calls that raised DeviceError (reported, not wrong)"),
       ("executed_twice", "bus writes executed twice"), ("wrong_data", "wrong data returned"),
       ("lost", "writes reported done but not executed"), ("not_recovered", "link not recovered")],
      ["executed_twice", "wrong_data", "lost", "not_recovered"]),
     ("sigint", "SIGINT during plazer demo / plazer detect",
-     "Each command run into a folder holding a previous, different set, and interrupted with SIGINT after a "
-     "random delay; the folder is then compared file by file with reference runs of the old and new sets.",
-     [("runs", "interrupted runs"), ("old", "folder holds the old set"), ("new", "folder holds the new set"),
-      ("mixed", "mixed or partial set")],
-     ["mixed"]),
+     "Each command run into a folder D holding a previous, different set, and interrupted with SIGINT after a "
+     "random delay (half anywhere in the run, half around its end); D is then compared file by file and byte "
+     "by byte with reference runs of the old and the new set (`plazer detect` on two pictures of "
+     "tests/data, `plazer demo --device model` with two seeds).",
+     [("runs", "interrupted runs"), ("runs_detect", "of them plazer detect"), ("runs_demo", "of them plazer demo"),
+      ("old", "folder holds the old set"), ("new", "folder holds the new set"),
+      ("mixed", "mixed or partial set"), ("left_behind", "temporary folders left beside it")],
+     ["mixed", "left_behind"]),
 ]
 
 
