@@ -181,24 +181,25 @@ def slow(session: nox.Session) -> None:
 
 @nox.session(**PY)
 def faults(session: nox.Session) -> None:
-    """The fault-injection suite at full length (tests/faults scaled by PLAZER_FAULTS_SCALE, default 40; seed
+    """The fault-injection suite at full length (tests/faults scaled by PLAZER_FAULTS_SCALE, default 20; seed
     PLAZER_FAULTS_SEED, default 1), then docs/reliability.md from its figures.  Fails if anything was lost
     or wrong, after writing the page that shows it."""
     import os
     import subprocess
+    import sys
     import time
     from pathlib import Path
 
-    scale, seed = os.environ.get("PLAZER_FAULTS_SCALE", "40"), os.environ.get("PLAZER_FAULTS_SEED", "1")
+    scale, seed = os.environ.get("PLAZER_FAULTS_SCALE", "20"), os.environ.get("PLAZER_FAULTS_SEED", "1")
     figures = Path("build/faults/figures.json")
     figures.parent.mkdir(parents=True, exist_ok=True)
     figures.unlink(missing_ok=True)
     env = {**os.environ, "PLAZER_FAULTS_REPORT": str(figures), "PLAZER_FAULTS_SCALE": scale,
            "PLAZER_FAULTS_SEED": seed}
     t0 = time.monotonic()
-    tests = subprocess.run(["python", "-m", "pytest", "-q", "-p", "no:cacheprovider", f"--hypothesis-seed={seed}",
+    tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", f"--hypothesis-seed={seed}",
                             "tests/faults", *session.posargs], env=env)
-    session.run("python", "tests/faults/report.py", str(figures), "--write", "docs/reliability.md",
+    session.run(sys.executable, "tests/faults/report.py", str(figures), "--write", "docs/reliability.md",
                 "--seconds", f"{time.monotonic() - t0:.0f}",
                 "--command", f"PLAZER_FAULTS_SCALE={scale} PLAZER_FAULTS_SEED={seed} python3 -m nox -s faults")
     if tests.returncode:

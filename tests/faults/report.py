@@ -40,6 +40,7 @@ PARTS = [
       ("retries", "frames sent again after a NAK"),
       ("recovered_by_count", "writes whose reply was lost, found executed by the bridge's frame count"),
       ("reported_failures", "calls that raised DeviceError (reported, not wrong)"),
+      ("raised_but_executed", "of them writes that had in fact executed in full"),
       ("executed_twice", "bus writes executed twice"), ("wrong_data", "wrong data returned"),
       ("lost", "writes reported done but not executed"), ("not_recovered", "link not recovered")],
      ["executed_twice", "wrong_data", "lost", "not_recovered"]),

@@ -6,7 +6,7 @@ the SoC's STATUS, ERRORS, FRAME_COUNT and FIFO_LEVEL must equal the model's (:mo
 in between is checked against the model too, including result windows of committed frames.  Whatever the
 sequence, a soft reset followed by a good frame must then be bit-exact with :func:`plazer.model.process`.
 
-The default run tries a few dozen sequences; ``python3 -m nox -s faults`` runs forty times as many
+The default run tries a few dozen sequences; ``python3 -m nox -s faults`` runs twenty times as many
 (``PLAZER_FAULTS_SCALE``) and records the figures in docs/reliability.md.
 """
 

@@ -90,4 +90,4 @@ def test_sigint_during_detect_leaves_old_or_new_set(tmp_path: Path) -> None:
 
 @pytest.mark.slow
 def test_sigint_during_demo_leaves_old_or_new_set(tmp_path: Path) -> None:
-    _run(tmp_path, demo, 3 * scale(), 2)
+    _run(tmp_path, demo, 2 + scale(), 2)

@@ -100,6 +100,8 @@ class Link:
         if written:
             if not raised:
                 self.figures["lost"] += sum(done[w] == 0 for w in written)
+            elif all(done[w] for w in written):
+                self.figures["raised_but_executed"] += 1  # safe, but the host could not tell it had worked
         if got is not None:
             self.figures["wrong_data"] += sum(v not in self.read_values(a, start) for a, v in zip(addrs, got))
 
