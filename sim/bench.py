@@ -145,8 +145,8 @@ def section(v: dict | None, a: dict | None, before: dict | None = None) -> str:
                      f"({a['cycles_per_s']:.0f} per wall second on the shared machine) for the whole SoC. The pixel "
                      "push is made by a bus master inside the simulated design (`sim/pusher.py`: the same FIFO-level "
                      "reads and write bursts as `Transport.push_fifo`, the same cycle counts), so the Python "
-                     "testbench wakes every 256 clocks instead of every clock; what remains is Amaranth's cost per "
-                     "signal update, in the pipeline and in the bus, register bank and FIFO.")
+                     "testbench wakes at most every 256 clocks instead of every clock; what remains is Amaranth's "
+                     "cost per signal update, in the pipeline and in the bus, register bank and FIFO.")
     if before:
         lines.append("- The earlier Amaranth row is the same `plazer sim --scene demo --backend amaranth --json` "
                      "command on an earlier tree, fed in with `--amaranth-before`; CPU seconds are the figure to "
