@@ -48,7 +48,9 @@ PARTS = [
      "Each command run into a folder D holding a previous, different set, and interrupted with SIGINT after a "
      "random delay (half anywhere in the run, half around its end); D is then compared file by file and byte "
      "by byte with reference runs of the old and the new set (`plazer detect` on two pictures of "
-     "tests/data, `plazer demo --device model` with two seeds).",
+     "tests/data, `plazer demo --device model` with two seeds).  The delays are wall-clock time, so how the "
+     "runs split between old and new depends on the machine's load; the other parts are simulated time and "
+     "repeat exactly with the same seed.",
      [("runs", "interrupted runs"), ("runs_detect", "of them plazer detect"), ("runs_demo", "of them plazer demo"),
       ("old", "folder holds the old set"), ("new", "folder holds the new set"),
       ("mixed", "mixed or partial set"), ("left_behind", "temporary folders left beside it")],
