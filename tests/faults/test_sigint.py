@@ -48,30 +48,41 @@ def demo(out: Path, new: bool) -> list[str]:
 
 def interrupt_runs(tmp: Path, command: object, runs: int, rng: random.Random) -> dict[str, int]:
     old_dir, new_dir = tmp / "old", tmp / "new"
-    subprocess.run(command(old_dir, False), check=True, capture_output=True)
-    t0 = time.monotonic()
-    subprocess.run(command(new_dir, True), check=True, capture_output=True)
-    took = time.monotonic() - t0
+    took = []
+    for d, new in ((old_dir, False), (new_dir, True)):
+        t0 = time.monotonic()
+        subprocess.run(command(d, new), check=True, capture_output=True)
+        took.append(time.monotonic() - t0)
     old, new = snapshot(old_dir), snapshot(new_dir)
     assert old != new and old and new
-    figures = {"runs": 0, "old": 0, "new": 0, "mixed": 0, "left_behind": 0}
-    for k in range(runs):
+    # The shortest run seen so far: on a busy machine a reference run can take much longer than the next.
+    span = min(took)
+    figures = {"runs": 0, "finished_first": 0, "old": 0, "new": 0, "mixed": 0, "left_behind": 0}
+    k = 0
+    while figures["runs"] < runs and k < 4 * runs:
         parent = tmp / f"run{k}"
         parent.mkdir()
         d = parent / "D"
         shutil.copytree(old_dir, d)
         # Half the signals anywhere in the run, half around its end, where the set is written and renamed.
-        delay = took * (rng.uniform(0.0, 1.0) if k % 2 == 0 else rng.uniform(0.85, 1.15))
+        delay = span * (rng.uniform(0.0, 1.0) if k % 2 == 0 else rng.uniform(0.85, 1.15))
+        k += 1
+        t0 = time.monotonic()
         p = subprocess.Popen(command(d, True), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         time.sleep(delay)
-        p.send_signal(signal.SIGINT)
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            figures["runs"] += 1
+        else:  # it was done before the signal: not an interrupted run, and runs are shorter than thought
+            figures["finished_first"] += 1
+            span = min(span, time.monotonic() - t0)
         p.wait()
         snap = snapshot(d) if d.is_dir() else {}
-        figures["runs"] += 1
         figures["old" if snap == old else "new" if snap == new else "mixed"] += 1
         figures["left_behind"] += sum(1 for x in parent.iterdir() if x.name != "D")
         if snap not in (old, new):
             figures.setdefault("mixed_delays", []).append(round(delay, 3))
+    assert figures["runs"] == runs, figures
     return figures
 
 
