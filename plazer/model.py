@@ -15,6 +15,7 @@ Two implementations live here on purpose:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -316,70 +317,90 @@ def centroid_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     return _sums(w, w.astype(np.float32), axis)
 
 
-def _sums(w: np.ndarray, wf: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """Both sums as one float32 matrix product with ``[1, index]``.
+def _sums(
+    w: np.ndarray, wf: np.ndarray, axis: int, index: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Both sums as one float32 matrix product with ``[1, index]`` (``index`` defaults to ``0..n-1``).
 
     float32 is exact while every partial sum is an integer below 2**24: always for S0 (< 2**18), and for S1
-    while ``max(S0) * (n - 1)`` is; a frame past that (bright almost everywhere) is redone in float64.
+    while ``max(S0) * max(index)`` is; a frame past that (bright almost everywhere) is redone in float64.
     """
     n = w.shape[axis]
+    idx = np.arange(n) if index is None else np.asarray(index)
     basis = np.ones((2, n), dtype=np.float32)
-    basis[1] = np.arange(n, dtype=np.float32)
+    basis[1] = idx
     both = basis @ wf if axis == 0 else (wf @ basis.T).T
     s0 = both[0].astype(np.int64)
-    if int(s0.max(initial=0)) * max(n - 1, 0) >= (1 << 24):
-        idx = np.arange(n, dtype=np.float64)
+    if int(s0.max(initial=0)) * int(idx.max(initial=0)) >= (1 << 24):
+        idx_d = idx.astype(np.float64)
         wd = w.astype(np.float64)
-        return s0, (idx @ wd if axis == 0 else wd @ idx).astype(np.int64)
+        return s0, (idx_d @ wd if axis == 0 else wd @ idx_d).astype(np.int64)
     return s0, both[1].astype(np.int64)
 
 
-def _run_starts_per_line(w: np.ndarray, axis: int) -> np.ndarray:
-    """Number of runs of ``w > 0`` in each column (``axis=0``) or row (``axis=1``)."""
-    lit = (w > 0).view(np.uint8)
-    if axis == 0:
-        starts = np.empty_like(lit)
-        starts[0] = lit[0]
-        np.greater(lit[1:], lit[:-1], out=starts[1:])
-    else:
-        starts = np.empty_like(lit)
-        starts[:, 0] = lit[:, 0]
-        np.greater(lit[:, 1:], lit[:, :-1], out=starts[:, 1:])
-    return cv2.reduce(starts, axis, cv2.REDUCE_SUM, dtype=cv2.CV_32S).reshape(-1)
+def _lit_pixels(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(row, column, value)`` of every pixel of ``m > 0`` in raster order (int32, int32, ``m.dtype``).
+
+    ``cv2.findNonZero`` walks the image once and returns only the lit pixels (a few per cent of a real frame),
+    so everything after it costs in proportion to the laser line, not to the image.
+    """
+    pts = cv2.findNonZero(m) if m.size else None
+    if pts is None or len(pts) == 0:
+        empty = np.zeros(0, dtype=np.int32)
+        return empty, empty, np.zeros(0, dtype=m.dtype)
+    xy = pts.reshape(-1, 2)
+    col, row = xy[:, 0], xy[:, 1]
+    flat = row * m.shape[1]
+    flat += col
+    return row, col, m.ravel().take(flat)
 
 
-def strongest_segment_sums(
-    w: np.ndarray, axis: int, wf: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def _strongest_runs(
+    key: np.ndarray, value: np.ndarray, weighted: np.ndarray, stride: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per line with a lit pixel: the line and ``(S0, S1)`` of its strongest run, exact in int64.
+
+    One entry per lit pixel, sorted by ``key = line * stride + position``; ``weighted`` is ``value * position``.
+    ``stride`` exceeds every position by 2, so a step of one in ``key`` joins two neighbours of one run and a
+    line change never looks like one.  The gateware replaces its best run only on a strictly larger sum, so the
+    earliest run wins a tie: a run's score is ``S0`` shifted up minus the run's index, and the largest score of
+    a line is its first run with the largest ``S0``.
+    """
+    if len(key) == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    new_run = np.empty(len(key), dtype=bool)
+    new_run[0] = True
+    np.not_equal(key[1:] - key[:-1], 1, out=new_run[1:])
+    starts = np.flatnonzero(new_run)
+    run_s0 = np.add.reduceat(value, starts, dtype=np.int64)
+    run_s1 = np.add.reduceat(weighted, starts, dtype=np.int64)
+    run_line = key.take(starts) // stride
+    bits = len(starts).bit_length()
+    score = run_s0 << bits
+    score -= np.arange(len(starts), dtype=np.int64)
+    new_line = np.empty(len(starts), dtype=bool)
+    new_line[0] = True
+    np.not_equal(run_line[1:], run_line[:-1], out=new_line[1:])
+    firsts = np.flatnonzero(new_line)
+    best = -np.maximum.reduceat(score, firsts) & ((1 << bits) - 1)
+    return run_line.take(firsts).astype(np.int64), run_s0.take(best), run_s1.take(best)
+
+
+def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Like :func:`centroid_sums` but only over the run of ``w > 0`` with the largest ``S0`` per line.
 
     The gateware keeps a running run and the best run per column and replaces the best only on a strictly
-    larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same, vectorised.  A line
-    with at most one run is its own strongest segment, so only lines with several runs (few, on real frames)
-    take the slower run analysis.
+    larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same over the lit pixels.
     """
-    s0, s1 = _sums(w, w.astype(np.float32) if wf is None else wf, axis)
-    multi = np.flatnonzero(_run_starts_per_line(w, axis) > 1)
-    if len(multi) == 0:
-        return s0, s1
-    lines = w[:, multi].T if axis == 0 else w[multi]  # one row per multi-run line
-    # Work on the lit pixels only: consecutive positions on one line form a run.
-    line, pos = np.nonzero(lines)
-    vals = lines[line, pos].astype(np.int64)
-    new_run = np.ones(len(line), dtype=bool)
-    new_run[1:] = (line[1:] != line[:-1]) | (pos[1:] != pos[:-1] + 1)
-    starts = np.flatnonzero(new_run)
-    run_s0 = np.add.reduceat(vals, starts)
-    run_s1 = np.add.reduceat(vals * pos, starts)
-    start_line, start_pos = line[starts], pos[starts]
-    # First run with the line's maximum S0: sort by (line, -S0, start) and take each line's first.
-    order = np.lexsort((start_pos, -run_s0, start_line))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = start_line[order][1:] != start_line[order][:-1]
-    best = order[first]
-    s0[multi[start_line[best]]] = run_s0[best]
-    s1[multi[start_line[best]]] = run_s1[best]
-    return s0, s1
+    m = np.ascontiguousarray(w.T if axis == 0 else w)
+    line, pos, value = _lit_pixels(m)
+    stride = m.shape[1] + 2
+    lines, s0, s1 = _strongest_runs(line * stride + pos, value, value * pos, stride)
+    out0 = np.zeros(m.shape[0], dtype=np.int64)
+    out1 = np.zeros(m.shape[0], dtype=np.int64)
+    out0[lines], out1[lines] = s0, s1
+    return out0, out1
 
 
 def positions_from_sums(s0: np.ndarray, s1: np.ndarray, min_weight: int) -> np.ndarray:
@@ -392,29 +413,96 @@ def positions_from_sums(s0: np.ndarray, s1: np.ndarray, min_weight: int) -> np.n
     return np.where(ok, pos, spec.POS_NO_RETURN).astype(np.uint16)
 
 
+@functools.lru_cache(maxsize=16)
+def _pass_taps(kernel: tuple, shift: int) -> tuple[np.ndarray, np.ndarray]:
+    """A fast pass's constant filter taps (read only): ``[[1]]`` and the kernel scaled by ``2**-shift``."""
+    one = np.ones((1, 1), dtype=np.float32)
+    k = (np.asarray(kernel, dtype=np.float32) / np.float32(1 << shift)).reshape(-1, 1)
+    one.flags.writeable = k.flags.writeable = False
+    return one, k
+
+
+def _rows_above(img: np.ndarray, threshold: int) -> np.ndarray:
+    """Indices of the rows of ``img`` holding a value above ``threshold``."""
+    above = cv2.threshold(img, threshold, 1, cv2.THRESH_BINARY)[1]
+    return np.flatnonzero(cv2.reduce(above, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S))
+
+
+def _lit_rows_weights(img: np.ndarray, config: Config) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, wt)``: the frame rows that can be lit and their weights, transposed (``wt[c, i]`` is the weight
+    of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0 everywhere.
+
+    In sub-pixel mode with a kernel that sums to at most ``2**shift``, a pass never exceeds the largest input in
+    its window.  So the vertical pass can pass the threshold only within ``taps // 2`` rows of an intensity that
+    does, and it runs over that band alone; and only a row whose vertical pass passes the threshold can weigh
+    anything, so only those rows (the laser line, a reflection: a few per cent of a real frame) take the
+    horizontal pass.  That one runs as a vertical pass over the transposed rows (OpenCV's faster direction)
+    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``.  Other
+    configurations compute the whole weight image.
+    """
+    k, s, t = config.kernel, config.shift, config.threshold
+    height, width = img.shape
+    if not (
+        config.weight_mode is spec.WeightMode.SUBPIXEL and _fast_pass_is_exact(k, s) and sum(k) <= (1 << s)
+    ):
+        w = weight(blur(img, k, s), t, config.weight_mode)
+        return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T)
+    h = len(k) // 2
+    none = np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8)
+    bright = _rows_above(img, t)
+    if len(bright) == 0:
+        return none
+    first, last = max(int(bright[0]) - h, h), min(int(bright[-1]) + h, height - 1 - h)
+    if first > last:
+        return none
+    one, kv = _pass_taps(k, s)
+    top = first - h  # the band's rows h..-h-1 are frame rows first..last with whole windows; the rest go dark
+    band = cv2.sepFilter2D(img[top : last + h + 1], cv2.CV_8U, one, kv, delta=0.25 / (1 << s),
+                           borderType=cv2.BORDER_CONSTANT)
+    lit = _rows_above(_zero_band(band, h, axis=0), t)
+    if len(lit) == 0:
+        return none
+    wt = cv2.sepFilter2D(cv2.transpose(band.take(lit, axis=0)), cv2.CV_8U, one, kv,
+                         delta=0.25 / (1 << s) - t, borderType=cv2.BORDER_CONSTANT)
+    return (lit + top).astype(np.int32), _zero_band(wt, h, axis=0)
+
+
 def process(frame: np.ndarray, config: Config | None = None) -> Positions:
     """The whole pipeline on one RGB888 frame: column and row positions in Q10.6."""
     config = config or Config()
     img = intensity(frame, config.channel_weights)
-    k, s = config.kernel, config.shift
-    h = len(k) // 2
-    if config.weight_mode is spec.WeightMode.SUBPIXEL and _fast_pass_is_exact(k, s) and sum(k) <= (1 << s):
-        # The horizontal pass can never exceed 255 here, so subtracting the threshold inside the filter's
-        # delta gives max(0, B - t) straight from OpenCV's saturating output: one pass less over the frame.
-        v = _pass(img, k, s, axis=0)
-        kh = (np.asarray(k, dtype=np.float32) / np.float32(1 << s)).reshape(1, -1)
-        w = cv2.filter2D(v, cv2.CV_8U, kh, delta=0.25 / (1 << s) - config.threshold, borderType=cv2.BORDER_CONSTANT)
-        w = _zero_band(w, h, axis=1)
-    else:
-        w = weight(blur(img, k, s), config.threshold, config.weight_mode)
-    wf = w.astype(np.float32)  # shared by both axes' sums
+    height, width = img.shape
+    rows, wt = _lit_rows_weights(img, config)
+    # Line numbers: frame row r is line r, frame column c is line height + c; a lit row that is not in rows
+    # does not exist, and the line that no row has (height + width) takes nothing.
     if config.segment_mode is spec.SegmentMode.STRONGEST:
-        col_sums, row_sums = strongest_segment_sums(w, 0, wf), strongest_segment_sums(w, 1, wf)
+        # One pass over the lit pixels of both axes: the rows through w (position = column), the columns through
+        # wt (position = the frame row that column of wt holds).
+        stride = max(height, width) + 2
+        r_line, r_pos, r_value = _lit_pixels(cv2.transpose(wt) if wt.size else wt.T)
+        c_line, c_row, c_value = _lit_pixels(wt)
+        c_pos = rows.take(c_row)
+        r_key = rows.take(r_line)
+        r_key *= stride
+        r_key += r_pos
+        c_key = c_line * stride
+        c_key += c_pos
+        c_key += height * stride
+        lines, s0, s1 = _strongest_runs(
+            np.concatenate((r_key, c_key)),
+            np.concatenate((r_value, c_value)),
+            np.concatenate((r_value * r_pos, c_value * c_pos)),
+            stride,
+        )
     else:
-        col_sums, row_sums = _sums(w, wf, 0), _sums(w, wf, 1)
-    cols = positions_from_sums(*col_sums, config.min_weight)
-    rows = positions_from_sums(*row_sums, config.min_weight)
-    return Positions(columns=cols, rows=rows)
+        wtf = wt.astype(np.float32)
+        c_s0, c_s1 = _sums(wt, wtf, 1, index=rows)  # per frame column: over the rows wt holds
+        r_s0, r_s1 = _sums(wt, wtf, 0)  # per row wt holds: over the columns
+        lines = np.concatenate((rows, np.arange(height, height + width)))
+        s0, s1 = np.concatenate((r_s0, c_s0)), np.concatenate((r_s1, c_s1))
+    out = np.full(height + width, spec.POS_NO_RETURN, dtype=np.uint16)
+    out[lines] = positions_from_sums(s0, s1, config.min_weight)
+    return Positions(columns=out[height:].copy(), rows=out[:height].copy())
 
 
 def stages(frame: np.ndarray, config: Config | None = None) -> dict[str, np.ndarray]:
