@@ -296,3 +296,125 @@ def test_padded_config_runs_same_filter_with_wider_border() -> None:
     assert np.all(b.columns[:3] == spec.POS_NO_RETURN) and a.columns[1] != spec.POS_NO_RETURN
     with pytest.raises(ConfigError, match="does not fit"):
         wide.padded(5)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the fast path's own shortcuts, each against the plain spec
+
+
+@st.composite
+def sparse_frames(draw: st.DrawFn, max_h: int = 64, max_w: int = 80) -> np.ndarray:
+    """Dark frames with a few bright strokes and dots: the rows and band the fast path restricts itself to."""
+    h = draw(st.integers(1, max_h))
+    w = draw(st.integers(1, max_w))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    img = rng.integers(0, draw(st.integers(1, 80)), (h, w))  # background, partly above low thresholds
+    for _ in range(draw(st.integers(1, 6))):
+        r, c = int(rng.integers(0, h)), int(rng.integers(0, w))
+        kind = rng.choice(3, p=[0.45, 0.45, 0.1])
+        if kind == 0:
+            img[r, c : c + int(rng.integers(1, w + 1))] = rng.integers(100, 256)  # horizontal stroke
+        elif kind == 1:
+            img[r : r + int(rng.integers(1, 4)), c] = rng.integers(100, 256)  # dot or short vertical stroke
+        else:
+            img[:, c] = rng.integers(100, 256)  # vertical line over the whole height
+    return rgb(img.astype(np.uint8))
+
+
+@settings(max_examples=150, deadline=None)
+@given(frame=sparse_frames(), config=configs())
+def test_fast_model_equals_plain_spec_on_sparse_frames(frame: np.ndarray, config: model.Config) -> None:
+    """Strokes near the border, rows lit with dark rows between them, a band clipped by the frame edge."""
+    assert model.process(frame, config) == model.process_reference(frame, config)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    frame=sparse_frames(),
+    sigma=st.floats(0.3, 3),
+    taps=st.sampled_from(range(3, 16, 2)),
+    threshold=st.integers(0, 120),
+    segment=st.sampled_from(list(spec.SegmentMode)),
+)
+def test_fast_path_configs_equal_plain_spec(
+    frame: np.ndarray, sigma: float, taps: int, threshold: int, segment: spec.SegmentMode
+) -> None:
+    """The configurations that take the row-restricted fast path (sub-pixel, kernels from a sigma)."""
+    cfg = model.Config.from_sigma(sigma, taps, threshold=threshold, min_weight=1, segment_mode=segment)
+    assert model.process(frame, cfg) == model.process_reference(frame, cfg)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    height=st.integers(16, 48), width=st.integers(6, 40), taps=st.sampled_from([3, 5]),
+    seed=st.integers(0, 2**32 - 1), segment=st.sampled_from(list(spec.SegmentMode)),
+)
+def test_lit_rows_in_separate_groups(height: int, width: int, taps: int, seed: int, segment: spec.SegmentMode) -> None:
+    """Strokes far enough apart that the rows which can be lit form groups with dark rows between: a column's
+    runs in two groups must stay two runs, so strongest and all segments differ from a merged reading."""
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 30, (height, width)).astype(np.uint8)
+    top = int(rng.integers(taps, height // 2 - 2))
+    bottom = int(rng.integers(height // 2 + 2, height - taps))
+    for r in (top, bottom):
+        a = int(rng.integers(0, width // 2))
+        img[r, a : a + int(rng.integers(width // 2, width + 1))] = rng.integers(120, 256)
+    cfg = model.Config.from_sigma(1.0, taps, threshold=40, min_weight=1, segment_mode=segment)
+    rows, _ = model._lit_rows_weights(model.intensity(rgb(img), cfg.channel_weights), cfg)
+    assert np.any(np.diff(rows) > 1)
+    assert model.process(rgb(img), cfg) == model.process_reference(rgb(img), cfg)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 5), (5, 1), (2, 2), (3, 3), (4, 7), (7, 4), (8, 1), (1, 8)])
+@pytest.mark.parametrize("segment", list(spec.SegmentMode))
+@pytest.mark.parametrize("weight_mode", list(spec.WeightMode))
+def test_tiny_frames(shape: tuple, segment: spec.SegmentMode, weight_mode: spec.WeightMode) -> None:
+    rng = np.random.default_rng(sum(shape))
+    frame = rng.integers(0, 256, shape + (3,), dtype=np.uint8)
+    for cfg in (
+        model.Config(kernel=(1, 2, 1), shift=2, threshold=0, min_weight=0, segment_mode=segment,
+                     weight_mode=weight_mode),
+        model.Config.from_sigma(1.0, 3, threshold=30, min_weight=1, segment_mode=segment, weight_mode=weight_mode),
+    ):
+        out = model.process(frame, cfg)
+        assert out == model.process_reference(frame, cfg)
+        assert out.columns.shape == (shape[1],) and out.rows.shape == (shape[0],)
+
+
+@pytest.mark.parametrize("shape", [(480, 6), (6, 640), (480, 9)])
+@pytest.mark.parametrize("segment", list(spec.SegmentMode))
+def test_float32_fallback_on_bright_frames(shape: tuple, segment: spec.SegmentMode) -> None:
+    """Bright everywhere: column S1 (480 rows) or row S1 (640 columns) passes 2**24, so float64 takes over."""
+    frame = np.full(shape + (3,), 255, dtype=np.uint8)
+    frame[::5] = 200  # some structure, still lit everywhere at threshold 0
+    cfg = model.Config.from_sigma(1.5, 3, threshold=0, min_weight=0, segment_mode=segment)
+    s0 = shape[0] * 255
+    assert s0 * (shape[0] - 1) >= 1 << 24 or shape[1] * 255 * (shape[1] - 1) >= 1 << 24
+    assert model.process(frame, cfg) == model.process_reference(frame, cfg)
+
+
+def test_slow_pass_kernel_and_heavy_kernel_equal_plain_spec() -> None:
+    """Kernels outside the fast path: one whose partial sums leave float32 and one summing past 2**shift."""
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 60, (40, 50)).astype(np.uint8)
+    img[20, 5:45] = 250
+    img[31:33, 10:12] = 180
+    for kernel, shift in (((4095, 4095, 4095), 12), ((300, 600, 300), 10)):
+        for segment in spec.SegmentMode:
+            cfg = model.Config(kernel=kernel, shift=shift, threshold=70, min_weight=1, segment_mode=segment)
+            assert model.process(rgb(img), cfg) == model.process_reference(rgb(img), cfg)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("segment", list(spec.SegmentMode))
+def test_full_frames_equal_plain_spec(segment: spec.SegmentMode) -> None:
+    """640x480: the demo scene (line, reflection, texture) and a vertical line, the default kernel."""
+    from plazer import scene
+
+    demo = scene.render_demo(seed=7).frame
+    vertical = np.zeros((480, 640), dtype=np.uint8)
+    vertical[:, 300:303] = 230
+    vertical[100:140, 500] = 120  # a weaker second segment in some rows
+    cfg = model.Config.from_sigma(spec.DEFAULT_SIGMA, spec.DEFAULT_TAPS, segment_mode=segment)
+    for frame in (demo, rgb(vertical)):
+        assert model.process(frame, cfg) == model.process_reference(frame, cfg)
