@@ -105,7 +105,7 @@ def test_camera_too_few_views(opencv_left: tuple, tmp_path: Path, capsys: pytest
     assert rc == 2 and "need at least 3" in err and "b.png" in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("bad, msg", [("9", "COLSxROWS"), ("6x6", "square"), ("1x5", "at least 2x2")])
+@pytest.mark.parametrize("bad, msg", [("9", "COLSxROWS"), ("9x", "COLSxROWS"), ("1x5", "at least 2x2")])
 def test_bad_pattern(bad: str, msg: str) -> None:
     with pytest.raises(ConfigError, match=msg):
         ccam.parse_pattern(bad)

@@ -50,6 +50,22 @@ def _window(text: str) -> int | str:
                                          ) from None
 
 
+def _pattern(text: str) -> tuple[int, int]:
+    """An argparse type around :func:`ccam.parse_pattern` that keeps its message (argparse would hide it)."""
+    try:
+        return ccam.parse_pattern(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _dictionary(text: str) -> str:
+    name = text.upper() if text.upper().startswith("DICT_") else "DICT_" + text.upper()
+    if name not in ccam.aruco_dictionaries():
+        raise argparse.ArgumentTypeError(f"must be an OpenCV marker dictionary such as {ccam.DEFAULT_DICTIONARY} "
+                                         f"or 5X5_100, got {text!r}")
+    return name
+
+
 def _pipeline_args(p: argparse.ArgumentParser) -> None:
     options.add_device_option(p, default_note="default model")
     g = options.add_pipeline_options(p, title="line extraction (the pipeline's own settings)")
@@ -77,13 +93,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     s = p.add_subparsers(dest="what", metavar="WHAT")
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
-    c = s.add_parser("camera", help="intrinsics and distortion from chessboard images",
-                     description="Find the chessboard in every image and fit the camera's intrinsics and "
-                                 "distortion (OpenCV), then write the camera section of the calibration file.")
-    c.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="chessboard pictures, one per pose")
-    c.add_argument("--pattern", required=True, type=ccam.parse_pattern, metavar="COLSxROWS",
-                   help="inner corners of the chessboard, e.g. 9x6")
-    c.add_argument("--square", required=True, type=_mm, metavar="MM", help="square size in millimetres")
+    c = s.add_parser("camera", help="intrinsics and distortion from calibration-board images",
+                     description="Find the board (chessboard, circle grid or ChArUco) in every image and fit the "
+                                 "camera's intrinsics and distortion (OpenCV), then write the camera section of "
+                                 "the calibration file. Repeated views of one board pose are rejected; at least "
+                                 f"{ccam.MIN_VIEWS} distinct views are needed.")
+    c.add_argument("images", nargs="+", type=Path, metavar="IMAGE", help="board pictures, one per pose")
+    c.add_argument("--pattern-type", choices=ccam.PATTERN_TYPES, default="chessboard",
+                   help="the board: chessboard (default), circles (symmetric grid), acircles (asymmetric grid), "
+                        "charuco")
+    c.add_argument("--pattern", required=True, type=_pattern, metavar="COLSxROWS",
+                   help="chessboard: inner corners, e.g. 9x6; circles/acircles: circles per row x rows; "
+                        "charuco: squares per row x rows. Square patterns such as 7x7 are allowed")
+    c.add_argument("--square", required=True, type=_mm, metavar="MM",
+                   help="chessboard/charuco: square side; circles: centre spacing; acircles: half the centre "
+                        "spacing along a row (OpenCV's convention), in millimetres")
+    c.add_argument("--marker", type=_mm, metavar="MM",
+                   help=f"charuco: marker side in millimetres (default {ccam.DEFAULT_MARKER_FRACTION:g} of --square)")
+    c.add_argument("--dictionary", type=_dictionary, metavar="NAME",
+                   help=f"charuco: OpenCV marker dictionary (default {ccam.DEFAULT_DICTIONARY})")
     c.add_argument("--fix-aspect", action="store_true", help="square pixels (OpenCV CALIB_FIX_ASPECT_RATIO)")
     c.add_argument("--subpix-window", type=_window, default="auto", metavar="auto|N",
                    help="corner refinement half-window; 'auto' fits it to the corner spacing, 11 is OpenCV's sample")
@@ -91,8 +119,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    default=ccam.SUBPIX_EPS, metavar="PX",
                    help="stop refining corners below this step, above 0 and at most 10 px (default %(default)s; "
                         "OpenCV's sample uses 0.1)")
-    c.add_argument("--min-views", type=options.integer(1, 10000), default=ccam.MIN_VIEWS, metavar="N",
-                   help="least number of usable views (default %(default)s)")
+    c.add_argument("--min-views", type=options.integer(ccam.MIN_VIEWS, 10000), default=ccam.MIN_VIEWS,
+                   metavar="N", help=f"least number of distinct usable views, at least {ccam.MIN_VIEWS} "
+                                     "(default %(default)s)")
     _common(c)
     c.set_defaults(func=run_camera)
 
@@ -104,7 +133,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     la.add_argument("--calibration", type=Path, metavar="FILE", required=True,
                     help="calibration file with the camera section (also the default --out)")
     pose = la.add_argument_group("target pose (one of)")
-    pose.add_argument("--pattern", type=ccam.parse_pattern, metavar="COLSxROWS",
+    pose.add_argument("--pattern", type=_pattern, metavar="COLSxROWS",
                       help="chessboard on the target, found in --board images (default: in the laser images)")
     pose.add_argument("--square", type=_mm, metavar="MM", help="chessboard square size in millimetres")
     pose.add_argument("--board", nargs="+", type=Path, metavar="IMAGE", help="board images, one per pose")
@@ -178,17 +207,42 @@ def _write_plots(plots: outputs.OutputSet | None, pictures: dict[str, np.ndarray
 # --------------------------------------------------------------------------------------------------------------
 
 
+def _camera_board(args: argparse.Namespace) -> ccam.Board:
+    """The board the options describe; options of another board type are refused rather than ignored."""
+    if args.pattern_type != "charuco":
+        for opt, v in (("--marker", args.marker), ("--dictionary", args.dictionary)):
+            if v is not None:
+                raise ConfigError(f"{opt} applies to --pattern-type charuco, not {args.pattern_type}")
+    return ccam.Board(args.pattern_type, args.pattern, args.square / 1e3,
+                      marker_m=None if args.marker is None else args.marker / 1e3,
+                      dictionary=args.dictionary or ccam.DEFAULT_DICTIONARY)
+
+
+def _distinct_paths(paths: list[Path]) -> None:
+    """The same file twice is a typing slip, and its copies would pass as separate views: refused up front."""
+    seen: dict[Path, Path] = {}
+    for p in paths:
+        key = p.resolve() if p.exists() else p
+        if key in seen:
+            n = sum(1 for q in paths if (q.resolve() if q.exists() else q) == key)
+            raise ConfigError(f"{p} is given {n} times; each image must be a different view of the board")
+        seen[key] = p
+
+
 def run_camera(args: argparse.Namespace) -> int:
+    board = _camera_board(args)
+    _distinct_paths(args.images)
     plots = _check_outputs(args, args.out)
     names = [str(p) for p in args.images]
-    cal = ccam.calibrate_camera(args.images, args.pattern, args.square / 1e3, names=names,
+    cal = ccam.calibrate_camera(args.images, board, names=names,
                                 fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
                                 subpix_eps=args.subpix_eps, min_views=args.min_views,
-                                progress=_progress(args, "chessboards"))
+                                progress=_progress(args, "boards"))
     c = cal.camera
+    charuco = {"marker_mm": board.marker * 1e3, "dictionary": board.dictionary} if board.kind == "charuco" else {}
     prov = calfile.stamp(images=names, pattern=f"{args.pattern[0]}x{args.pattern[1]}", square_mm=args.square,
-                         fix_aspect=args.fix_aspect, subpix_window=args.subpix_window,
-                         subpix_eps=args.subpix_eps, rms_px=cal.rms,
+                         pattern_type=board.kind, **charuco, fix_aspect=args.fix_aspect,
+                         subpix_window=args.subpix_window, subpix_eps=args.subpix_eps, rms_px=cal.rms,
                          views_used=len(cal.views_used), views_rejected=cal.views_rejected)
     if plots is not None:
         imgs = [ccam.read_image(n) for n in cal.views_used]
@@ -202,7 +256,7 @@ def run_camera(args: argparse.Namespace) -> int:
         "distortion k1 k2 p1 p2 k3: " + " ".join(f"{d:.6g}" for d in c.dist),
         f"rms reprojection error {cal.rms:.4f} px over {len(cal.views_used)} views",
     ]
-    lines += [f"  {n}: {e:.3f} px" for n, e in zip(cal.views_used, cal.per_view_rms)]
+    lines += [f"  {n}: {e:.3f} px ({d})" for n, e, d in zip(cal.views_used, cal.per_view_rms, cal.detectors)]
     lines += [f"  rejected {n}: {r}" for n, r in cal.views_rejected.items()]
     lines.append(f"wrote {args.out}")
     _emit(args, res, lines, notes)
