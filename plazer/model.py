@@ -449,10 +449,10 @@ def _lit_rows_weights(img: np.ndarray, config: Config) -> tuple[np.ndarray, np.n
         return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T)
     h = len(k) // 2
     none = np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8)
-    bright = _rows_above(img, t)
-    if len(bright) == 0:
+    _, y, _, n = cv2.boundingRect(cv2.threshold(img, t, 1, cv2.THRESH_BINARY)[1])  # the rows above t
+    if n == 0:
         return none
-    first, last = max(int(bright[0]) - h, h), min(int(bright[-1]) + h, height - 1 - h)
+    first, last = max(y - h, h), min(y + n - 1 + h, height - 1 - h)
     if first > last:
         return none
     one, kv = _pass_taps(k, s)
@@ -501,7 +501,9 @@ def process(frame: np.ndarray, config: Config | None = None) -> Positions:
         lines = np.concatenate((rows, np.arange(height, height + width)))
         s0, s1 = np.concatenate((r_s0, c_s0)), np.concatenate((r_s1, c_s1))
     out = np.full(height + width, spec.POS_NO_RETURN, dtype=np.uint16)
-    out[lines] = positions_from_sums(s0, s1, config.min_weight)
+    ok = s0 >= max(1, config.min_weight)  # as positions_from_sums, on the lines that have weight
+    den = s0[ok]
+    out[lines[ok]] = ((s1[ok] << spec.POS_FRAC_BITS) + (den >> 1)) // den
     return Positions(columns=out[height:].copy(), rows=out[:height].copy())
 
 
