@@ -130,6 +130,7 @@ def run_bench(reps: int = 30, frames: list[np.ndarray] | None = None) -> dict:
         "taps": taps,
         "sigma": sigma,
         "opencv_threads": cv2.getNumThreads(),
+        "load_average": round(os.getloadavg()[0], 2),  # the machine may be shared: say how busy it was
     }
 
 
@@ -137,7 +138,9 @@ def markdown(result: dict) -> str:
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     return f"""Measured {now} on {machine_description()} by `nox -s bench` (`plazer bench`).
 Median per 640x480 frame over {result['repetitions']} x {result['frames']} frames, K = {result['taps']},
-sigma = {result['sigma']}, contenders interleaved in one process.
+sigma = {result['sigma']}, contenders interleaved in one process (1-min load average {result['load_average']} at the
+end of the run: on a shared machine the interleaving exposes every contender to the same load, so the ratios hold
+better than the absolute times).
 
 | pipeline | ms / frame | vs OpenCV |
 |---|---|---|
