@@ -92,8 +92,8 @@ def render(figures: dict, command: str, seconds: float | None) -> str:
         "<!-- Written by `python3 -m nox -s faults` (tests/faults/report.py) - do not edit by hand. -->",
         "",
         f"Measured {now} on {machine()}, commit {commit()}{took}.  Reproduce with `{command}`; the fast part "
-        "of the same suite runs in the default `tests` session.  Every figure in the last rows of a table "
-        "(lost, wrong, twice, mixed) must be 0; the session fails otherwise.",
+        "of the same suite runs in the default `tests` session.  Figures marked *(must be 0)* count something "
+        "lost, wrong, executed twice, mixed or left behind; the session fails unless each is 0.",
         "",
     ]
     for key, title, what, rows, zero in PARTS:
@@ -104,7 +104,7 @@ def render(figures: dict, command: str, seconds: float | None) -> str:
             continue
         out += ["| Figure | Count |", "|---|---:|"]
         for k, label in rows:
-            out.append(f"| {label} | {got.get(k, 0):,} |")
+            out.append(f"| {label}{' *(must be 0)*' if k in zero else ''} | {got.get(k, 0):,} |")
         extra = sorted(k for k in got if k.startswith(("step_", "fault_")))
         for k in extra:
             kind, _, name = k.partition("_")
