@@ -14,7 +14,10 @@ that reason, and 10-14 px squares get their poses biased by millimetres).
 A grid of identical points (a chessboard's corners, a symmetric circle grid) looks the same after a half turn,
 and a square one after a quarter turn, so detectors number its points from any of those starting corners.
 Every such view is renumbered by one fixed rule (:func:`canonical_order`), so that the board frame, and with it
-the pose a laser calibration places the target by, is the same physical corner in every view.
+the pose a laser calibration places the target by, is the same physical corner in every view.  Any numbering
+is a rigid motion of the grid, so the intrinsics do not depend on the rule; the board origin does, and the rule
+cannot tell a square board's quarter turns apart when the board is rolled near 45 degrees in the image: where
+the origin must be one physical corner in every view, an asymmetric grid or a ChArUco board names it.
 """
 
 from __future__ import annotations
