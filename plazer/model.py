@@ -8,7 +8,9 @@ Two implementations live here on purpose:
 
 * the stage functions and :func:`process` are vectorised and use OpenCV where it stays exact (float32
   separable filtering of integers is exact while every partial sum stays below 2**24, which the spec's
-  coefficient and pixel widths guarantee), so the model is fast enough to be the host fallback backend;
+  coefficient and pixel widths guarantee), so the model is fast enough to be the host fallback backend.
+  :func:`process` also leaves out what provably weighs 0 (rows that no value above the threshold can reach)
+  and analyses runs over the lit pixels only;
 * :func:`process_reference` is a plain integer transcription of the spec, slow and obvious, used by the tests
   to prove the fast path equals the spec.
 """
