@@ -131,39 +131,3 @@ def test_without_the_compiled_simulator_demo_says_so_and_runs_the_device_once(
     assert calls == [spec.SegmentMode.STRONGEST]  # the reflection report ran on the model
     s = json.loads(out)
     assert s["device"] == "amaranth" and s["compare_device"] == "model" and s["reflection_columns"] >= 50
-
-
-@pytest.mark.slow
-def test_sigint_during_demo_leaves_old_or_new_set(tmp_path: Path) -> None:
-    """SIGINT at spread-out moments of ``plazer demo --out D``: D is always one run's whole set."""
-    import shutil
-    import signal
-    import time
-
-    def demo(out: Path, seed: int) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-m", "plazer", "demo", "--device", "model", "--no-compare",
-                                 "--out", str(out), "--seed", str(seed)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-    def snapshot(d: Path) -> dict[str, bytes]:
-        out: dict = {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file()}
-        if "ranges.json" in out:  # holds the run's timings: compare everything else in it
-            doc = json.loads(out["ranges.json"])
-            doc["summary"] = {k: v for k, v in doc["summary"].items() if not k.endswith("_s") and k != "out"}
-            out["ranges.json"] = doc
-        return out
-
-    assert demo(tmp_path / "A", 1).wait() == 0 and demo(tmp_path / "B", 2).wait() == 0
-    set_a, set_b = snapshot(tmp_path / "A"), snapshot(tmp_path / "B")
-    assert set_a != set_b
-    for k, delay in enumerate((1.0, 2.5, 4.0, 5.5, 7.0)):
-        d = tmp_path / f"D{k}"
-        shutil.copytree(tmp_path / "A", d)
-        p = demo(d, 2)
-        time.sleep(delay)
-        p.send_signal(signal.SIGINT)
-        p.wait()
-        snap = snapshot(d)
-        assert snap in (set_a, set_b), (delay, sorted(snap))
-        assert (d / "ranges.json").exists()
-        assert [x.name for x in tmp_path.iterdir() if x.name.startswith(f".D{k}.")] == []

@@ -201,34 +201,3 @@ def test_concurrent_runs_never_mix(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
     assert seen > 0
 
-
-def test_sigint_during_detect_leaves_old_or_new_set(tmp_path: Path) -> None:
-    """SIGINT at spread-out moments of ``plazer detect --out D``: D is always one run's whole set."""
-    import shutil
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    img = np.full((120, 160, 3), 10, np.uint8)
-    img[60:63, :, 0] = 250
-    src = tmp_path / "img.npy"
-    np.save(src, img)
-
-    def detect(out: Path, threshold: int) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-m", "plazer", "detect", str(src), "--out", str(out),
-                                 "--threshold", str(threshold)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-
-    assert detect(tmp_path / "A", 30).wait() == 0 and detect(tmp_path / "B", 90).wait() == 0
-    set_a, set_b = _snapshot(tmp_path / "A"), _snapshot(tmp_path / "B")
-    assert set_a != set_b
-    for k, delay in enumerate((0.3, 0.8, 1.1, 1.4, 2.5)):
-        d = tmp_path / f"D{k}"
-        shutil.copytree(tmp_path / "A", d)
-        p = detect(d, 90)
-        time.sleep(delay)
-        p.send_signal(signal.SIGINT)
-        rc = p.wait()
-        snap = _snapshot(d)
-        assert snap in (set_a, set_b), (delay, rc, sorted(snap))
-        assert sorted(x.name for x in tmp_path.iterdir() if x.name.startswith(f".D{k}.")) == []

@@ -8,6 +8,7 @@ from amaranth.sim import Simulator
 from plazer.gateware.bus import Decoder
 from plazer.gateware.csr import CSRBank
 from plazer.sim import busmaster as wb
+from regwords import sample_words
 
 from plazer import spec
 from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
@@ -301,15 +302,8 @@ def test_bank_refuses_exactly_what_the_map_refuses() -> None:
     for r in REGMAP:
         if not r.checked:
             continue
-        for _ in range(12):
-            kind = rng.randrange(3)
-            if kind == 0:
-                v = rng.getrandbits(32)
-            elif kind == 1:
-                v = sum(rng.randint(0, f.max) << f.lsb for f in r.fields)
-            else:
-                v = sum(rng.randint(0, f.limit) << f.lsb for f in r.fields if f.writable)
-            cases.append((r, v & ~sum(f.mask for f in r.fields if f.access is Access.PULSE)))
+        pulses = sum(f.mask for f in r.fields if f.access is Access.PULSE)
+        cases += [(r, v & ~pulses) for v in sample_words(r, rng, 12)]
     assert any(r.accepts(v) for r, v in cases) and any(not r.accepts(v) for r, v in cases)
     bank = CSRBank()
 

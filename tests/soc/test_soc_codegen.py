@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from regwords import sample_words
 
 from plazer import codegen, spec
 from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
@@ -163,15 +164,7 @@ def test_accepts_in_c_matches_the_map(tmp_path: Path) -> None:
     for r in REGMAP:
         if not r.writable:
             continue
-        for _ in range(40):
-            kind = rng.randrange(3)
-            if kind == 0:
-                v = rng.getrandbits(32)
-            elif kind == 1:
-                v = sum(rng.randint(0, f.max) << f.lsb for f in r.fields)
-            else:
-                v = sum(rng.randint(0, f.limit) << f.lsb for f in r.fields if f.access is not Access.RO)
-            cases.append((r.offset, v))
+        cases += [(r.offset, v) for v in sample_words(r, rng, 40)]
     body = "\n".join(f'\tprintf("%d\\n", plazer_write_accepted({a}u, {v}u));' for a, v in cases)
     src = tmp_path / "a.c"
     src.write_text(f'#include <stdio.h>\n#include "plazer_regs.h"\nint main(void)\n{{\n{body}\n\treturn 0;\n}}\n')
