@@ -168,9 +168,9 @@ class FrameControl(wiring.Component):
 
     FRAME_WIDTH/HEIGHT may be written as late as the clock before START.  The pixel count is one DSP multiply
     with registered operands and product, so it is ready at ``frame.start`` (one clock after START was
-    taken); the frame's word count, a clock later.  The frame takes a word at ``frame.start`` whatever its
-    size (every frame is at least one word) and, in the next clock, unless that first word was its only one;
-    from then on the count of words left decides.
+    taken); the frame's word count, two clocks later.  The frame takes a word at ``frame.start`` whatever its
+    size (every frame is at least one word) and in the next two clocks as far as its size allows; from then
+    on the count of words left decides.
     """
 
     def __init__(self, max_width: int, max_height: int) -> None:
@@ -214,32 +214,45 @@ class FrameControl(wiring.Component):
         with m.Elif(frame.flush | self.done):
             m.d.sync += frame.busy.eq(0)
 
-        # From the pixel count at ``frame.start``: pixel_words(W, H) - k for the k = 0, 1, 2 words the frame
-        # may have taken by the next clock (``load``), and whether each of them leaves any.
+        # The word count pixel_words(W, H) = ceil(3 W H / 4) is ready two clocks after the pixel count
+        # (``load``; the DSP's output route and two adders do not fit one 150 MHz clock).  Until then the
+        # frame takes words as far as its size allows (every frame takes one word, more than one from 2
+        # pixels up, more than two from 3, more than three from 5); at ``load`` the words left are the count
+        # less the words taken so far.
         assert regmap.PIXEL_BYTES == 3
-        words = [Signal(range(self.max_words + 1), name=f"words_less_{k}") for k in range(3)]
-        bytes_ = (frame.pixels << 1) + frame.pixels
-        one_pixel, two_pixels = Signal(), Signal()
-        load, early = Signal(), Signal()  # the clock after frame.start; a word was taken at frame.start
-        m.d.sync += [words[k].eq((bytes_ + 3 - 4 * k) >> 2) for k in range(3)]
+        pixels_q = Signal.like(frame.pixels)
+        words = Signal(range(self.max_words + 1))
+        small = Signal(data.ArrayLayout(1, 5))  # small[n]: the frame has at most n pixels (n = 1, 2, 4)
+        after = Signal(2)  # the clock after frame.start / the one after that
+        early = Signal(range(3))  # words taken at frame.start and in the clock after
+        load = after[1]
         m.d.sync += [
-            one_pixel.eq(frame.pixels == 1), two_pixels.eq(frame.pixels == 2),
-            load.eq(frame.start), early.eq(frame.start & self.accept),
+            pixels_q.eq(frame.pixels),
+            words.eq(((pixels_q << 1) + pixels_q + 3) >> 2),
+            after.eq(Cat(frame.start, after[0])),
         ]
-        taken = Signal(range(3))  # words of the frame taken by the end of ``load``
+        with m.If(frame.start):
+            m.d.sync += [small[n].eq(frame.pixels <= n) for n in (1, 2, 4)]
+            m.d.sync += early.eq(self.accept)
+        with m.Elif(after[0]):
+            m.d.sync += early.eq(early + self.accept)
+        taken = Signal(range(4))  # words of the frame taken by the end of ``load``
         m.d.comb += taken.eq(early + self.accept)
 
         left = Signal(range(self.max_words + 1))
         have = Signal()  # ``left != 0``, as a register
-        m.d.comb += frame.wants.eq(frame.busy & (frame.start | (load & ~(early & one_pixel)) | have))
+        m.d.comb += frame.wants.eq(frame.busy & (
+            frame.start
+            | (after[0] & ~(early.any() & small[1]))
+            | (load & ~((early == 1) & small[1]) & ~((early == 2) & small[2]))
+            | have))
         with m.If(frame.flush & ~take):  # START and ABORT in one write: START wins, as for BUSY
             m.d.sync += [left.eq(0), have.eq(0)]
         with m.Elif(load & frame.busy):
-            with m.Switch(taken):
-                for k in range(3):
-                    with m.Case(k):
-                        m.d.sync += left.eq(words[k])
-            m.d.sync += have.eq(Mux(taken == 0, 1, Mux(taken == 1, ~one_pixel, ~(one_pixel | two_pixels))))
+            m.d.sync += [
+                left.eq(words - taken),
+                have.eq(Mux(taken == 0, 1, Mux(taken == 1, ~small[1], Mux(taken == 2, ~small[2], ~small[4])))),
+            ]
         with m.Elif(self.accept & have):
             m.d.sync += [left.eq(left - 1), have.eq(left != 1)]
         return m

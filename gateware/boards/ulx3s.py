@@ -18,12 +18,9 @@ from ..soc import ADDR_WIDTH, PlazerSoC
 
 __all__ = ["ULX3STop", "ecp5_pll_params", "DEFAULT_FREQ_MHZ", "DEFAULT_BAUD"]
 
-# The clock the full SoC meets with margin today (106.5 MHz achieved, docs/boards.md). The pipeline alone
-# closes at 155 MHz (plazer synth); the SoC's bus-write path still limits the whole design. 150 MHz remains
-# the goal: `plazer build --freq 150` shows how far off it is.
-DEFAULT_FREQ_MHZ = 100.0
-GOAL_FREQ_MHZ = 150.0
-DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 100 MHz / 3 Mbaud = 33 cycles per bit (1.0 % fast, within 2 %)
+# The whole SoC meets 150 MHz on LFE5U-85F-6 at K = 15 (docs/boards.md, "Measured here").
+DEFAULT_FREQ_MHZ = 150.0
+DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 150 MHz / 3 Mbaud = exactly 50 clocks per bit
 
 
 def ecp5_pll_params(fin_mhz: float, fout_mhz: float) -> dict:
