@@ -158,7 +158,21 @@ class CSRBank(wiring.Component):
                 m.d.sync += [p.data.eq((p.data & ~p.clr) | p.set), p.cleared.eq(0)]
             if w1c and hasattr(getattr(self, r.attr), "any"):
                 m.d.comb += getattr(self, r.attr).any.eq(Cat(self.field(f).data for f in w1c).any())
-        m.d.sync += self.busy_write.eq(0)
+        # ``busy_write`` in two halves, so no clock has both the address decode and the value compares: the
+        # write is caught per register that has locked fields (with the lock), and in the next clock compared
+        # with the stored values, which a dropped write left as they were.
+        caught = []
+        value_q = Signal(32)
+        m.d.sync += value_q.eq(bus.dat_w)
+        for r in regs:
+            locked = [f for f in r.fields if f.access is Access.RW and f.locked]
+            if not locked:
+                continue
+            hit = Signal(name=f"locked_{r.attr}")
+            m.d.sync += hit.eq(self.busy & req & bus.we & (word == r.offset // 4) & fits_of.get(r, 1))
+            differs = Cat(value_q[f.lsb:f.lsb + f.width] != self.field(f).data for f in locked).any()
+            caught.append(hit & differs)
+        m.d.comb += self.busy_write.eq(Cat(*caught).any() if caught else 0)
 
         with m.If(req & bus.we):
             with m.Switch(word):
@@ -194,9 +208,7 @@ class CSRBank(wiring.Component):
         if f.access is Access.RW:
             data = self.field(f).data
             if f.locked:
-                with m.If(self.busy & (value != data)):
-                    m.d.sync += self.busy_write.eq(1)
-                with m.Else():
+                with m.If(~self.busy | (value == data)):
                     m.d.sync += data.eq(value)
             else:
                 m.d.sync += data.eq(value)
