@@ -19,9 +19,10 @@ A register of W1C fields only (ERRORS) also has ``any`` (out): the OR of its fla
 pulses on an access to a hole.
 
 Bus timing (Wishbone B4 classic, docs/architecture.md): writes are acknowledged in the cycle they are presented,
-so back-to-back writes run at one per clock; reads return registered data one cycle later (one wait state), which
-keeps the read multiplexer out of the master's timing path.  Holes in the map terminate with ``err`` at once.
-``busy_write`` and ``bad_value`` come one cycle after the write.
+so back-to-back writes run at one per clock; reads sample the registers one clock after they are presented and
+return registered data one clock after that (two wait states), which keeps the read multiplexer between
+flip-flops and orders every read after the effects the SoC registers once.  Holes in the map terminate with
+``err`` at once.  ``busy_write`` and ``bad_value`` come one cycle after the write.
 """
 
 from __future__ import annotations
@@ -133,7 +134,7 @@ class CSRBank(wiring.Component):
             bus.dat_r.eq(Mux(mapped, dat_r, UNMAPPED_VALUE)),
             self.unmapped.eq(req & ~mapped),
         ]
-        m.d.sync += [ack_r.eq(req & ~bus.we & mapped & ~ack_r), self.bad_value.eq(write & ~fits)]
+        m.d.sync += self.bad_value.eq(write & ~fits)
 
         # Strobes and the data port: combinational, so they act in the cycle of the write (a read right after
         # a START already sees BUSY; a FIFO level read right after a burst already counts its last word).
@@ -182,11 +183,25 @@ class CSRBank(wiring.Component):
                             for f in r.fields:
                                 self._write_field(m, f, bus.dat_w[f.lsb:f.lsb + f.width])
 
-        with m.If(req & ~bus.we & ~ack_r):
-            with m.Switch(word):
-                for r in regs:
-                    with m.Case(r.offset // 4):
-                        m.d.sync += dat_r.eq(self._read_value(r))
+        # Reads: the address is caught in the clock the read is presented, the registers are sampled through
+        # the read multiplexer in the next (so a read sees every effect of the writes before it, which the
+        # SoC registers once, and the multiplexer runs from a flip-flop), the data is registered and the read
+        # acknowledged in the third.
+        rword = Signal.like(word)
+        phase = Signal(range(3))  # 0: idle, 1: address caught, 2: data registered (ack)
+        m.d.comb += ack_r.eq(phase == 2)
+        with m.Switch(phase):
+            with m.Case(0):
+                with m.If(req & ~bus.we & mapped):
+                    m.d.sync += [rword.eq(word), phase.eq(1)]
+            with m.Case(1):
+                m.d.sync += phase.eq(2)
+                with m.Switch(rword):
+                    for r in regs:
+                        with m.Case(r.offset // 4):
+                            m.d.sync += dat_r.eq(self._read_value(r))
+            with m.Case(2):
+                m.d.sync += phase.eq(0)
         return m
 
     @staticmethod

@@ -28,7 +28,7 @@ from amaranth.lib.wiring import In, Out
 
 from plazer import regmap, spec
 
-from .bus import Decoder, ReadWaitState
+from .bus import Decoder
 from .bus import Signature as BusSignature
 from .csr import CSR_ADDR_WIDTH, CSRBank
 from .layouts import PixelLayout
@@ -162,8 +162,8 @@ class FrameControl(wiring.Component):
     """START / ABORT / BUSY, the frame-size check and the count of pixel words the frame still takes.
 
     START and ABORT come from the bus as strobes in the cycle of the write and act one clock later, from
-    flip-flops (the SoC holds every register read back by the same clock, :class:`~plazer.gateware.bus.
-    ReadWaitState`, so the firmware sees no difference).  ``lock`` (the CSR bank's configuration lock)
+    flip-flops (the CSR bank samples every register read one clock after it is presented, so the firmware
+    sees no difference).  ``lock`` (the CSR bank's configuration lock)
     already covers the clock between START and BUSY.
 
     FRAME_WIDTH/HEIGHT may be written as late as the clock before START.  The pixel count is one DSP multiply
@@ -436,12 +436,10 @@ class _Core(wiring.Component):
             ("rows", rows.offset // 4, rows.size // 4),
         ])
         wiring.connect(m, wiring.flipped(self.bus), dec.bus)
-        m.submodules.csr_wait = csr_wait = ReadWaitState(CSR_ADDR_WIDTH)
         m.submodules.csr = bank = CSRBank(rm, constants={
             rm.caps.max_width: w, rm.caps.max_height: h, rm.caps.taps: self.taps, rm.fifo_depth.value: self.fifo_depth,
         })
-        wiring.connect(m, dec.csr, csr_wait.bus)
-        wiring.connect(m, csr_wait.sub, bank.bus)
+        wiring.connect(m, dec.csr, bank.bus)
 
         m.submodules.pipeline = pipe = LaserLinePipeline(taps=self.taps, max_width=w, max_height=h)
         m.submodules.results = res = ResultsBuffer(w, h)

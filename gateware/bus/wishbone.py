@@ -20,7 +20,7 @@ from amaranth.lib.wiring import In, Out
 
 from ...regmap import UNMAPPED_VALUE
 
-__all__ = ["Signature", "Decoder", "UnmappedResponder", "ReadWaitState"]
+__all__ = ["Signature", "Decoder", "UnmappedResponder"]
 
 
 class Signature(wiring.Signature):
@@ -123,29 +123,3 @@ class Decoder(wiring.Component):
                 m.d.comb += [bus.dat_r.eq(sub.dat_r), bus.ack.eq(sub.ack), bus.err.eq(sub.err)]
         return m
 
-
-class ReadWaitState(wiring.Component):
-    """Passes writes straight through and holds each read back by one clock before the subordinate sees it.
-
-    Why: the SoC registers what a bus write does (the PIXEL word, START, ABORT act one clock after the write,
-    which keeps the bus-write decode out of the FIFO and frame-control logic).  Holding reads back by the same
-    clock keeps every read ordered after the effects of the writes before it, exactly as if the writes had
-    acted in their own cycle: a FIFO_LEVEL read right after a PIXEL write counts that word, a STATUS read
-    right after START sees BUSY.  Writes keep their same-cycle acknowledge (one word per clock).
-    """
-
-    def __init__(self, addr_width: int) -> None:
-        super().__init__({"bus": In(Signature(addr_width)), "sub": Out(Signature(addr_width))})
-
-    def elaborate(self, platform: object) -> Module:
-        m = Module()
-        bus, sub = self.bus, self.sub
-        waited = Signal()  # this read has been held for its clock
-        go = bus.we | waited
-        m.d.comb += [
-            sub.cyc.eq(bus.cyc & go), sub.stb.eq(bus.stb & go),
-            sub.we.eq(bus.we), sub.adr.eq(bus.adr), sub.dat_w.eq(bus.dat_w), sub.sel.eq(bus.sel),
-            bus.dat_r.eq(sub.dat_r), bus.ack.eq(sub.ack), bus.err.eq(sub.err),
-        ]
-        m.d.sync += waited.eq(bus.cyc & bus.stb & ~bus.we & ~sub.ack & ~sub.err)
-        return m
