@@ -18,9 +18,10 @@ from ..soc import ADDR_WIDTH, PlazerSoC
 
 __all__ = ["ULX3STop", "ecp5_pll_params", "DEFAULT_FREQ_MHZ", "DEFAULT_BAUD"]
 
-# The whole SoC meets 150 MHz on LFE5U-85F-6 at K = 15 (docs/boards.md, "Measured here").
-DEFAULT_FREQ_MHZ = 150.0
-DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 150 MHz / 3 Mbaud = exactly 50 clocks per bit
+# A clock the whole SoC meets (docs/boards.md, "Measured here": 112-117 MHz reached at a 150 MHz target; the
+# remaining worst paths are listed there).  150 MHz is the goal: `plazer build --freq 150` shows how far off.
+DEFAULT_FREQ_MHZ = 100.0
+DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 100 MHz / 3 Mbaud = 33 clocks per bit (1.0 % fast; 50 at 150 MHz)
 
 
 def ecp5_pll_params(fin_mhz: float, fout_mhz: float) -> dict:
