@@ -20,7 +20,7 @@ from plazer.errors import ConfigError
 from plazer.model import Config, Positions, check_frame, process
 from plazer.regmap import pixel_words
 
-__all__ = ["SIMULATORS", "open_transport", "run_frame", "SimRun", "simulator_available", "backend_available"]
+__all__ = ["SIMULATORS", "open_transport", "run_frame", "SimRun", "simulator_available"]
 
 SIMULATORS = ("verilator", "amaranth")
 
@@ -34,8 +34,6 @@ def simulator_available(name: str) -> bool:
         return available()
     return False
 
-
-backend_available = simulator_available  # the --backend spelling, for callers written against it
 
 
 def open_transport(simulator: str, *, taps: int = spec.MAX_TAPS, max_width: int = spec.MAX_WIDTH,
@@ -66,8 +64,7 @@ class SimRun:
 
 def run_frame(frame: np.ndarray, config: Config | None = None, *, simulator: str = "verilator",
               taps: int = spec.MAX_TAPS, vcd: str | None = None,
-              progress: Callable[[int], None] | None = None, transport: Transport | None = None,
-              backend: str | None = None) -> SimRun:
+              progress: Callable[[int], None] | None = None, transport: Transport | None = None) -> SimRun:
     """One frame through the simulated SoC; ``stats`` holds the JSON facts of ``plazer sim``.
 
     ``cycles`` is the SoC's CYCLES register (START to DONE: the pixel path plus the pipeline's latency) and
@@ -75,7 +72,6 @@ def run_frame(frame: np.ndarray, config: Config | None = None, *, simulator: str
     whole firmware sequence (configuration, push, wait, result read-out), so ``bus_cycles - cycles`` is the bus
     overhead around the frame.
     """
-    simulator = backend or simulator  # ``backend=``: the --backend spelling of ``simulator=``
     frame = check_frame(frame)
     h, w = frame.shape[:2]
     own = transport is None

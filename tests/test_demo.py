@@ -112,17 +112,17 @@ def test_without_the_compiled_simulator_demo_says_so_and_runs_the_device_once(
     """The fallback to Amaranth's simulator is announced (how long, what to install); the device runs once."""
     import dataclasses
 
-    from plazer import backends
+    from plazer import devices
     from plazer.devices import FrameResult
 
-    backends.names()  # load the simulator's entries
+    devices.names()  # load the simulator's entries
     calls = []
 
     def fake_amaranth(ref: object, frame: np.ndarray, config: model.Config) -> FrameResult:
         calls.append(config.segment_mode)
         return FrameResult(positions=model.process(frame, config), stats={"bit_exact": True})
 
-    reg = backends._REGISTRY
+    reg = devices._REGISTRY
     monkeypatch.setitem(reg, "verilator", dataclasses.replace(reg["verilator"], available=lambda: False))
     monkeypatch.setitem(reg, "amaranth", dataclasses.replace(reg["amaranth"], run=fake_amaranth))
     rc, out, err = _run(["demo", "--out", str(tmp_path / "o"), "--json"], capsys)

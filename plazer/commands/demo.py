@@ -2,7 +2,7 @@
 
 Renders :func:`plazer.scene.render_demo` (fixed geometry, seeded noise), runs the frame through the chosen
 device (default: the fastest one installed; the gateware devices register themselves in
-:mod:`plazer.backends`), triangulates the positions and compares them with the scene's exact truth.  The frame
+:mod:`plazer.devices`), triangulates the positions and compares them with the scene's exact truth.  The frame
 is also run on the model with the other segment mode, so the report shows what strongest-segment does in the
 columns a reflection falls in, without running a slow simulation twice.
 """
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .. import backends, calibrate, model, outputs, pictures, ranging, scene, spec
+from .. import calibrate, devices, model, outputs, pictures, ranging, scene, spec
 from ..camera import DEMO_CAMERA, DEMO_LASER, Camera, LaserPlane
 from ..model import Config
 from . import options
@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _demo(args: argparse.Namespace, config: Config, sigma: float, backend: backends.Backend, camera: Camera,
+def _demo(args: argparse.Namespace, config: Config, sigma: float, backend: devices.DeviceRef, camera: Camera,
           laser: LaserPlane, out: outputs.OutputSet, t_start: float) -> tuple[dict, dict, dict]:
     segment = config.segment_mode
     steps = 4 if args.no_compare else 5

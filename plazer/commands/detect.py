@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import backends, calibrate, imageio, outputs, spec
+from .. import calibrate, devices, imageio, outputs, spec
 from ..camera import DEMO_CAMERA, DEMO_LASER
 from ..errors import ConfigError, InputFileError
 from ..model import Config, Positions
@@ -182,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
     return _run_stream(args, config, backend)
 
 
-def _run_image(args: argparse.Namespace, config: Config, backend: backends.Backend) -> int:
+def _run_image(args: argparse.Namespace, config: Config, backend: devices.DeviceRef) -> int:
     out = _output_set(args, IMAGE_OUTPUTS)
     image = imageio.load_image(args.image, "image")
     background = _load_background(args)
@@ -262,7 +262,7 @@ def _write_text(path: Path, header: str, lines: Iterator[str]) -> None:
         raise InputFileError(f"cannot write {path}: {e.strerror or e}") from None
 
 
-def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Backend) -> int:
+def _run_stream(args: argparse.Namespace, config: Config, backend: devices.DeviceRef) -> int:
     out = _output_set(args, STREAM_OUTPUTS)
     source = imageio.open_video(args.video) if args.video is not None else imageio.open_camera(args.camera)
     background = _load_background(args)
@@ -270,7 +270,7 @@ def _run_stream(args: argparse.Namespace, config: Config, backend: backends.Back
         return _stream_frames(args, config, backend, source, background, out)
 
 
-def _stream_frames(args: argparse.Namespace, config: Config, backend: backends.Backend, source: imageio.VideoSource,
+def _stream_frames(args: argparse.Namespace, config: Config, backend: devices.DeviceRef, source: imageio.VideoSource,
                    background: np.ndarray | None, out: outputs.OutputSet | None) -> int:
     csv_lines: list[str] = []
     total = args.max_frames if source.frame_count is None else min(source.frame_count, args.max_frames or 1 << 62)

@@ -19,7 +19,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from .. import backends, spec
+from .. import devices, spec
 from ..errors import ConfigError
 from ..model import Config
 
@@ -262,19 +262,19 @@ def install_hint(name: str) -> str | None:
 def add_device_option(parser: argparse.ArgumentParser, *, default_note: str, choices: tuple[str, ...] | None = None
                       ) -> None:
     """``--device NAME`` (``--backend`` is the older spelling of the same option)."""
-    known = ", ".join(choices or backends.usages())
+    known = ", ".join(choices or devices.usages())
     parser.add_argument("--device", "--backend", dest="device", default=None, metavar="NAME",
                         help=f"where frames are processed: {known} ({default_note})")
 
 
-def resolve_device(name: str | None, *, choices: tuple[str, ...] | None = None) -> backends.Backend:
+def resolve_device(name: str | None, *, choices: tuple[str, ...] | None = None) -> devices.DeviceRef:
     """The device ``--device`` names (or the best available one), with what to install when it is missing."""
     if name is not None:
         name = name.strip()
         if choices is not None and name not in choices:
             raise ConfigError(f"--device must be one of {', '.join(choices)}, got {name!r}")
     try:
-        return backends.get(name)
+        return devices.get(name)
     except ConfigError as e:
         hint = install_hint(name) if name else None
         if hint and "unknown" not in str(e):

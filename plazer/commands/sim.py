@@ -62,15 +62,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _device(args: argparse.Namespace) -> str:
-    from ..sim.system import backend_available
+    from ..sim.system import simulator_available
 
     name = args.device
     if name is None:
-        return "verilator" if backend_available("verilator") else "amaranth"
+        return "verilator" if simulator_available("verilator") else "amaranth"
     name = name.strip()
     if name not in DEVICES:
         raise ConfigError(f"--device must be one of {', '.join(DEVICES)} (the simulated SoC), got {name!r}")
-    if not backend_available(name):
+    if not simulator_available(name):
         raise ConfigError(f"device {name!r} is not available on this machine; install it with "
                           f"{options.install_hint(name)}")
     return name
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with vcd or contextlib.nullcontext():
         try:
-            r = run_frame(frame, config, backend=backend, taps=dt, vcd=None if vcd is None else str(vcd.path),
+            r = run_frame(frame, config, simulator=backend, taps=dt, vcd=None if vcd is None else str(vcd.path),
                           progress=progress)
         finally:
             if bar is not None:

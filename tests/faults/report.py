@@ -10,11 +10,12 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
 import platform
 import subprocess
 import sys
 from pathlib import Path
+
+from plazer.benchmarks import machine_description
 
 # (part, title, what it does, [(key, label)], keys that must be 0)
 PARTS = [
@@ -60,16 +61,7 @@ PARTS = [
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    system = f"{platform.system()} {platform.release()}"
-    return f"{cpu}, {os.cpu_count()} cores, {system}, Python {platform.python_version()}"
+    return f"{machine_description()}, {platform.system()} {platform.release()}"
 
 
 def commit() -> str:

@@ -1,11 +1,11 @@
-"""One registry resolves every --device string; the --backend spelling is the same registry."""
+"""One registry resolves every --device string (--backend is the same option under its older name)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from plazer import backends, devices, model
+from plazer import devices, model
 from plazer.errors import ConfigError
 
 
@@ -49,15 +49,6 @@ def test_model_has_no_registers() -> None:
 def test_usages_list_every_form() -> None:
     assert {"model", "amaranth", "serial:PORT[@BAUD]", "uio:/dev/uioN", "mem:0xADDR", "kmod:/dev/plazer"} <= set(
         devices.usages())
-
-
-def test_backend_alias_runs_a_frame() -> None:
-    frame = np.zeros((4, 6, 3), dtype=np.uint8)
-    frame[2, :, 0] = 250
-    cfg = model.Config.from_sigma(1.0, 3)
-    r = backends.get("model").run(frame, cfg)
-    assert r.positions == model.process(frame, cfg) and r.stats["bit_exact"]
-    assert backends.get("model").kind is devices.get("model").kind
 
 
 def test_default_is_the_best_available() -> None:
