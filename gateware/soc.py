@@ -31,9 +31,9 @@ from plazer import regmap, spec
 from .bus import Decoder
 from .bus import Signature as BusSignature
 from .csr import CSR_ADDR_WIDTH, CSRBank
+from .dsp import LATENCY as MULTIPLY_LATENCY
+from .dsp import registered_multiply
 from .layouts import PixelLayout
-from .stages._dsp import LATENCY as MULTIPLY_LATENCY
-from .stages._dsp import registered_multiply
 from .stream import BlockQueue, SkidBuffer
 
 __all__ = [

@@ -7,8 +7,8 @@ from amaranth.hdl import Module, Mux, Signal, Value
 
 from plazer import spec
 
+from ..dsp import registered_multiply
 from ._common import Latch, adder_tree
-from ._dsp import registered_multiply
 
 ACC_BITS = 25  # 15 taps x 4095 x 255 < 2**24, plus the rounding constant
 

@@ -1,7 +1,7 @@
 """Registered unsigned multiply: ``p = a * b`` two clocks after ``a`` and ``b`` are presented.
 
 In simulation (and for any platform) the operands and the product are fabric registers.  For ECP5 synthesis
-(the platform marker :class:`plazer.build.synthesis.ECP5Target`) it is one MULT18X18D with its input and
+(the platform marker :class:`plazer.build.toolchain.ECP5Target`) it is one MULT18X18D with its input and
 output registers enabled: yosys's DSP inference uses the multiplier combinationally, and its 3.9 ns plus the
 routes into and out of the DSP column took 8 ns, more than a 150 MHz cycle.
 """
@@ -19,7 +19,7 @@ def registered_multiply(m: Module, a: Value, b: Value, width: int, name: str, pl
     """``a * b`` (unsigned, each at most 18 bits) as a ``width``-bit signal valid ``LATENCY`` clocks later."""
     assert len(a) <= 18 and len(b) <= 18
     p = Signal(width, name=f"{name}_p")
-    from ..bram import use_ecp5_primitives
+    from .bram import use_ecp5_primitives
 
     if use_ecp5_primitives(platform):
         out = Signal(36, name=f"{name}_dsp")
