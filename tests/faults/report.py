@@ -53,7 +53,8 @@ PARTS = [
      "runs split between old and new depends on the machine's load; the other parts are simulated time and "
      "repeat exactly with the same seed.",
      [("runs", "interrupted runs"), ("runs_detect", "of them plazer detect"), ("runs_demo", "of them plazer demo"),
-      ("finished_first", "runs done before their signal (not counted as interrupted, D checked all the same)"),
+      ("finished_first",
+       "runs the signal did not stop (done before it, exit 0: not counted as interrupted, D checked all the same)"),
       ("old", "folder holds the old set"), ("new", "folder holds the new set"),
       ("mixed", "mixed or partial set"), ("left_behind", "temporary folders left beside it")],
      ["mixed", "left_behind"]),

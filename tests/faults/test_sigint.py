@@ -46,6 +46,13 @@ def demo(out: Path, new: bool) -> list[str]:
             "2" if new else "1", "--out", str(out)]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default action.  A job started in the background of a
+    non-interactive shell (as CI's parallel lanes are) inherits SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler, so without this every signal would be lost and no run really interrupted."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt_runs(tmp: Path, command: object, runs: int, rng: random.Random) -> dict[str, int]:
     old_dir, new_dir = tmp / "old", tmp / "new"
     took = []
@@ -68,15 +75,19 @@ def interrupt_runs(tmp: Path, command: object, runs: int, rng: random.Random) ->
         delay = span * (rng.uniform(0.0, 1.0) if k % 2 == 0 else rng.uniform(0.85, 1.15))
         k += 1
         t0 = time.monotonic()
-        p = subprocess.Popen(command(d, True), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        p = subprocess.Popen(command(d, True), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             preexec_fn=_default_sigint)
         time.sleep(delay)
-        if p.poll() is None:
+        signalled = p.poll() is None
+        if signalled:
             p.send_signal(signal.SIGINT)
-            figures["runs"] += 1
-        else:  # it was done before the signal: not an interrupted run, and runs are shorter than thought
+        # Exit 0 means the signal came too late to matter (or the run was done before it): not an interrupted run,
+        # and runs are shorter than thought.
+        if p.wait() == 0:
             figures["finished_first"] += 1
             span = min(span, time.monotonic() - t0)
-        p.wait()
+        else:
+            figures["runs"] += 1
         snap = snapshot(d) if d.is_dir() else {}
         figures["old" if snap == old else "new" if snap == new else "mixed"] += 1
         figures["left_behind"] += sum(1 for x in parent.iterdir() if x.name != "D")
