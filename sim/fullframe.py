@@ -208,8 +208,8 @@ def _section(r: dict, before: dict | None = None) -> str:
         rows += _row(before, before.get("label", "before"))
     return (
         f"`nox -s fullframe` / `python -m plazer.sim.fullframe --taps {r['taps']}` ({today}, {platform.machine()}, "
-        f"{os.cpu_count()} cores, "
-        f"shared with other jobs): the {r['frame']} {r['width']}x{r['height']} frame through the {r['taps']}-tap "
+        f"{os.cpu_count()} cores, 1-minute load average {os.getloadavg()[0]:.1f}): "
+        f"the {r['frame']} {r['width']}x{r['height']} frame through the {r['taps']}-tap "
         "pipeline in Amaranth's Python simulator, pixels fed from a ROM inside the design, results read back "
         "through ResultsBuffer.\n\n"
         "| run | bit_exact | pixels | cycles | fixed latency (cycles - pixels - width - height) "

@@ -19,7 +19,7 @@ from ..soc import ADDR_WIDTH, PlazerSoC
 __all__ = ["ULX3STop", "ecp5_pll_params", "DEFAULT_FREQ_MHZ", "DEFAULT_BAUD"]
 
 # A clock the whole SoC meets (docs/boards.md, "Measured here": 112-117 MHz reached at a 150 MHz target; the
-# remaining worst paths are listed there).  150 MHz is the goal: `plazer build --freq 150` shows how far off.
+# remaining worst paths are listed there).  `plazer build --freq 150` reports how far a 150 MHz clock is from closing.
 DEFAULT_FREQ_MHZ = 100.0
 DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 100 MHz / 3 Mbaud = 33 clocks per bit (1.0 % fast; 50 at 150 MHz)
 
