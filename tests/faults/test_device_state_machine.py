@@ -47,7 +47,7 @@ _STROBES = [f for f in _CTRL.fields if f.access is Access.PULSE]
 _SPEC_MAX = {("FRAME_WIDTH", "VALUE"): W + 3, ("FRAME_HEIGHT", "VALUE"): H + 3}
 
 
-def test_frame(h: int, w: int, seed: int) -> np.ndarray:
+def lined_frame(h: int, w: int, seed: int) -> np.ndarray:
     """Noise with a bright horizontal and a vertical line, so both windows have positions to report."""
     rng = np.random.default_rng(seed)
     f = rng.integers(0, 60, size=(h, w, 3), dtype=np.uint8)
@@ -55,8 +55,6 @@ def test_frame(h: int, w: int, seed: int) -> np.ndarray:
     f[:, int(rng.integers(0, w)), 0] = 210
     return f
 
-
-test_frame.__test__ = False  # a helper, not a test
 
 
 class ModelledTransport(Transport):
@@ -240,10 +238,10 @@ class DeviceMachine(RuleBasedStateMachine):
         m = self.model
         self._step(f"push_{kind}" if m.busy else "push_unarmed")
         if not m.busy or kind == "idle":
-            words = pack_pixels(test_frame(2, 3, seed))[:extra]
+            words = pack_pixels(lined_frame(2, 3, seed))[:extra]
         else:
             w, h = m.frame_shape
-            frame_words = pack_pixels(test_frame(h, w, seed))
+            frame_words = pack_pixels(lined_frame(h, w, seed))
             done = len(m.words)
             left = m.words_left
             n = {"short": seed % left, "exact": left, "long": left + extra}[kind]
@@ -256,7 +254,7 @@ class DeviceMachine(RuleBasedStateMachine):
     def process_frame(self, seed: int, h: int, w: int, cfg: Config) -> None:
         """The whole firmware sequence (configure if needed, size, START, push, wait, read the windows)."""
         self._step("process")
-        f = test_frame(h, w, seed)
+        f = lined_frame(h, w, seed)
         if self.model.busy:
             with pytest.raises(DeviceError):  # refused before anything is written
                 if self.dev.config is None:
@@ -320,7 +318,7 @@ class DeviceMachine(RuleBasedStateMachine):
         self.t.tick(4)
         self.dev.probe()
         cfg = self.dev.configure(Config.from_sigma(1.0, 3, threshold=60, min_weight=4))
-        f = test_frame(H, W, 12345)
+        f = lined_frame(H, W, 12345)
         exact = self.dev.process(f) == process(f, cfg)
         record("state_machine", recoveries=int(exact), lost=int(not exact), reads_checked=self.t.reads)
         assert exact
