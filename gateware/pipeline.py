@@ -2,7 +2,7 @@
 
 Stage chain (each a public component in :mod:`plazer.gateware.stages`)::
 
-    Framer -> Intensity -> VerticalBlur -> HorizontalBlur -> Weight -+-> WindowUnit 0 -+-> Readout -> o
+    Framer -> Intensity [-> BackgroundStore] -> VerticalBlur -> HorizontalBlur -> Weight -+-> WindowUnit 0 -+-> Readout -> o
                                                                      +-> WindowUnit 1 -+
     WindowUnit = WindowMask -+-> ColumnCentroid -> Divider -+->
                              +-> RowCentroid    -> Divider -+
@@ -14,7 +14,9 @@ the two ends: the framer's ``i.ready`` and the read-out's ``o``.  The read-out h
 sends them only once that frame has completed without error, so broken frames emit nothing.
 
 What is fixed at elaboration: ``taps``, the largest frame (``max_width`` x ``max_height``, hence the
-position format and every sum's width: :class:`plazer.spec.Geometry`) and the number of window units.
+position format and every sum's width: :class:`plazer.spec.Geometry`), the number of window units and
+whether there is a background store (frames up to 640x480; its mode comes with each frame, not from the
+configuration, because it follows the laser, which the camera side knows).
 Everything else (frame size, kernel, threshold, modes, the windows' rectangles and axes) is run-time
 ``config``, latched at each start-of-frame.
 """
@@ -29,6 +31,7 @@ from plazer import spec
 
 from .layouts import ConfigLayout, ErrorLayout, PixelLayout, ResultLayout
 from .stages._common import delay
+from .stages.background import BackgroundStore
 from .stages.framer import Framer
 from .stages.hblur import HorizontalBlur
 from .stages.intensity import Intensity
@@ -57,18 +60,21 @@ class LaserLinePipeline(wiring.Component):
 
     Parameters: ``taps`` (odd, 3..15; the device's kernel length: a shorter kernel runs zero-padded),
     ``max_width``, ``max_height`` (largest frame, 1..``spec.MAX_FRAME`` each; run-time ``config.width/height``
-    may be anything from 1 up to them), ``windows`` (window units, 1..``spec.MAX_WINDOWS``).
+    may be anything from 1 up to them), ``windows`` (window units, 1..``spec.MAX_WINDOWS``), ``background``
+    (a :class:`~plazer.gateware.stages.background.BackgroundStore` after the intensity stage).
     :attr:`geometry` is the build's :class:`plazer.spec.Geometry`.
 
     Ports: ``i`` pixels (:data:`~plazer.gateware.layouts.PixelLayout`), ``config``
     (:class:`~plazer.gateware.layouts.ConfigLayout`, latched at each start-of-frame), ``o`` results
     (:class:`~plazer.gateware.layouts.ResultLayout`: per window that is on, its columns then its rows, after
-    each good frame), ``busy``, ``errors`` (sticky), ``clear_errors``, ``abort``.  See docs/gateware.md for
-    the timing.
+    each good frame), ``busy``, ``errors`` (sticky), ``clear_errors``, ``abort``; with a background store
+    also ``background`` (:class:`plazer.spec.BackgroundMode`), taken with each frame's first pixel.  See
+    docs/gateware.md for the timing.
     """
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.max_width,
-                 max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS):
+                 max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS,
+                 background: bool = False):
         if not (isinstance(taps, int) and taps % 2 == 1 and spec.MIN_TAPS <= taps <= spec.MAX_TAPS):
             raise ValueError(f"taps must be odd and in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {taps!r}")
         if not (isinstance(windows, int) and 1 <= windows <= spec.MAX_WINDOWS):
@@ -76,9 +82,11 @@ class LaserLinePipeline(wiring.Component):
         self.geometry = spec.Geometry(max_width, max_height)  # ValueError naming the limit
         self.taps, self.max_width, self.max_height, self.n_windows = taps, max_width, max_height, windows
         size = {"max_width": max_width, "max_height": max_height}
+        self.store = BackgroundStore(**size) if background else None  # ValueError past 640x480
         #: the token stream's stages, in order
         self.front = [
             Intensity(**size),
+            *([self.store] if self.store else []),
             VerticalBlur(taps, **size),
             HorizontalBlur(taps, **size),
             Weight(**size),
@@ -98,6 +106,7 @@ class LaserLinePipeline(wiring.Component):
         self.framer = Framer(taps, max_width, max_height, windows=windows, holdoff=self.holdoff, min_line=8)
         super().__init__(
             {
+                **({"background": In(spec.BackgroundMode)} if background else {}),
                 "i": In(stream.Signature(PixelLayout)),
                 "config": In(ConfigLayout(taps, max_width, max_height, windows)),
                 "o": Out(stream.Signature(ResultLayout(max_width, max_height, windows))),
@@ -124,7 +133,7 @@ class LaserLinePipeline(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         fr, ro = self.framer, self.readout
-        it, vb, hb, wt = self.front
+        it, vb, hb, wt = (stage for stage in self.front if stage is not self.store)
         for name, sub in (("framer", fr), ("intensity", it), ("vblur", vb), ("hblur", hb), ("weight", wt),
                           ("readout", ro), *((unit.name, unit) for unit in self.units)):
             m.submodules[name] = sub
@@ -138,7 +147,17 @@ class LaserLinePipeline(wiring.Component):
         ]
         fc = fr.frame_config
         wiring.connect(m, fr.o, it.i)
-        wiring.connect(m, it.o, vb.i)
+        if self.store is None:
+            wiring.connect(m, it.o, vb.i)
+        else:
+            m.submodules.background = self.store
+            wiring.connect(m, it.o, self.store.i)
+            wiring.connect(m, self.store.o, vb.i)
+            # Held from the first pixel's accept until the next frame's: long after the store has sampled it.
+            mode = Signal(spec.BackgroundMode, name="background_mode")
+            with m.If(self.i.valid & self.i.ready & self.i.payload.first):
+                m.d.sync += mode.eq(self.background)
+            m.d.comb += self.store.config.eq(mode)
         wiring.connect(m, vb.o, hb.i)
         wiring.connect(m, hb.o, wt.i)
         m.d.comb += [

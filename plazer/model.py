@@ -38,6 +38,7 @@ __all__ = [
     "kernel_from_sigma",
     "check_frame",
     "intensity",
+    "background_intensity",
     "blur_vertical",
     "blur_horizontal",
     "blur",
@@ -562,22 +563,43 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, height: int, win: spec.W
 
 def process_windows(frame: np.ndarray, config: Config | None = None,
                     windows: Sequence[spec.Window] | None = None, *,
-                    geometry: spec.Geometry | None = None) -> tuple[Positions, ...]:
+                    geometry: spec.Geometry | None = None,
+                    background: np.ndarray | None = None) -> tuple[Positions, ...]:
     """The whole pipeline on one RGB888 frame, measured in ``windows``: one :class:`Positions` per window
     that is on, in window order (``None``: the whole frame, both axes).
 
     The blur and the weights are the frame's, computed once; each window then takes its own strongest
     segment, minimum weight and sentinel over the pixels inside it.  ``geometry`` is the build measured as
     (the position format, and which frames and minimum weights it takes); ``ConfigError`` when the frame or
-    a window does not fit, or no window is on.
+    a window does not fit, or no window is on.  ``background`` (the laser-off frame, RGB888 of the same size)
+    is what a background store does in ``SUBTRACT`` mode (:func:`background_intensity`).
     """
     config = config or Config()
-    img = intensity(frame, config.channel_weights)
+    img = background_intensity(frame, config, background)
     height, width = img.shape
     frac_bits = _geometry(geometry, width, height, config).pos_frac_bits
     on = _windows(windows, width, height)
     rows, wt = _lit_rows_weights(img, config)
     return tuple(_window_positions(rows, wt, height, win, config, frac_bits) for win in on)
+
+
+def background_intensity(frame: np.ndarray, config: Config, background: np.ndarray | None) -> np.ndarray:
+    """The intensity the blur sees: the frame's, less the background's (``None``: no background).
+
+    The gateware's background store keeps the laser-off frame's *intensity* (8 bits a pixel, a third of
+    RGB888's block RAM), so the subtraction comes after the channel weights, ``max(0, I(on) - I(off))``, both
+    under this frame's weights (in a live stream the weights stay the same from the stored frame to this one).
+    It differs from subtracting the pictures channel by channel
+    (:func:`plazer.imageio.subtract_background`) only when more than one channel has weight.
+    """
+    img = intensity(frame, config.channel_weights)
+    if background is None:
+        return img
+    off = intensity(background, config.channel_weights)
+    if off.shape != img.shape:
+        raise FrameError(f"background is {off.shape[1]}x{off.shape[0]} but the frame is "
+                         f"{img.shape[1]}x{img.shape[0]}")
+    return cv2.subtract(img, off)
 
 
 def process(frame: np.ndarray, config: Config | None = None, *,
@@ -603,7 +625,8 @@ def stages(frame: np.ndarray, config: Config | None = None) -> dict[str, np.ndar
 
 def process_windows_reference(frame: np.ndarray, config: Config | None = None,
                               windows: Sequence[spec.Window] | None = None, *,
-                              geometry: spec.Geometry | None = None) -> tuple[Positions, ...]:
+                              geometry: spec.Geometry | None = None,
+                              background: np.ndarray | None = None) -> tuple[Positions, ...]:
     """Obvious integer implementation of ``docs/fixed-point.md`` with windows (slow; tests only)."""
     config = config or Config()
     f = check_frame(frame).astype(np.int64)
@@ -611,7 +634,13 @@ def process_windows_reference(frame: np.ndarray, config: Config | None = None,
     frac = _geometry(geometry, width, height, config).pos_frac_bits
     on = _windows(windows, width, height)
     wr, wg, wb = config.channel_weights
-    img = np.minimum((wr * f[:, :, 0] + wg * f[:, :, 1] + wb * f[:, :, 2]) >> spec.INTENSITY_SHIFT, 255)
+
+    def weighted(px: np.ndarray) -> np.ndarray:
+        return np.minimum((wr * px[:, :, 0] + wg * px[:, :, 1] + wb * px[:, :, 2]) >> spec.INTENSITY_SHIFT, 255)
+
+    img = weighted(f)
+    if background is not None:
+        img = np.maximum(img - weighted(check_frame(background).astype(np.int64)), 0)
     k = config.kernel
     h = len(k) // 2
     rnd = (1 << config.shift) >> 1

@@ -126,6 +126,24 @@ class SegmentMode(hdl_enum.IntEnum, shape=1):
     STRONGEST = 1  # only the contiguous run of w > 0 with the largest sum of w (first wins a tie)
 
 
+
+class BackgroundMode(hdl_enum.IntEnum, shape=2):
+    """What a pipeline built with a background store does with a frame's intensity (per frame).
+
+    With a line laser lit on every other frame, the laser-off frame is the scene without the line: kept, and
+    subtracted from the next laser-on frame, it leaves only what the laser added, so ambient light, lamps and
+    bright surfaces no longer pass the threshold.
+    """
+
+    OFF = 0  # the intensity passes unchanged
+    STORE = 1  # the intensity is kept as the background (and passes unchanged)
+    SUBTRACT = 2  # max(0, intensity - background), the background kept from the last STORE frame
+
+
+#: The largest frame (pixels) a background store holds: 640x480 intensities are 2.4 Mbit, 150 of the
+#: LFE5U-85F's 208 block RAMs; anything larger needs external memory.
+BACKGROUND_MAX_PIXELS = 640 * 480
+
 # --------------------------------------------------------------------------------------------------------------
 # Framing errors the pipeline flags, in bit order.  Each is sticky until cleared and drops the frame it occurred
 # in (no results); the framer then waits for the next start-of-frame.  The gateware's ErrorLayout and the

@@ -22,7 +22,7 @@ from plazer import model, spec
 from .config import config_value, window_values
 
 __all__ = ["config_value", "window_values", "frame_pixels", "put_frame", "get_frame", "Pixel", "SetConfig",
-           "Abort", "ClearErrors", "Idle", "SimResult", "simulate", "simulate_frame", "simulate_windows",
+           "Background", "Abort", "ClearErrors", "Idle", "SimResult", "simulate", "simulate_frame", "simulate_windows",
            "results_to_positions", "results_to_windows"]
 
 
@@ -38,6 +38,13 @@ class Pixel:
 @dataclass(frozen=True)
 class SetConfig:
     value: dict
+
+
+@dataclass(frozen=True)
+class Background:
+    """The background store's mode for the frames that follow (a pipeline built with one)."""
+
+    mode: spec.BackgroundMode
 
 
 @dataclass(frozen=True)
@@ -134,7 +141,8 @@ def simulate(
     drain_cycles: int = 0,
     dut: LaserLinePipeline | None = None,
 ) -> SimResult:
-    """Feed ``items`` (Pixel / SetConfig / Abort / ClearErrors / Idle) and collect every result beat."""
+    """Feed ``items`` (Pixel / SetConfig / Background / Abort / ClearErrors / Idle) and collect every
+    result beat."""
     dut = dut or LaserLinePipeline(taps=taps, max_width=max_width, max_height=max_height, windows=windows)
     rng = random.Random(seed)
     items = list(items)
@@ -147,6 +155,8 @@ def simulate(
                 ctx.set(dut.config, it.value)
                 ctx.set(dut.i.valid, 0)
                 await ctx.tick().repeat(2)  # the framer samples config two clocks before a start-of-frame
+            elif isinstance(it, Background):
+                ctx.set(dut.background, it.mode)
             elif isinstance(it, Abort):
                 ctx.set(dut.abort, 1)
                 await ctx.tick()
