@@ -2,10 +2,12 @@
 
 Stage chain (each a public component in :mod:`plazer.gateware.stages`)::
 
-    Framer -> Intensity [-> BackgroundStore] -> VerticalBlur -> HorizontalBlur -> Weight -+-> WindowUnit 0 -+-> Readout -> o
+    Framer -> Intensity -> VerticalBlur -> HorizontalBlur -> Weight -+-> WindowUnit 0 -+-> Readout -> o
                                                                      +-> WindowUnit 1 -+
     WindowUnit = WindowMask -+-> ColumnCentroid -> Divider -+->
                              +-> RowCentroid    -> Divider -+
+
+(with a background store, ``Intensity -> BackgroundStore -> VerticalBlur``.)
 
 Between the framer and the centroid stages every token is a :class:`~plazer.gateware.layouts.TokenLayout`.
 Every stage after the framer is a fixed-latency :class:`~plazer.gateware.stages.stage.Stage` that advances
