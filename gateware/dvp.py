@@ -30,6 +30,7 @@ from amaranth.lib.wiring import In, Out
 from plazer import spec
 from plazer.pixelformat import PixelFormat
 
+from .laser import LaserStateLayout
 from .layouts import PixelLayout, height_bits, width_bits
 
 __all__ = ["DVPPads", "DVPWordLayout", "DVPErrorLayout", "DVPCapture", "DVPInput"]
@@ -42,14 +43,15 @@ DVPPads = wiring.Signature({"vsync": In(1), "href": In(1), "data": In(8)})
 #: pixels after its first, ``lost`` frames whose first pixel was lost (never seen by the far side at all).
 DVPMarkerLayout = data.StructLayout({"lost": 8, "cut": 1})
 
-#: One FIFO word: a pixel's two bytes in arrival order with its framing, or (``vsync``) a marker of where
-#: VSYNC rose, so the far side closes each frame in order with the pixels.
+#: One FIFO word: a pixel's two bytes in arrival order with its framing and the laser's state while it was
+#: exposed, or (``vsync``) a marker of where VSYNC rose, so the far side closes each frame in order with the
+#: pixels.
 DVPWordLayout = data.StructLayout({
     "bytes": data.UnionLayout({
         "pixel": data.StructLayout({"first_byte": 8, "second_byte": 8}),
         "marker": DVPMarkerLayout,
     }),
-    "sof": 1, "eol": 1, "vsync": 1,
+    "sof": 1, "eol": 1, "vsync": 1, "laser": LaserStateLayout,
 })
 
 #: Sticky errors of the camera input.
@@ -64,13 +66,14 @@ COUNT_BITS = 32
 class DVPCapture(wiring.Component):
     """PCLK-domain half: pins in, :data:`DVPWordLayout` words out to a FIFO write port.
 
-    ``vsync_rise`` is a one-PCLK pulse for the pipeline-domain side's frame-period counter.
+    ``vsync_rise`` is a one-PCLK pulse for the pipeline-domain side's frame-period counter; ``laser`` (the
+    strobe's state, which changes only at VSYNC) goes with every pixel.
     """
 
     def __init__(self) -> None:
         super().__init__({
             "pads": In(DVPPads), "w_data": Out(DVPWordLayout), "w_en": Out(1), "w_rdy": In(1),
-            "vsync_rise": Out(1),
+            "vsync_rise": Out(1), "laser": In(LaserStateLayout),
         })
 
     def elaborate(self, platform: object) -> Module:
@@ -98,6 +101,7 @@ class DVPCapture(wiring.Component):
                 m.d.sync += [
                     phase.eq(0), held_valid.eq(1), sof_pending.eq(0), held.sof.eq(sof_pending), held.eol.eq(0),
                     held.bytes.pixel.first_byte.eq(first_byte), held.bytes.pixel.second_byte.eq(pins),
+                    held.laser.eq(self.laser),
                 ]
         with m.Else():
             m.d.sync += [phase.eq(0), held_valid.eq(0)]  # an odd byte at the end of a line is dropped
@@ -141,9 +145,11 @@ class DVPConfigLayout(data.StructLayout):
 class DVPInput(wiring.Component):
     """Camera input: DVP pins (``pclk`` domain) in, :data:`PixelLayout` frames (``sync`` domain) out.
 
-    Ports: ``pads`` (pins, PCLK domain), ``config`` (:class:`DVPConfigLayout`, sampled at each
-    start-of-frame), ``accept`` (the pipeline can take a new frame now), ``o`` pixels, ``errors`` (sticky,
-    :data:`DVPErrorLayout`), ``clear_errors``; measurements of the sensor's latest complete frame:
+    Ports: ``pads`` (pins, PCLK domain), ``laser`` (the laser strobe's state, PCLK domain), ``config``
+    (:class:`DVPConfigLayout`, sampled at each start-of-frame), ``accept`` (the pipeline can take a new frame
+    now), ``o`` pixels, ``frame_laser`` (the laser's state during the frame at ``o``, from before its first
+    pixel until the next frame's), ``errors`` (sticky, :data:`DVPErrorLayout`), ``clear_errors``;
+    measurements of the sensor's latest complete frame:
     ``width`` (pixels of its first line), ``height`` (lines), ``frame_period`` (pipeline clocks between
     VSYNC rising edges); counters ``frames`` (frames forwarded) and ``dropped``.
     """
@@ -154,9 +160,11 @@ class DVPInput(wiring.Component):
         self.fifo_depth, self.pclk_domain = fifo_depth, pclk_domain
         super().__init__({
             "pads": In(DVPPads),
+            "laser": In(LaserStateLayout),
             "config": In(DVPConfigLayout(max_width, max_height)),
             "accept": In(1),
             "o": Out(stream.Signature(PixelLayout)),
+            "frame_laser": Out(LaserStateLayout),
             "errors": Out(DVPErrorLayout),
             "clear_errors": In(1),
             "width": Out(MEASURE_BITS),
@@ -175,7 +183,7 @@ class DVPInput(wiring.Component):
                                                w_domain=pclk, r_domain="sync")
         m.submodules.vsync = vsync = cdc.PulseSynchronizer(i_domain=pclk, o_domain="sync")
         m.d.comb += [capture.pads.vsync.eq(self.pads.vsync), capture.pads.href.eq(self.pads.href),
-                     capture.pads.data.eq(self.pads.data)]
+                     capture.pads.data.eq(self.pads.data), capture.laser.eq(self.laser)]
         m.d.comb += [
             q.w_data.eq(capture.w_data), q.w_en.eq(capture.w_en), capture.w_rdy.eq(q.w_rdy),
             vsync.i.eq(capture.vsync_rise),
@@ -189,7 +197,7 @@ class DVPInput(wiring.Component):
         new_frame = q.r_rdy & word.sof & ~word.vsync & ~decided
         take = self.config.enable & self.accept
         with m.If(new_frame):
-            m.d.sync += [decided.eq(1), forwarding.eq(take),
+            m.d.sync += [decided.eq(1), forwarding.eq(take), self.frame_laser.eq(word.laser),
                          fmt.eq(self.config.format), swap.eq(self.config.swap)]
             with m.If(take):
                 m.d.sync += self.frames.eq(self.frames + 1)

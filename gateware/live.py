@@ -6,11 +6,18 @@ announced in its header, with its columns then its rows, in window order), numbe
 index, stamped with the pipeline clock count at its first result, and carrying the sticky errors of the
 pipeline and the camera input (bit order: :data:`plazer.packets.ERROR_BITS`).  Frames the pipeline could not
 take show up as the camera input's ``dropped`` count and as gaps in the frame numbers.
+
+The laser strobe (:class:`~plazer.gateware.laser.LaserStrobe`, ``camera.laser``) is part of the chain, so
+each frame's packet can say what the laser did (``FLAG_LASER_LIT``).  Built with a background store
+(``background=True``, frames up to 640x480) and run in ``ALTERNATE`` laser mode, each unlit frame is kept
+and subtracted from the lit frame after it (``FLAG_BACKGROUND_SUBTRACTED``); the first lit frame after the
+mode is set has no background yet and is measured as it is.  Unlit frames are sent too: what passes the
+threshold without the laser is where glare and lamps would fool a frame without subtraction.
 """
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, Signal
+from amaranth.hdl import Cat, DomainRenamer, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -18,35 +25,42 @@ from plazer import packets, spec
 from plazer.pixelformat import PixelFormat
 
 from .dvp import DVPInput, DVPPads
+from .laser import LaserMode, LaserStrobe
 from .layouts import ConfigLayout
 from .packetizer import PacketByteLayout, ResultsPacketizer
 from .pipeline import LaserLinePipeline
 
-__all__ = ["LiveChain"]
+__all__ = ["LiveChain", "LiveCameraLayout"]
 
 _DEFAULT = spec.DEFAULT_GEOMETRY
+
+#: The chain's camera settings: the input on, the sensor's pixel format and byte order, the laser's mode.
+LiveCameraLayout = data.StructLayout({"enable": 1, "format": PixelFormat, "swap": 1, "laser": LaserMode})
 
 
 class LiveChain(wiring.Component):
     """Ports: ``pads`` (DVP, ``pclk`` domain), ``config`` (the pipeline's, whose width/height are also the
-    camera's expected size), ``camera`` (enable, format, swap), ``o`` packet bytes, ``clear_errors``;
-    ``packets`` sent, ``dropped`` frames, ``errors`` (sticky)."""
+    camera's expected size), ``camera`` (:data:`LiveCameraLayout`), ``o`` packet bytes, ``clear_errors``;
+    ``laser`` (the laser's MOSFET gate, ``pclk`` domain), ``packets`` sent, ``dropped`` frames, ``errors``
+    (sticky)."""
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = _DEFAULT.max_width,
                  max_height: int = _DEFAULT.max_height, windows: int = spec.DEFAULT_WINDOWS,
-                 fifo_depth: int = 64) -> None:
+                 fifo_depth: int = 64, background: bool = False) -> None:
         if not 1 <= windows <= packets.MAX_PACKET_WINDOWS:
             raise ValueError(f"a live chain has 1..{packets.MAX_PACKET_WINDOWS} windows, not {windows}")
-        self.windows = windows
+        self.windows, self.background = windows, background
         self.dvp = DVPInput(max_width=max_width, max_height=max_height, fifo_depth=fifo_depth)
-        self.pipeline = LaserLinePipeline(taps=taps, max_width=max_width, max_height=max_height, windows=windows)
+        self.pipeline = LaserLinePipeline(taps=taps, max_width=max_width, max_height=max_height, windows=windows,
+                                          background=background)
         self.frac_bits = spec.Geometry(max_width, max_height).pos_frac_bits
         super().__init__({
             "pads": In(DVPPads),
             "config": In(ConfigLayout(taps, max_width, max_height, windows)),
-            "camera": In(data.StructLayout({"enable": 1, "format": PixelFormat, "swap": 1})),
+            "camera": In(LiveCameraLayout),
             "o": Out(stream.Signature(PacketByteLayout)),
             "clear_errors": In(1),
+            "laser": Out(1),
             "packets": Out(32),
             "dropped": Out(32),
             "errors": Out(len(packets.ERROR_BITS)),
@@ -67,6 +81,7 @@ class LiveChain(wiring.Component):
             dvp.clear_errors.eq(self.clear_errors), pipe.clear_errors.eq(self.clear_errors),
         ]
         wiring.connect(m, dvp.o, pipe.i)
+        flags = self._laser(m, dvp, pipe)
         m.d.comb += [
             pk.i.valid.eq(pipe.o.valid), pipe.o.ready.eq(pk.i.ready),
             pk.i.payload.pos.eq(pipe.o.payload.pos), pk.i.payload.last.eq(pipe.o.payload.last),
@@ -86,10 +101,32 @@ class LiveChain(wiring.Component):
             m.d.comb += [hw.axis.eq(cw.axis), hw.x0.eq(cw.x0), hw.y0.eq(cw.y0), hw.x1.eq(cw.x1), hw.y1.eq(cw.y1)]
         m.d.comb += [
             pk.header.frame.eq(frame_index), pk.header.timestamp.eq(clocks),
-            pk.header.errors.eq(self.errors), pk.header.frac_bits.eq(self.frac_bits),
+            pk.header.errors.eq(self.errors), pk.header.frac_bits.eq(self.frac_bits), pk.header.flags.eq(flags),
             self.errors.eq(Cat(pipe.errors.as_value(), dvp.errors.as_value())),
             self.dropped.eq(dvp.dropped),
         ]
         with m.If(pk.o.valid & pk.o.ready & pk.o.payload.last):
             m.d.sync += self.packets.eq(self.packets + 1)
         return m
+
+    def _laser(self, m: Module, dvp: DVPInput, pipe: LaserLinePipeline) -> Signal:
+        """The strobe, and what the background store does with each frame; the frame's packet flags."""
+        m.submodules.laser = strobe = DomainRenamer({"sync": "pclk"})(LaserStrobe())
+        m.d.comb += [strobe.vsync.eq(self.pads.vsync), strobe.mode.eq(self.camera.laser),
+                     dvp.laser.eq(strobe.state), self.laser.eq(strobe.laser)]
+        state = dvp.frame_laser
+        mode = Signal(spec.BackgroundMode)
+        if self.background:
+            stored = Signal()  # an unlit frame of this alternating run is in the store
+            m.d.comb += mode.eq(Mux(~state.alternate, spec.BackgroundMode.OFF,
+                                    Mux(~state.lit, spec.BackgroundMode.STORE,
+                                        Mux(stored, spec.BackgroundMode.SUBTRACT, spec.BackgroundMode.OFF))))
+            m.d.comb += pipe.background.eq(mode)
+            with m.If(dvp.o.valid & dvp.o.ready & dvp.o.payload.first):
+                m.d.sync += stored.eq(state.alternate & (stored | ~state.lit))
+        # Latched with the frame's first pixel, read by the packetizer at its first result (as the frame number).
+        flags = Signal(8)
+        with m.If(dvp.o.valid & dvp.o.ready & dvp.o.payload.first):
+            m.d.sync += flags.eq(Mux(state.lit, packets.FLAG_LASER_LIT, 0)
+                                 | Mux(mode == spec.BackgroundMode.SUBTRACT, packets.FLAG_BACKGROUND_SUBTRACTED, 0))
+        return flags

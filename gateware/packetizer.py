@@ -25,7 +25,7 @@ PacketWindowLayout = data.StructLayout({"axis": 2, "x0": 16, "y0": 16, "x1": 16,
 
 #: What the packet says about its frame, sampled when the frame's first position arrives.
 PacketHeaderLayout = data.StructLayout({
-    "frame": 32, "timestamp": 64, "errors": 16, "frac_bits": 8,
+    "frame": 32, "timestamp": 64, "errors": 16, "frac_bits": 8, "flags": 8,
     "windows": data.ArrayLayout(PacketWindowLayout, packets.MAX_PACKET_WINDOWS),
 })
 
@@ -57,7 +57,7 @@ class ResultsPacketizer(wiring.Component):
         on = [w.axis != 0 for w in hdr.windows]
         count = sum(o.as_unsigned() for o in on)
         fixed = {"version": Const(packets.PACKET_VERSION, 8), "windows": count, "frac_bits": hdr.frac_bits,
-                 "flags": Const(0, 8), "errors": hdr.errors, "frame": hdr.frame, "timestamp": hdr.timestamp}
+                 "flags": hdr.flags, "errors": hdr.errors, "frame": hdr.frame, "timestamp": hdr.timestamp}
         values, skip = [], []
         for name, n in packets.HEADER_FIELDS:
             values += _le_bytes(fixed[name], n)

@@ -8,7 +8,7 @@ packets").  One packet on the wire::
 
 - ``MAGIC`` is ``D5 4C``; neither byte is a UART bridge SYNC byte, so a reader of the shared device-to-host
   stream can tell a packet from a register reply by its first byte.
-- ``HEADER`` (little-endian): version, number of windows, position fraction bits, flags (0), frame errors,
+- ``HEADER`` (little-endian): version, number of windows, position fraction bits, flags (:data:`FLAGS`), frame errors,
   frame number, timestamp in pipeline clocks at the frame's first result.
 - ``WINDOW_HEADER`` per window that is on, in window order: window index, axis (1 columns, 2 rows, 3 both),
   ``x0, y0, x1, y1`` (the half-open rectangle).  Its positions are the window's columns ``x0..x1-1`` (if the
@@ -44,6 +44,13 @@ FRAC_BITS_RANGE = range(4, 7)  # Q12.4 .. Q10.6
 FRAME_MODULUS = 1 << 32  # the frame number wraps here
 #: The header's error bits, bit 0 first: the pipeline's framing errors, then the camera input's.
 ERROR_BITS: tuple[str, ...] = (*FRAMING_ERROR_NAMES, "camera_size_mismatch", "camera_overflow")
+
+#: The header's flag bits: the laser was on during the frame; its intensity had the stored laser-off frame
+#: subtracted (a background store in alternate laser mode).  Bits not named here are never set.
+FLAG_LASER_LIT = 1 << 0
+FLAG_BACKGROUND_SUBTRACTED = 1 << 1
+FLAGS = {"laser_lit": FLAG_LASER_LIT, "background_subtracted": FLAG_BACKGROUND_SUBTRACTED}
+_KNOWN_FLAGS = FLAG_LASER_LIT | FLAG_BACKGROUND_SUBTRACTED
 
 # (name, bytes) in wire order; the struct formats and the gateware serialiser are both made from these.
 HEADER_FIELDS: tuple[tuple[str, int], ...] = (
@@ -115,6 +122,15 @@ class ResultsPacket:
     errors: int
     frac_bits: int
     windows: tuple[WindowResult, ...]
+    flags: int = 0
+
+    @property
+    def laser_lit(self) -> bool:
+        return bool(self.flags & FLAG_LASER_LIT)
+
+    @property
+    def background_subtracted(self) -> bool:
+        return bool(self.flags & FLAG_BACKGROUND_SUBTRACTED)
 
 
 def window_result(index: int, axis: int, rect: tuple[int, int, int, int],
@@ -144,7 +160,9 @@ def encode_packet(packet: ResultsPacket) -> bytes:
     """The packet's bytes on the wire (the device's serialiser produces exactly these)."""
     if not 1 <= len(packet.windows) <= MAX_PACKET_WINDOWS:
         raise ValueError(f"a packet carries 1..{MAX_PACKET_WINDOWS} windows, not {len(packet.windows)}")
-    head = HEADER.pack(PACKET_VERSION, len(packet.windows), packet.frac_bits, 0, packet.errors,
+    if packet.flags & ~_KNOWN_FLAGS:
+        raise ValueError(f"flags {packet.flags:#x} has bits no device sets")
+    head = HEADER.pack(PACKET_VERSION, len(packet.windows), packet.frac_bits, packet.flags, packet.errors,
                        packet.frame % FRAME_MODULUS, packet.timestamp)
     positions = bytearray()
     previous = -1
@@ -226,7 +244,7 @@ class PacketReader:
             if len(self.buf) < len(MAGIC) + HEADER.size:
                 return None
             version, nwin, frac_bits, flags, errors, frame, timestamp = HEADER.unpack_from(self.buf, len(MAGIC))
-            if (version != PACKET_VERSION or not 1 <= nwin <= MAX_PACKET_WINDOWS or flags != 0
+            if (version != PACKET_VERSION or not 1 <= nwin <= MAX_PACKET_WINDOWS or flags & ~_KNOWN_FLAGS
                     or frac_bits not in FRAC_BITS_RANGE):
                 self._reject()
                 continue
@@ -269,7 +287,7 @@ class PacketReader:
                 at += nc + nr
             self._count_frame(frame)
             return ResultsPacket(frame=frame, timestamp=timestamp, errors=errors, frac_bits=frac_bits,
-                                 windows=tuple(out))
+                                 windows=tuple(out), flags=flags)
 
     def _count_frame(self, frame: int) -> None:
         self.packets += 1

@@ -11,7 +11,7 @@ their pins and clocks:
 - :class:`SCCBInitPlayer` and :class:`~plazer.gateware.sccb.SCCBMaster`: the default mode's register table
   (the same table :func:`plazer.sensors.configure` sends) played once after reset, so the board streams
   results from power-up with nothing but a UART reader attached;
-- :class:`~plazer.gateware.laser.LaserStrobe` always on (the MOSFET gate pin).
+- the live chain's laser strobe, always on (the MOSFET gate pin).
 
 The SoC behind the bridge is untouched: its host-fed frames keep working next to the camera.
 """
@@ -20,14 +20,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from amaranth import ClockDomain, ClockSignal, DomainRenamer, Elaboratable, Module, ResetSignal, Signal
+from amaranth import ClockDomain, ClockSignal, Elaboratable, Module, ResetSignal, Signal
 from amaranth.build import Attrs, Pins, PinsN, Resource, Subsignal
 from amaranth.lib import data, memory, wiring
 from amaranth.lib.cdc import ResetSynchronizer
 
 from plazer import sensors
 
-from ..laser import LaserMode, LaserStrobe
+from ..laser import LaserMode
 from ..live import LiveChain
 from ..sccb import SCCBMaster
 
@@ -172,8 +172,6 @@ class CameraBlock(Elaboratable):
             self.init_done.eq(init.done), self.init_failed.eq(init.failed),
         ]
 
-        # the strobe switches at VSYNC, which is PCLK-synchronous
-        m.submodules.laser = laser = DomainRenamer({"sync": "pclk"})(LaserStrobe())
-        m.d.comb += [laser.vsync.eq(pins.vsync.i), laser.mode.eq(LaserMode.ON), pins.laser.o.eq(laser.laser)]
+        m.d.comb += [chain.camera.laser.eq(LaserMode.ON), pins.laser.o.eq(chain.laser)]
         return m
 

@@ -101,3 +101,40 @@ def test_live_on_verilator_streams_bit_exact_frames_with_no_drops(tmp_path: obje
     assert [x["frame"] for x in lines] == [0, 1, 2]
     assert all(x["bit_exact"] and x["dropped"] == 0 and not x["errors"] for x in lines)
     assert all(x["range_rel_err_median"] <= 0.001 and x["returned_fraction"] >= 0.95 for x in lines)
+
+
+def test_alternate_laser_frames_have_the_unlit_frame_before_them_subtracted() -> None:
+    """ALTERNATE: lit, unlit, lit, ... from the first VSYNC; each unlit frame is kept and subtracted from the
+    lit frame after it (the first lit frame has none before it), and every packet says which it was."""
+    from plazer.gateware.laser import LaserMode
+
+    fmt = PixelFormat.RGB565
+    rng = np.random.default_rng(9)
+    scene = rng.integers(0, 60, (12, 20, 3), dtype=np.uint8)
+    scene[1:3, 12:16, 0] = 240  # a lamp brighter than the line
+    frames = []
+    for k in range(5):
+        f = scene.copy()
+        if k % 2 == 0:  # lit
+            f[4 + k % 3, :, 0] = np.maximum(f[4 + k % 3, :, 0], 200)
+        frames.append(sensor_bytes(f, fmt))
+    got = K.PacketReader().feed(run_amaranth(TIMING, frames, CONFIG, fmt=fmt, laser=LaserMode.ALTERNATE,
+                                             background=True))
+    assert [p.frame for p in got] == [0, 1, 2, 3, 4]
+    lit, sub = K.FLAG_LASER_LIT, K.FLAG_BACKGROUND_SUBTRACTED
+    assert [p.flags for p in got] == [lit, 0, lit | sub, 0, lit | sub]
+    rgb = [dvp_pixels(d, fmt) for d in frames]
+    for k, p in enumerate(got):
+        bg = rgb[k - 1] if p.background_subtracted else None
+        (exp,) = model.process_windows(rgb[k], CONFIG, background=bg)
+        assert np.array_equal(p.windows[0].columns, exp.columns) and np.array_equal(p.windows[0].rows, exp.rows)
+    assert (got[2].windows[0].columns[12:16] != got[0].windows[0].columns[12:16]).all()  # the lamp is gone
+
+
+def test_laser_on_frames_say_so_and_nothing_is_subtracted() -> None:
+    fmt = PixelFormat.RGB565
+    data = [sensor_bytes(lined(k), fmt) for k in range(2)]
+    got = K.PacketReader().feed(run_amaranth(TIMING, data, CONFIG, fmt=fmt, background=True))
+    assert [p.flags for p in got] == [K.FLAG_LASER_LIT] * 2
+    exp = model.process(dvp_pixels(data[1], fmt), CONFIG)
+    assert np.array_equal(got[1].windows[0].columns, exp.columns)

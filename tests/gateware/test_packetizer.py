@@ -24,7 +24,7 @@ def packet(draw: st.DrawFn, frame: int) -> K.ResultsPacket:
         nc = x1 - x0 if axis & 1 else 0
         windows.append(K.window_result(i, axis, (x0, y0, x1, y1), pos[:nc], pos[nc:]))
     return K.ResultsPacket(frame, draw(st.integers(0, (1 << 64) - 1)), draw(st.integers(0, 0xFFFF)),
-                           draw(st.sampled_from([4, 5, 6])), tuple(windows))
+                           draw(st.sampled_from([4, 5, 6])), tuple(windows), draw(st.sampled_from([0, 1, 3])))
 
 
 def run(pkts: list[K.ResultsPacket], in_gap: float, out_ready: float, seed: int) -> list[tuple[int, int]]:
@@ -40,6 +40,7 @@ def run(pkts: list[K.ResultsPacket], in_gap: float, out_ready: float, seed: int)
             by_index = {w.index: w for w in p.windows}
             ctx.set(dut.header, {
                 "frame": p.frame, "timestamp": p.timestamp, "errors": p.errors, "frac_bits": p.frac_bits,
+                "flags": p.flags,
                 "windows": [{"axis": by_index[k].axis, "x0": by_index[k].x0, "y0": by_index[k].y0,
                              "x1": by_index[k].x1, "y1": by_index[k].y1} if k in by_index else
                             {"axis": 0, "x0": 0, "y0": 0, "x1": 0, "y1": 0} for k in range(K.MAX_PACKET_WINDOWS)]})

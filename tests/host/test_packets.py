@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -31,7 +33,7 @@ def windows(draw: st.DrawFn) -> tuple[K.WindowResult, ...]:
 def packets(draw: st.DrawFn, frame: int) -> K.ResultsPacket:
     return K.ResultsPacket(frame=frame, timestamp=draw(st.integers(0, (1 << 64) - 1)),
                            errors=draw(st.integers(0, 0xFFFF)), frac_bits=draw(st.sampled_from([4, 5, 6])),
-                           windows=draw(windows()))
+                           windows=draw(windows()), flags=draw(st.sampled_from([0, 1, 3])))
 
 
 noise = st.lists(st.binary(max_size=10) | st.just(K.MAGIC) | st.just(K.MAGIC + bytes([K.PACKET_VERSION, 1, 6, 0])),
@@ -113,6 +115,21 @@ def test_the_encoder_refuses_what_a_device_cannot_send() -> None:
         K.encode_packet(K.ResultsPacket(0, 0, 0, 6, (w, w)))
     with pytest.raises(ValueError, match="rectangle needs"):
         K.window_result(0, K.AXIS_COLS, (0, 0, 3, 1), [1, 2])
+    with pytest.raises(ValueError, match="bits no device sets"):
+        K.encode_packet(K.ResultsPacket(0, 0, 0, 6, (w,), flags=4))
+
+
+def test_unknown_flags_are_a_corrupt_header() -> None:
+    """A header with a flag bit no device sets is noise that happens to start with MAGIC, even with good CRCs."""
+    w = K.window_result(0, K.AXIS_COLS, (0, 0, 2, 1), [1, 2])
+    good = K.encode_packet(K.ResultsPacket(3, 0, 0, 6, (w,), flags=K.FLAG_LASER_LIT))
+    head = bytearray(good[2:2 + K.header_bytes(1) - 4])
+    head[3] |= 0x80
+    bad = K.MAGIC + bytes(head) + struct.pack(">H", K.crc16(bytes(head))) + good[K.header_bytes(1):]
+    reader = K.PacketReader()
+    got = reader.feed(bad + good)
+    assert [(p.frame, p.flags, p.laser_lit, p.background_subtracted) for p in got] == [(3, 1, True, False)]
+    assert reader.corrupt >= 1
 
 
 @given(st.binary(max_size=300))
