@@ -23,8 +23,8 @@ import numpy as np
 from amaranth import ClockDomain, Elaboratable, Module, ResetSignal, Signal
 from amaranth.back import verilog
 from amaranth.lib import data
-from plazer.gateware.layouts import ConfigLayout
 from plazer.gateware.laser import LaserMode
+from plazer.gateware.layouts import ConfigLayout
 from plazer.gateware.live import LiveCameraLayout, LiveChain
 
 from plazer import model, spec
