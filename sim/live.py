@@ -243,10 +243,13 @@ class VerilatorLive:
         self.close()
 
     def configure(self, config: model.Config, width: int, height: int, fmt: PixelFormat, swap: bool,
-                  windows: Sequence[spec.Window] | None = None, laser: LaserMode = LaserMode.ON) -> None:
+                  windows: Sequence[spec.Window] | None = None, laser: str = "on") -> None:
+        """Program the chain; ``laser`` is a :class:`~plazer.gateware.laser.LaserMode` name (``on``,
+        ``alternate``, ``off``)."""
         pipe = config_value(config, width, height, self.taps, windows=windows, units=self.windows,
                             geometry=spec.Geometry(self.max_width, self.max_height))
-        words = cfg_words(self.cfg_layout, pipe, {"enable": 1, "format": fmt, "swap": int(swap), "laser": laser})
+        words = cfg_words(self.cfg_layout, pipe, {"enable": 1, "format": fmt, "swap": int(swap),
+                                                      "laser": LaserMode[laser.upper()]})
         arr = (ctypes.c_uint32 * len(words))(*words)
         self._lib.live_config(self._sim, arr, len(words))
 

@@ -28,32 +28,42 @@ class ModelChain:
     plays_before_interrupt: int | None = None
 
     def __init__(self, *, taps: int, max_width: int, max_height: int, windows: int, pclk_ns: float,
-                 clk_ns: float, progress: bool = False) -> None:
+                 clk_ns: float, background: bool = False, progress: bool = False) -> None:
         self.geometry = spec.Geometry(max_width, max_height)
+        self.store = background
+        self.kept: np.ndarray | None = None  # the unlit frame in the background store
         self.units = windows
         self.out = bytearray()
         self.frames = 0
         self.clk_ns = clk_ns
 
     def configure(self, config: model.Config, width: int, height: int, fmt: object, swap: bool,
-                  windows: tuple) -> None:
+                  windows: tuple, laser: str = "on") -> None:
         assert len(windows) <= self.units
         self.config, self.fmt, self.swap, self.windows = config, fmt, swap, windows
+        self.alternate = laser == "alternate"
+        assert self.store or not self.alternate
 
     def play(self, timing: object, data: np.ndarray) -> None:
         if data.size == 0:
             return
         if self.plays_before_interrupt is not None and self.frames == self.plays_before_interrupt:
             raise KeyboardInterrupt
-        got = model.process_windows(dvp_pixels(data, self.fmt, self.swap), self.config, self.windows,
-                                    geometry=self.geometry)
+        pixels = dvp_pixels(data, self.fmt, self.swap)
+        lit = not (self.alternate and self.frames % 2)  # the strobe: lit first, then every other frame
+        subtract = self.alternate and lit and self.kept is not None
+        got = model.process_windows(pixels, self.config, self.windows, geometry=self.geometry,
+                                    background=self.kept if subtract else None)
+        self.kept = pixels if self.alternate and not lit else self.kept
+        flags = (packets.FLAG_LASER_LIT if lit else 0) | (packets.FLAG_BACKGROUND_SUBTRACTED if subtract else 0)
         on = [w for w in self.windows if w.on]
         wins = tuple(packets.window_result(n, int(w.axis), (w.x0, w.y0, w.x1, w.y1), p.columns if w.axis & 1
                                            else None, p.rows if w.axis & 2 else None)
                      for n, (w, p) in enumerate(zip(on, got, strict=True)))
         stamp = round((self.frames + 1) * timing.frame_pclks / 24e6 * CLOCK_HZ)  # the OV7670's 24 MHz PCLK
         self.out += packets.encode_packet(packets.ResultsPacket(
-            frame=self.frames, timestamp=stamp, errors=0, frac_bits=self.geometry.pos_frac_bits, windows=wins))
+            frame=self.frames, timestamp=stamp, errors=0, frac_bits=self.geometry.pos_frac_bits, windows=wins,
+            flags=flags))
         self.frames += 1
 
     def idle(self, clocks: int) -> None:
@@ -270,3 +280,28 @@ def test_a_video_file_plays_frame_by_frame_scaled_to_the_mode(chain: object, tmp
     assert len(lines[0]["ranges_m"]) == 640 and all(x["returned"] >= 600 for x in lines)
     near = [np.nanmedian(np.array([np.nan if r is None else r for r in x["ranges_m"]])) for x in lines]
     assert near[1] != near[0] and near[2] == pytest.approx(near[0], rel=0.02)  # the video again from its start
+
+
+def test_alternate_laser_ranges_the_lit_frames_with_the_unlit_one_before_subtracted(
+        chain: object, tmp_path: object, capsys: pytest.CaptureFixture) -> None:
+    """Files alternate lit, unlit, lit; --frames counts lit frames; the second has the unlit one subtracted."""
+    import cv2
+
+    lit = lined_images(tmp_path, 1)[0]
+    dark = tmp_path / "off.png"
+    cv2.imwrite(str(dark), np.full((480, 640, 3), 20, np.uint8))
+    code, out, err = live(capsys, "--scene", lit, str(dark), "--frames", "2", "--laser", "alternate",
+                          "--json-lines")
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert code == 0, err
+    assert [(x["frame"], x["bit_exact"], x["background_subtracted"]) for x in lines] == [(0, True, False),
+                                                                                          (2, True, True)]
+    assert "1 unlit frames, 1 bit-exact" in err and "laser alternate" in err
+
+
+def test_alternate_laser_needs_a_frame_the_background_store_holds(chain: object,
+                                                                  capsys: pytest.CaptureFixture) -> None:
+    code = cli.main(["live", "--camera", "ov5640", "--mode", "1280x720@30", "--laser", "alternate"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "up to 640x480" in err and len(err.strip().splitlines()) == 1

@@ -8,11 +8,17 @@ checked first), plays the scene's frames with the mode's real line and frame tim
 the packets with the same reader a serial link uses.  Each frame is checked bit for bit against the NumPy
 model on the same pixels, every window ranged with its laser, and sent to the chosen outputs
 (:mod:`plazer.livesinks`).
+
+``--laser alternate`` lights the laser on every other frame; the chain then has a background store, keeps
+each unlit frame and subtracts it from the lit frame after it.  The sensor model shows the scene lit or
+unlit as the strobe's schedule says (lit first), and each packet's laser flag is checked against what was
+shown; unlit frames are checked against the model too but not ranged, and ``--frames`` counts lit frames.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -63,7 +69,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "against its truth), a video file, or image files or folders of them (played in order "
                         "and from the start again until --frames; scaled to the mode's size)")
     p.add_argument("--frames", type=options.integer(1, 100000), default=10, metavar="N",
-                   help="frames to stream (default 10); Ctrl-C stops earlier, with every file written whole")
+                   help="frames to stream (default 10; with --laser alternate, lit frames); Ctrl-C stops earlier, "
+                        "with every file written whole")
+    p.add_argument("--laser", choices=("on", "alternate"), default="on",
+                   help="on: the laser lights every frame (default); alternate: every other frame, the unlit one "
+                        "subtracted in the device from the lit one after it (frames up to 640x480: the "
+                        "background store's block RAM). With --scene files, their frames must alternate lit "
+                        "and unlit, lit first")
     p.add_argument("--seed", type=options.integer(0, 2**31 - 1), default=0, metavar="S",
                    help="noise seed of the demo's first frame; frame k uses S + k")
     p.add_argument("--json-lines", action="store_true", help="one JSON object per frame on stdout")
@@ -96,6 +108,9 @@ def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode
     sensor = sensors.sensor(args.camera)
     mode = sensor.mode(args.mode)
     options.check_windows(options.windows_of(args), mode.timing.width, mode.timing.height, spec.DEFAULT_WINDOWS)
+    if args.laser == "alternate" and mode.timing.width * mode.timing.height > spec.BACKGROUND_MAX_PIXELS:
+        raise ConfigError(f"--laser alternate: the background store holds frames up to 640x480, the "
+                          f"{mode.name} mode's are {mode.timing.width}x{mode.timing.height}")
     return sensor, mode
 
 
@@ -143,18 +158,27 @@ class SceneFiles:
                     yield self._fit(frame)
 
 
-def _scene_frames(args: argparse.Namespace, width: int, height: int) -> Iterator[tuple[np.ndarray, object]]:
-    """``(frame, rendered)`` per frame: the demo rig rendered (with its truth) or the files' frames (None)."""
+def _scene_frames(args: argparse.Namespace, width: int,
+                  height: int) -> Iterator[tuple[np.ndarray, scene.Rendered | None, bool]]:
+    """``(frame, rendered, lit)`` per sensor frame: the demo rig rendered (with its truth when lit, laser off
+    when not) or the files' frames (no truth).  With the laser alternating, ``--frames`` lit frames and the
+    unlit ones between them."""
+    alternate = args.laser == "alternate"
+    count = 2 * args.frames - 1 if alternate else args.frames
     if args.scene == ["demo"]:
-        def demo() -> Iterator[tuple[np.ndarray, object]]:
-            for k in range(args.frames):
-                rendered = scene.render_rig("horizontal", width, height, seed=args.seed + k)
-                yield rendered.frame, rendered
+        def demo() -> Iterator[tuple[np.ndarray, scene.Rendered | None, bool]]:
+            for k in range(count):
+                lit = not (alternate and k % 2)
+                settings = scene.demo_settings(args.seed + k)
+                if not lit:
+                    settings = dataclasses.replace(settings, laser_power=0.0)
+                rendered = scene.render_rig("horizontal", width, height, seed=args.seed + k, settings=settings)
+                yield rendered.frame, rendered if lit else None, lit
         return demo()
     if "demo" in args.scene:
         raise ConfigError("--scene demo plays on its own, not among files")
     files = SceneFiles(args.scene, width, height)
-    return ((f, None) for f, _ in zip(files, range(args.frames)))
+    return ((f, None, not (alternate and k % 2)) for k, (f, _) in enumerate(zip(files, range(count))))
 
 
 class Status:
@@ -206,26 +230,29 @@ def run(args: argparse.Namespace) -> int:
     slave = SCCBSlave(sensor)
     writes = sensors.configure(SimulatedSCCB(slave), sensor, mode)
     # the chain is built at the mode's geometry (its position format), so any sensor mode fits it exactly
+    alternate = args.laser == "alternate"
     chain = VerilatorLive(taps=spec.MAX_TAPS, max_width=t.width, max_height=t.height, windows=spec.DEFAULT_WINDOWS,
-                          pclk_ns=1e9 / mode.pclk_hz, clk_ns=1e9 / CLOCK_HZ, progress=True)
-    chain.configure(config, t.width, t.height, mode.fmt, mode.swap, windows)
+                          background=alternate, pclk_ns=1e9 / mode.pclk_hz, clk_ns=1e9 / CLOCK_HZ, progress=True)
+    chain.configure(config, t.width, t.height, mode.fmt, mode.swap, windows, laser=args.laser)
+    chain.idle(16)  # the laser mode through the strobe's synchroniser before the first VSYNC
     print(f"plazer live: {sensor.name} {mode.name} ({writes} registers over SCCB, PCLK {mode.pclk_hz / 1e6:.2f} MHz),"
-          f" {args.frames} frames, {len(windows)} window(s)", file=sys.stderr)
+          f" {args.frames} frames, {len(windows)} window(s), laser {args.laser}", file=sys.stderr)
 
     reader = packets.PacketReader()
-    played: dict[int, tuple[np.ndarray, object]] = {}
+    played: dict[int, tuple[np.ndarray, scene.Rendered | None, bool]] = {}
     done = 0
     interrupted = False
-    summary = {"frames": 0, "bit_exact": 0, "dropped": 0, "decode_s": 0.0, "ranging_s": 0.0, "bytes": 0}
+    summary = {"frames": 0, "bit_exact": 0, "dropped": 0, "decode_s": 0.0, "ranging_s": 0.0, "bytes": 0,
+               "unlit": 0, "unlit_exact": 0}
     status = Status()
     frame = _Frame(plan, chain, config, windows, mode, sinks, summary, status)
     t_start = time.perf_counter()
     try:
         with sinks:
             try:
-                for k, (rgb, rendered) in enumerate(frames):
+                for k, (rgb, rendered, lit) in enumerate(frames):
                     data = sensor_bytes(rgb, mode.fmt, mode.swap)
-                    played[k] = (data, rendered)
+                    played[k] = (data, rendered, lit)
                     chain.play(t, data)
                     done += frame.emit(_decode(reader, chain.read(), summary), played)
                 chain.play(t, np.zeros((0, 0), np.uint8))  # one more VSYNC and blanking: the last frame's results
@@ -245,17 +272,22 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - t_start
     n = max(1, done)
     frame_s = t.frame_pclks / mode.pclk_hz
-    link_s = summary["bytes"] / n * UART_BITS_PER_BYTE / UART_BAUD
+    sent = max(1, done + summary["unlit"])  # packets: unlit frames are sent too
+    link_s = summary["bytes"] / sent * UART_BITS_PER_BYTE / UART_BAUD
     udp = f"; {sinks.udp_sent} UDP datagrams sent, {sinks.udp_refused} refused" if args.udp else ""
-    print(f"plazer live: {done} frames, {summary['bit_exact']} bit-exact with the model, {summary['dropped']} dropped, "
+    unlit = (f"; {summary['unlit']} unlit frames, {summary['unlit_exact']} bit-exact" if alternate else "")
+    print(f"plazer live: {done} frames, {summary['bit_exact']} bit-exact with the model{unlit}, "
+          f"{summary['dropped']} dropped, "
           f"{reader.corrupt} corrupt packets; {wall / n:.2f} s wall per frame; host decode "
           f"{summary['decode_s'] / n * 1e3:.2f} ms and ranging {summary['ranging_s'] / n * 1e3:.2f} ms per frame; "
-          f"{summary['bytes'] / n:.0f} packet bytes per frame = {link_s * 1e3:.2f} ms on a {UART_BAUD / 1e6:g} Mbaud "
-          f"UART, {100 * link_s / frame_s:.1f} % of the {1 / frame_s:.2f} frames/s frame time{udp}", file=sys.stderr)
+          f"{summary['bytes'] / sent:.0f} packet bytes per frame = {link_s * 1e3:.2f} ms on a "
+          f"{UART_BAUD / 1e6:g} Mbaud UART, {100 * link_s / frame_s:.1f} % of the {1 / frame_s:.2f} frames/s "
+          f"frame time{udp}", file=sys.stderr)
     if interrupted:
         return EXIT_INTERRUPTED
     wanted = args.frames
-    return 0 if done == wanted and summary["bit_exact"] == done and summary["dropped"] == 0 else 1
+    exact = summary["bit_exact"] == done and summary["unlit_exact"] == summary["unlit"]
+    return 0 if done == wanted and exact and summary["dropped"] == 0 else 1
 
 
 class _Frame:
@@ -268,6 +300,7 @@ class _Frame:
         self.on = [w for w in windows if w.on]
         self.last_rendered: scene.Rendered | None = None
         self.last_lines: list[str] = []
+        self.background: tuple[int, np.ndarray] | None = None  # the last unlit frame's number and pixels
 
     def _layout_ok(self, p: packets.ResultsPacket) -> bool:
         """The packet carries exactly the configured windows, in order."""
@@ -275,25 +308,42 @@ class _Frame:
             (wp.x0, wp.y0, wp.x1, wp.y1, wp.axis) == (w.x0, w.y0, w.x1, w.y1, int(w.axis))
             for wp, w in zip(p.windows, self.on))
 
+    def _expected(self, p: packets.ResultsPacket, pixels: np.ndarray) -> tuple[model.Positions, ...] | None:
+        """The model's positions for the packet's frame, subtracting the unlit frame before it when the device
+        says it did (None: that frame is unknown here, so the packet cannot be checked)."""
+        background = None
+        if p.background_subtracted:
+            if self.background is None or self.background[0] != p.frame - 1:
+                return None
+            background = self.background[1]
+        return model.process_windows(pixels, self.config, self.windows, geometry=self.chain.geometry,
+                                     background=background)
+
     def emit(self, got: list[packets.ResultsPacket], played: dict) -> int:
+        """Check, range and send each packet; the number of lit frames among them."""
         plan, summary, mode = self.plan, self.summary, self.mode
+        lit_frames = 0
         for p in got:
-            data, rendered = played.pop(p.frame, (None, None))
+            data, rendered, lit = played.pop(p.frame, (None, None, True))
             if data is None:
                 continue
-            expected = model.process_windows(dvp_pixels(data, mode.fmt, mode.swap), self.config, self.windows,
-                                             geometry=self.chain.geometry)
-            positions = tuple(
-                model.Positions(columns=w.columns, rows=w.rows, frac_bits=p.frac_bits,
-                                window=spec.Window(w.x0, w.y0, w.x1, w.y1, spec.WindowAxis(w.axis)))
-                for w in p.windows)
+            pixels = dvp_pixels(data, mode.fmt, mode.swap)
+            expected = self._expected(p, pixels)
+            if not lit:  # a background: checked, kept for the next frame's check, not ranged
+                self.background = (p.frame, pixels)
+                summary["unlit"] += 1
+                summary["unlit_exact"] += (not p.laser_lit and expected is not None
+                                           and self._positions(p) == expected)
+                continue
+            lit_frames += 1
+            positions = self._positions(p)
             status = self.chain.status()
             summary["frames"] += 1
             summary["dropped"] = status["dropped"]
             if not self._layout_ok(p):  # not the windows configured: nothing to range them with
                 summary["wrong_windows"] = summary.get("wrong_windows", 0) + 1
                 continue
-            exact = all(a == b for a, b in zip(positions, expected, strict=True))
+            exact = p.laser_lit and expected is not None and positions == expected
             summary["bit_exact"] += exact
             t0 = time.perf_counter()
             scan = plan.range(positions)  # the device's positions, as a board's would be; bit_exact says if
@@ -303,6 +353,7 @@ class _Frame:
             line = {
                 "frame": p.frame, "timestamp_clocks": p.timestamp, "time_s": seconds, "errors": errors,
                 "dropped": status["dropped"], "bit_exact": exact,
+                "background_subtracted": p.background_subtracted,
                 "returned": int(np.isfinite(scan.range_camera).sum()),
             }
             if rendered is not None:  # the demo: scored against the scene's exact truth
@@ -321,4 +372,10 @@ class _Frame:
             fps = summary["frames"] / seconds if seconds > 0 else float("nan")
             self.status.show(f"frame {p.frame}: {fps:.1f} frames/s (simulated), {status['dropped']} dropped, "
                              f"{line['returned']} returns")
-        return len(got)
+        return lit_frames
+
+    @staticmethod
+    def _positions(p: packets.ResultsPacket) -> tuple[model.Positions, ...]:
+        return tuple(model.Positions(columns=w.columns, rows=w.rows, frac_bits=p.frac_bits,
+                                     window=spec.Window(w.x0, w.y0, w.x1, w.y1, spec.WindowAxis(w.axis)))
+                     for w in p.windows)
