@@ -135,6 +135,7 @@ class FakePlazerModule:
             got = self.dev.process_windows(frame, windows)
         except DeviceError as e:
             self.dev.abort()
+            self.last = None  # the results areas hold part of the failed frame
             raise _fail(errno.ETIMEDOUT if "within" in str(e) or "stayed" in str(e) else errno.EIO) from e
         self.last = f["config"]
         self._copy_out(fr.positions, got)
@@ -177,6 +178,7 @@ class FakePlazerModule:
         us.status, us.errors = regs.status.read_raw(), regs.errors.read_raw()
         us.frame_count, us.cycles = regs.frame_count.read_raw(), regs.cycles.read_raw()
         us.stall_cycles, us.fifo_level = regs.stall_cycles.read_raw(), regs.fifo_level.read_raw()
+        # frame_version stays 0: this stand-in serves the ioctls only, not read()/poll()
         return 0
 
     def _clear_errors(self, f: dict, mask: ctypes.c_uint32) -> int:

@@ -1,7 +1,7 @@
 """Slow firmware checks (``nox -s firmware``): the core's unit tests cross-built for armhf under
 qemu-arm-static, the C kernel-from-sigma under armhf, plazer.ko for amd64 and armmp with W=1 and sparse
 (C=2), checkpatch, cppcheck, clang-tidy, and the emulated ARM Linux test (Debian armmp kernel under
-qemu-system-arm, insmod, ioctls, rmmod).  They need the toolchain of firmware/scripts/setup-toolchain.sh.
+qemu-system-arm, insmod, ioctls, read()/poll(), rmmod).  They need the toolchain of firmware/scripts/setup-toolchain.sh.
 """
 
 from __future__ import annotations
@@ -84,6 +84,9 @@ def test_emulated_arm_linux_insmod_ioctls_rmmod() -> None:
         assert re.search(rf"^plazer_test {phase}: \d+ passed, 0 failed$", log, re.M), phase
     for check in ("no per-open leak", "rmmod unbind", "handler claimed its interrupt (IRQ_HANDLED)",
                   "handler declined a foreign interrupt (IRQ_NONE)", "plazer-capture CSV carries the results areas",
+                  "poll() reports POLLIN | POLLRDNORM once the frame finished",
+                  "read() returns the frame RESULTS returns", "read() into a buffer one position short",
+                  "O_NONBLOCK read() with no frame waiting", "a reader blocked in read() is woken by the unbind",
                   "kernel log clean"):
         assert f"ok {check}" in log, check
 

@@ -4,7 +4,15 @@
  *
  * The register programming lives in the portable core (firmware/core/libplazer.c, built into this
  * module unchanged); this file only adapts it to the kernel: readl/writel accessors, an interrupt
- * handler plus a completion as the core's wait hook, and the ioctl ABI of include/uapi/plazer.h.
+ * handler plus a completion as the core's wait hook, the ioctl ABI of include/uapi/plazer.h and the
+ * frame records of read()/poll().
+ *
+ * Frames for read().  The frame-done interrupt wakes the PROCESS caller sleeping in the core's
+ * wait hook; that caller, still holding the mutex, is where the core has checked DONE and the error
+ * flags and where the configuration the results areas belong to is known, so it is the one that
+ * publishes the frame (ready_seq) and wakes the readers.  Publishing from the hard handler instead
+ * would announce a frame before the core knew whether it failed.  Readers take the mutex to copy,
+ * so no frame can start while a record is being read out of the results areas.
  *
  * Lifetime: the driver data is reference counted.  Every open file holds a reference, so unbinding
  * the device while a file is open only marks it gone (under the mutex, after which no register is
@@ -23,10 +31,12 @@
 #include <linux/mutex.h>
 #include <linux/of.h>
 #include <linux/platform_device.h>
+#include <linux/poll.h>
 #include <linux/sched.h>
 #include <linux/slab.h>
 #include <linux/spinlock.h>
 #include <linux/uaccess.h>
+#include <linux/wait.h>
 
 #include "libplazer.h"
 #include "plazer.h"
@@ -46,8 +56,14 @@ struct plazer_priv {
 	/* serialises every register sequence; protects everything below */
 	struct mutex lock;
 	struct plazer_dev core;
-	bool gone;                   /* unbound: registers are unmapped, refuse everything */
-	struct plazer_config last;   /* what the last finished frame ran with; width 0 = none yet */
+	/* unbound: registers are unmapped, refuse everything; read without the mutex by poll */
+	bool gone;
+	/* what the last finished frame ran with; width 0 = none, also after a failed frame */
+	struct plazer_config last;
+	struct plazer_status last_st; /* the device's status read just after that frame */
+	u32 seq;                     /* frames finished since probe (0 skipped when it wraps) */
+	u32 ready_seq;               /* seq of the frame in the results areas, 0 = none; read unlocked */
+	wait_queue_head_t readq;     /* readers and pollers waiting for ready_seq or gone */
 	u8 *bounce;                  /* bounce_len bytes between user memory and the core */
 	size_t bounce_len;           /* PLAZER_CHUNK, or a whole window's results if more */
 	struct completion done;      /* completed by the interrupt handler */
@@ -67,6 +83,8 @@ struct plazer_file {
 	/* this file's configuration, applied at the start of each frame */
 	struct plazer_config cfg;
 	bool configured;
+	/* ready_seq of the last frame read() returned here; written under the device mutex */
+	u32 seen;
 };
 
 static u32 plazer_read32(void *ctx, u32 offset)
@@ -169,6 +187,8 @@ static int plazer_open(struct inode *inode, struct file *file)
 	spin_lock_init(&pf->cfg_lock);
 	kref_get(&priv->ref);
 	pf->priv = priv;
+	/* a new file waits for the next frame, not for one finished before it existed */
+	pf->seen = READ_ONCE(priv->ready_seq);
 	file->private_data = pf;
 	return nonseekable_open(inode, file);
 }
@@ -267,6 +287,50 @@ static u32 plazer_result_count(const struct plazer_config *cfg)
 	return total;
 }
 
+/* The windows of a frame run with cfg, as RESULTS and the frame records report them */
+static void plazer_report_windows(const struct plazer_config *cfg, u16 *x0, u16 *y0, u16 *x1,
+				  u16 *y1, u8 *axis)
+{
+	unsigned int i;
+
+	for (i = 0; i < PLAZER_IOC_MAX_WINDOWS; i++) {
+		const struct plazer_window *w = &cfg->windows[i];
+		bool used = i < cfg->n_windows;
+
+		x0[i] = used ? (u16)w->x0 : 0;
+		y0[i] = used ? (u16)w->y0 : 0;
+		x1[i] = used ? (u16)w->x1 : 0;
+		y1[i] = used ? (u16)w->y1 : 0;
+		axis[i] = used ? (u8)w->axis : 0;
+	}
+}
+
+/*
+ * The frame just finished with cfg is the one RESULTS and read() return from now on.  Caller holds
+ * the mutex.
+ */
+static void plazer_publish(struct plazer_priv *priv, const struct plazer_config *cfg,
+			   const struct plazer_status *st)
+{
+	priv->last = *cfg;
+	priv->last_st = *st;
+	if (++priv->seq == 0)
+		priv->seq = 1;
+	WRITE_ONCE(priv->ready_seq, priv->seq);
+	wake_up_interruptible(&priv->readq);
+}
+
+/*
+ * The results areas or the core's configuration no longer belong to priv->last (a frame failed
+ * after touching them, or a reset): there is nothing to return until the next frame finishes.
+ * Caller holds the mutex.
+ */
+static void plazer_drop_results(struct plazer_priv *priv)
+{
+	priv->last.width = 0;
+	WRITE_ONCE(priv->ready_seq, 0);
+}
+
 /*
  * Copy out every position of the last frame, window by window and axis by axis, through the bounce
  * buffer (which holds a whole window axis: see probe).
@@ -346,11 +410,11 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 		return err;
 	err = plazer_errno(plazer_configure(&priv->core, &cfg));
 	if (err)
-		goto out;
+		goto stale;
 	reinit_completion(&priv->done);
 	err = plazer_errno(plazer_frame_begin(&priv->core));
 	if (err)
-		goto out;
+		goto stale;
 	for (sent = 0; sent < npix; sent += n) {
 		n = min_t(u32, npix - sent, PLAZER_CHUNK_PIXELS);
 		if (copy_from_user(priv->bounce, src + sent * 3, n * 3)) {
@@ -364,15 +428,16 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	err = plazer_errno(plazer_frame_end(&priv->core, timeout_ms * 1000));
 	if (err)
 		goto abort;
-	priv->last = cfg;
+	err = plazer_errno(plazer_read_status(&priv->core, &st));
+	if (err)
+		goto stale;
+	/* finished: readers get it even if the copy to this caller faults */
+	plazer_publish(priv, &cfg, &st);
 	if (fr.positions) {
 		err = plazer_copy_results(priv, &cfg, u64_to_user_ptr(fr.positions));
 		if (err)
 			goto out;
 	}
-	err = plazer_errno(plazer_read_status(&priv->core, &st));
-	if (err)
-		goto out;
 	fr.frame_count = st.frame_count;
 	fr.cycles = st.cycles;
 	mutex_unlock(&priv->lock);
@@ -383,6 +448,8 @@ abort:
 	err2 = plazer_abort(&priv->core);
 	if (err2)
 		dev_warn(priv->dev, "abort after a failed frame: %s\n", plazer_strerror(err2));
+stale:
+	plazer_drop_results(priv);
 out:
 	mutex_unlock(&priv->lock);
 	return err;
@@ -393,7 +460,6 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	struct plazer_priv *priv = pf->priv;
 	const struct plazer_config *last = &priv->last;
 	struct plazer_ioc_results rs;
-	unsigned int i;
 	u32 nres;
 	int err;
 
@@ -414,7 +480,10 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	if (rs.positions && rs.positions_len < nres)
 		goto out;
 	if (rs.positions) {
-		/* every configuration the core was given ran a frame: it still holds last's */
+		/*
+		 * the core still holds last's configuration: a frame that changed it either
+		 * finished (and became last) or dropped last
+		 */
 		err = plazer_copy_results(priv, last, u64_to_user_ptr(rs.positions));
 		if (err)
 			goto out;
@@ -423,16 +492,7 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	rs.pos_frac_bits = priv->core.info.pos_frac_bits;
 	rs.width = last->width;
 	rs.height = last->height;
-	for (i = 0; i < PLAZER_IOC_MAX_WINDOWS; i++) {
-		const struct plazer_window *w = &last->windows[i];
-		bool used = i < last->n_windows;
-
-		rs.win_x0[i] = used ? (u16)w->x0 : 0;
-		rs.win_y0[i] = used ? (u16)w->y0 : 0;
-		rs.win_x1[i] = used ? (u16)w->x1 : 0;
-		rs.win_y1[i] = used ? (u16)w->y1 : 0;
-		rs.win_axis[i] = used ? (u8)w->axis : 0;
-	}
+	plazer_report_windows(last, rs.win_x0, rs.win_y0, rs.win_x1, rs.win_y1, rs.win_axis);
 	err = copy_to_user(arg, &rs, sizeof(rs)) ? -EFAULT : 0;
 out:
 	mutex_unlock(&priv->lock);
@@ -470,6 +530,7 @@ static long plazer_ioc_status(struct plazer_file *pf, struct file *file, void __
 	us.cycles = st.cycles;
 	us.stall_cycles = st.stall_cycles;
 	us.fifo_level = st.fifo_level;
+	us.frame_version = PLAZER_FRAME_VERSION;
 	return copy_to_user(arg, &us, sizeof(us)) ? -EFAULT : 0;
 }
 
@@ -515,7 +576,7 @@ static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
 		if (err)
 			return err;
 		err = plazer_errno(plazer_soft_reset(&priv->core));
-		priv->last.width = 0;
+		plazer_drop_results(priv);
 		mutex_unlock(&priv->lock);
 		return err;
 	default:
@@ -523,10 +584,95 @@ static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
 	}
 }
 
+/* A frame finished since this file last read one, or the device is gone: read() has an answer */
+static bool plazer_readable(const struct plazer_file *pf)
+{
+	u32 ready = READ_ONCE(pf->priv->ready_seq);
+
+	return READ_ONCE(pf->priv->gone) || (ready && ready != READ_ONCE(pf->seen));
+}
+
+/*
+ * One whole frame record (include/uapi/plazer.h): the header, then the positions exactly as
+ * RESULTS copies them.  Never part of one: a short buffer or a fault leaves the frame waiting.
+ */
+static ssize_t plazer_read(struct file *file, char __user *buf, size_t len, loff_t *ppos)
+{
+	struct plazer_file *pf = file->private_data;
+	struct plazer_priv *priv = pf->priv;
+	const struct plazer_config *last = &priv->last;
+	struct plazer_frame_header hdr;
+	u32 n, nc, nr, nres, seq;
+	size_t size;
+	ssize_t ret;
+	int err;
+
+	for (;;) {
+		err = plazer_lock(priv, file);
+		if (err)
+			return err;
+		seq = priv->ready_seq;
+		if (seq && seq != pf->seen)
+			break;
+		mutex_unlock(&priv->lock);
+		if (file->f_flags & O_NONBLOCK)
+			return -EAGAIN;
+		if (wait_event_interruptible(priv->readq, plazer_readable(pf)))
+			return -ERESTARTSYS;
+	}
+	nres = plazer_result_count(last);
+	size = sizeof(hdr) + nres * sizeof(u16);
+	ret = -EINVAL;
+	if (len < size)
+		goto out;
+	memset(&hdr, 0, sizeof(hdr));
+	hdr.version = PLAZER_FRAME_VERSION;
+	hdr.size = size;
+	hdr.sequence = seq;
+	hdr.frame_count = priv->last_st.frame_count;
+	hdr.cycles = priv->last_st.cycles;
+	hdr.errors = priv->last_st.errors;
+	hdr.positions_written = nres;
+	hdr.pos_frac_bits = priv->core.info.pos_frac_bits;
+	hdr.width = last->width;
+	hdr.height = last->height;
+	hdr.windows = last->n_windows;
+	plazer_report_windows(last, hdr.win_x0, hdr.win_y0, hdr.win_x1, hdr.win_y1, hdr.win_axis);
+	for (n = 0; n < last->n_windows; n++) {
+		if (!plazer_window_counts(last, n, &nc, &nr)) {
+			hdr.win_cols[n] = (u16)nc;
+			hdr.win_rows[n] = (u16)nr;
+		}
+	}
+	ret = -EFAULT;
+	if (copy_to_user(buf, &hdr, sizeof(hdr)))
+		goto out;
+	ret = plazer_copy_results(priv, last, (u16 __user *)(buf + sizeof(hdr)));
+	if (ret)
+		goto out;
+	WRITE_ONCE(pf->seen, seq);
+	ret = size;
+out:
+	mutex_unlock(&priv->lock);
+	return ret;
+}
+
+static __poll_t plazer_poll(struct file *file, poll_table *wait)
+{
+	struct plazer_file *pf = file->private_data;
+
+	poll_wait(file, &pf->priv->readq, wait);
+	if (READ_ONCE(pf->priv->gone))
+		return EPOLLERR | EPOLLHUP;
+	return plazer_readable(pf) ? EPOLLIN | EPOLLRDNORM : 0;
+}
+
 static const struct file_operations plazer_fops = {
 	.owner = THIS_MODULE,
 	.open = plazer_open,
 	.release = plazer_release,
+	.read = plazer_read,
+	.poll = plazer_poll,
 	.unlocked_ioctl = plazer_ioctl,
 	/* every structure has the same layout for 32- and 64-bit user space */
 	.compat_ioctl = compat_ptr_ioctl,
@@ -548,6 +694,7 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 	mutex_init(&priv->lock);
 	init_completion(&priv->done);
 	spin_lock_init(&priv->irq_lock);
+	init_waitqueue_head(&priv->readq);
 	priv->dev = dev;
 
 	priv->base = devm_platform_get_and_ioremap_resource(pdev, 0, &res);
@@ -633,8 +780,10 @@ static int plazer_pdev_remove(struct platform_device *pdev)
 	misc_deregister(&priv->misc);
 	mutex_lock(&priv->lock);
 	plazer_set_irq(&priv->core, 0);
-	priv->gone = true;
+	WRITE_ONCE(priv->gone, true);
 	mutex_unlock(&priv->lock);
+	/* readers blocked for a frame find the device gone (-ENODEV), pollers get EPOLLHUP */
+	wake_up_interruptible(&priv->readq);
 	free_irq(priv->irq, priv); /* waits for a running handler */
 	/* devm unmaps the registers after this returns; nothing can reach them any more */
 	kref_put(&priv->ref, plazer_release_priv);

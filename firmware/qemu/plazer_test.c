@@ -7,13 +7,16 @@
  * driver's plumbing and its argument checking, not the image pipeline (that is the firmware-in-the-loop
  * test's job):
  *   timeout  STATUS seeded without DONE: every bad-argument case, ETIMEDOUT, concurrency, open/close churn
- *   data     STATUS seeded with DONE and the results windows with a pattern: PROCESS and RESULTS data path
- *   unbind   unbind the platform device while a file is open
+ *   data     STATUS seeded with DONE and the results windows with a pattern: PROCESS and RESULTS data path,
+ *            the frame records of read() and poll()
+ *   unbind   unbind the platform device while a file is open (and a reader is blocked)
  * Prints "ok <what>" / "FAIL <what>" lines and "plazer_test <phase>: N passed, N failed".
  */
 #include <errno.h>
+#include <poll.h>
 #include <pthread.h>
 #include <sched.h>
+#include <signal.h>
 #include <fcntl.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -21,6 +24,7 @@
 #include <string.h>
 #include <sys/ioctl.h>
 #include <sys/mman.h>
+#include <sys/time.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -231,7 +235,8 @@ static int phase_timeout(void)
 	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status");
 	check(st.abi == PLAZER_IOC_ABI_VERSION && st.id == PLAZER_ID_MAGIC && st.max_width == 640 &&
 	      st.max_height == 480 && st.taps == 15 && st.windows == PLAZER_WINDOWS && st.pos_frac_bits == 6 &&
-	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[4] == 0, "status reports the seeded caps");
+	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[3] == 0, "status reports the seeded caps");
+	check(st.frame_version == PLAZER_FRAME_VERSION, "status reports the frame record version of read()");
 	abi = 0;
 	check(ioctl(fd, PLAZER_IOC_VERSION, &abi) == 0 && abi == PLAZER_IOC_ABI_VERSION, "ABI version");
 	/* a caller built against ABI 1 gets EPROTO for every frame, results and status ioctl */
@@ -336,6 +341,277 @@ static int phase_timeout(void)
 	return failed;
 }
 
+/* bytes of a frame record with npos positions */
+#define RECORD_BYTES(npos) (sizeof(struct plazer_frame_header) + sizeof(uint16_t) * (size_t)(npos))
+
+/* one frame record of read(): the header and room for more positions than a W x H window has */
+union record {
+	struct plazer_frame_header h;
+	uint8_t b[RECORD_BYTES(W + H + 8)];
+};
+
+static uint16_t record_position(const union record *r, unsigned int i)
+{
+	uint16_t v;
+
+	memcpy(&v, r->b + RECORD_BYTES(i), sizeof(v));
+	return v;
+}
+
+/* a record read() returned (n bytes) carries what RESULTS on fd returns: windows, size, positions */
+static int record_is_results(int fd, const union record *r, ssize_t n)
+{
+	struct plazer_ioc_results rs;
+	uint16_t want[W + H];
+	unsigned int i, k, cols = 0, rows = 0;
+	int ok;
+
+	memset(&rs, 0, sizeof(rs));
+	memset(want, 0, sizeof(want));
+	rs.abi = PLAZER_IOC_ABI_VERSION;
+	rs.positions = (uintptr_t)want;
+	rs.positions_len = W + H;
+	if (ioctl(fd, PLAZER_IOC_RESULTS, &rs))
+		return 0;
+	ok = r->h.version == PLAZER_FRAME_VERSION && n == (ssize_t)RECORD_BYTES(rs.positions_written) &&
+	     r->h.size == (uint32_t)n && r->h.positions_written == rs.positions_written &&
+	     r->h.pos_frac_bits == rs.pos_frac_bits && r->h.width == rs.width && r->h.height == rs.height &&
+	     !memcmp(r->h.win_x0, rs.win_x0, sizeof(rs.win_x0)) && !memcmp(r->h.win_y0, rs.win_y0, sizeof(rs.win_y0)) &&
+	     !memcmp(r->h.win_x1, rs.win_x1, sizeof(rs.win_x1)) && !memcmp(r->h.win_y1, rs.win_y1, sizeof(rs.win_y1)) &&
+	     !memcmp(r->h.win_axis, rs.win_axis, sizeof(rs.win_axis));
+	for (k = 0; k < PLAZER_IOC_MAX_WINDOWS; k++) {
+		ok &= (k < r->h.windows) == (rs.win_axis[k] != 0);
+		cols += r->h.win_cols[k];
+		rows += r->h.win_rows[k];
+	}
+	ok &= cols + rows == r->h.positions_written;
+	for (k = 0; k < 4; k++)
+		ok &= r->h.reserved[k] == 0;
+	for (i = 0; ok && i < rs.positions_written; i++)
+		ok &= record_position(r, i) == want[i];
+	return ok;
+}
+
+static int poll_in(int fd, int timeout_ms)
+{
+	struct pollfd p = { .fd = fd, .events = POLLIN | POLLRDNORM };
+
+	return poll(&p, 1, timeout_ms) == 1 ? p.revents : 0;
+}
+
+/* read() must fail with exactly err */
+static void check_read_errno(int fd, void *buf, size_t len, int err, const char *what)
+{
+	ssize_t n;
+
+	errno = 0;
+	n = read(fd, buf, len);
+	if (n == -1 && errno == err) {
+		passed++;
+		printf("ok %s -> %s\n", what, strerror(err));
+	} else {
+		failed++;
+		printf("FAIL %s: returned %zd errno %d (%s), expected %s\n", what, n, errno, strerror(errno),
+		       strerror(err));
+	}
+	fflush(stdout);
+}
+
+struct frame_job {
+	int fd;
+	unsigned int delay_us;
+	int rc;
+};
+
+/* PROCESS a frame on job->fd after job->delay_us, as another program feeding the device would */
+static void *process_later(void *arg)
+{
+	struct frame_job *job = arg;
+	struct plazer_ioc_frame f;
+
+	usleep(job->delay_us);
+	good_frame(&f);
+	f.positions = 0;
+	f.positions_len = 0;
+	job->rc = ioctl(job->fd, PLAZER_IOC_PROCESS, &f);
+	return NULL;
+}
+
+struct read_job {
+	int fd;
+	union record *rec;
+	ssize_t n;
+	int err;
+};
+
+static void *read_blocking(void *arg)
+{
+	struct read_job *job = arg;
+
+	errno = 0;
+	job->n = read(job->fd, job->rec, sizeof(*job->rec));
+	job->err = errno;
+	return NULL;
+}
+
+static void on_alarm(int sig)
+{
+	(void)sig;
+}
+
+/*
+ * read() and poll(): every frame PROCESS finishes (on any file) waits on each open file as one
+ * record, the header and the positions RESULTS returns; a file gets it once, whole or not at all.
+ */
+static void read_frames(void)
+{
+	static union record rec, rec2;
+	const size_t whole = RECORD_BYTES(W + H);
+	struct plazer_ioc_config c;
+	struct plazer_ioc_frame f;
+	struct plazer_ioc_results rs;
+	struct frame_job job;
+	struct read_job rj;
+	struct sigaction sa;
+	struct itimerval it;
+	struct timespec t0, t1;
+	pthread_t th, th2;
+	unsigned int i;
+	uint32_t seq;
+	ssize_t n;
+	int fd, fdn, fdb, ok, ev;
+	void *guard;
+
+	fd = open_dev(0);
+	good_config(&c);
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "read: configure");
+	/* the frames of phase data finished before these files were opened: nothing waits on them */
+	fdn = open_dev(O_NONBLOCK);
+	fdb = open_dev(0);
+	check(poll_in(fdn, 0) == 0, "poll() of a new file: no frame waiting");
+	check_read_errno(fdn, &rec, sizeof(rec), EAGAIN, "O_NONBLOCK read() with no frame waiting");
+	check(poll_in(fdn, 100) == 0, "poll() with a 100 ms timeout and no frame: times out");
+
+	/* another thread runs the frame; this one waits in poll() until it is done */
+	job.fd = fd;
+	job.delay_us = 200000;
+	job.rc = -1;
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	check(pthread_create(&th, NULL, process_later, &job) == 0, "frame thread started");
+	ev = poll_in(fdn, 5000);
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	pthread_join(th, NULL);
+	printf("info poll() returned after %.0f ms (frame started after 200 ms)\n",
+	       (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6);
+	check(job.rc == 0, "the frame thread's PROCESS");
+	check(ev == (POLLIN | POLLRDNORM), "poll() reports POLLIN | POLLRDNORM once the frame finished");
+	check(poll_in(fdb, 0) == (POLLIN | POLLRDNORM) && poll_in(fd, 0) == (POLLIN | POLLRDNORM),
+	      "the frame waits on every open file, the one that ran it too");
+
+	/* too small by one position: EINVAL, nothing copied, the frame still waiting */
+	memset(&rec, 0xee, sizeof(rec));
+	check_read_errno(fdn, &rec, whole - 2, EINVAL, "read() into a buffer one position short");
+	check_read_errno(fdn, &rec, sizeof(rec.h), EINVAL, "read() into a buffer for the header alone");
+	check_read_errno(fdn, (void *)16, sizeof(rec), EFAULT, "read() into page 0");
+	for (ok = 1, i = 0; i < sizeof(rec); i++)
+		ok &= rec.b[i] == 0xee;
+	check(ok, "a refused read() wrote nothing");
+	check(poll_in(fdn, 0) == (POLLIN | POLLRDNORM), "the frame is still waiting after the refused reads");
+
+	n = read(fdn, &rec, sizeof(rec));
+	check(n == (ssize_t)whole, "read() returns the whole record: header and W + H positions");
+	check(record_is_results(fd, &rec, n), "read() returns the frame RESULTS returns");
+	for (ok = 1, i = 0; i < W; i++)
+		ok &= record_position(&rec, i) == (uint16_t)(0x1000 + i);
+	for (i = 0; i < H; i++)
+		ok &= record_position(&rec, W + i) == (uint16_t)(0x2000 + i);
+	check(ok, "the record's positions are window 0's column then row areas");
+	check(rec.h.sequence != 0 && rec.h.frame_count == 0x55 && rec.h.errors == 0 && rec.h.windows == 1 &&
+	      rec.h.win_cols[0] == W && rec.h.win_rows[0] == H && rec.h.win_axis[1] == 0 && rec.h.win_cols[1] == 0 &&
+	      rec.h.pos_frac_bits == 6, "record header: sequence, frame count, errors, windows");
+	check(rec.b[whole] == 0xee, "nothing written past the record");
+	seq = rec.h.sequence;
+	check(poll_in(fdn, 0) == 0, "poll() after the read: nothing waiting");
+	check_read_errno(fdn, &rec, sizeof(rec), EAGAIN, "a second O_NONBLOCK read() of the same frame");
+	n = read(fd, &rec2, sizeof(rec2));
+	check(n == (ssize_t)whole && rec2.h.sequence == seq && !memcmp(&rec, &rec2, whole),
+	      "the file that ran the frame reads the same record");
+
+	/* a reader blocked in read() before the frame gets it when the frame finishes */
+	job.rc = -1;
+	rj.fd = fdb;
+	rj.rec = &rec2;
+	check(read(fdb, &rec2, sizeof(rec2)) == (ssize_t)whole, "the blocking file takes the waiting frame");
+	check(pthread_create(&th2, NULL, read_blocking, &rj) == 0, "reader thread started");
+	check(pthread_create(&th, NULL, process_later, &job) == 0, "frame thread started");
+	pthread_join(th, NULL);
+	pthread_join(th2, NULL);
+	check(job.rc == 0 && rj.n == (ssize_t)whole && rec2.h.sequence == seq + 1 &&
+	      record_is_results(fd, &rec2, rj.n), "a blocking read() returns the next frame once it finishes");
+
+	/* two frames before a read: the newest, its sequence telling one was missed */
+	check(read(fdn, &rec, sizeof(rec)) == (ssize_t)whole && rec.h.sequence == seq + 1, "catch up");
+	good_frame(&f);
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "first of two frames");
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "second of two frames");
+	n = read(fdn, &rec, sizeof(rec));
+	check(n == (ssize_t)whole && rec.h.sequence == seq + 3, "read() after two frames returns the newest");
+	check_read_errno(fdn, &rec, sizeof(rec), EAGAIN, "and only that one");
+
+	/* a columns window over part of the frame: its six columns, no rows */
+	c.win_x0[0] = 3;
+	c.win_x1[0] = 9;
+	c.win_axis[0] = PLAZER_AXIS_COLS;
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure a columns window");
+	good_frame(&f);
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "process a columns window");
+	n = read(fdn, &rec, sizeof(rec));
+	for (ok = 1, i = 0; i < 6; i++)
+		ok &= record_position(&rec, i) == (uint16_t)(0x1003 + i);
+	check(n == (ssize_t)RECORD_BYTES(6) && rec.h.win_cols[0] == 6 && rec.h.win_rows[0] == 0 &&
+	      rec.h.win_x0[0] == 3 && record_is_results(fd, &rec, n) && ok,
+	      "read() of a columns window: its columns 3..8 only");
+	good_config(&c);
+	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure the whole frame again");
+
+	/* a frame that faults half way leaves nothing waiting, and RESULTS has nothing either */
+	guard = mmap(NULL, 8192, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+	check(guard != MAP_FAILED && mprotect((char *)guard + 4096, 4096, PROT_NONE) == 0, "guard page");
+	good_frame(&f);
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "a frame waiting");
+	f.pixels = (uintptr_t)((uint8_t *)guard + 4096 - sizeof(pixels) / 2);
+	check_errno(fd, PLAZER_IOC_PROCESS, &f, EFAULT, "process pixels crossing into a guard page");
+	munmap(guard, 8192);
+	check(poll_in(fdn, 0) == 0, "poll() after a frame that faulted: nothing waiting");
+	check_read_errno(fdn, &rec, sizeof(rec), EAGAIN, "O_NONBLOCK read() after a frame that faulted");
+	memset(&rs, 0, sizeof(rs));
+	rs.abi = PLAZER_IOC_ABI_VERSION;
+	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results after a frame that faulted");
+
+	/* a reset drops the waiting frame too */
+	good_frame(&f);
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0 && poll_in(fdn, 0) == (POLLIN | POLLRDNORM), "a frame waiting");
+	check(ioctl(fd, PLAZER_IOC_RESET, NULL) == 0, "soft reset");
+	check(poll_in(fdn, 0) == 0, "poll() after a reset: nothing waiting");
+
+	/* a signal ends a blocking read() with no frame: EINTR for a handler without SA_RESTART */
+	memset(&sa, 0, sizeof(sa));
+	sa.sa_handler = on_alarm;
+	sigemptyset(&sa.sa_mask);
+	check(sigaction(SIGALRM, &sa, NULL) == 0, "SIGALRM handler");
+	memset(&it, 0, sizeof(it));
+	it.it_value.tv_usec = 200000;
+	check(setitimer(ITIMER_REAL, &it, NULL) == 0, "timer");
+	check_read_errno(fdb, &rec, sizeof(rec), EINTR, "a signal during a blocking read()");
+
+	/* leave a finished frame for the register checks of /init */
+	good_frame(&f);
+	check(ioctl(fd, PLAZER_IOC_PROCESS, &f) == 0, "process works again");
+	close(fdb);
+	close(fdn);
+	close(fd);
+}
+
 static void race(void);
 
 static int phase_data(void)
@@ -422,6 +698,7 @@ static int phase_data(void)
 	rs.reserved[1] = 1;
 	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results non-zero reserved");
 	close(fd);
+	read_frames();
 	race();
 	/* /init checks the registers the driver wrote once the module is gone and devmem may read them */
 	out = fopen("/expect", "w");
@@ -503,18 +780,31 @@ static void race(void)
 
 static int phase_unbind(void)
 {
+	static union record rec;
 	struct plazer_ioc_status st;
 	struct plazer_ioc_config c;
+	struct read_job rj;
+	pthread_t th;
 	int fd = open_dev(0), ufd;
 	ssize_t n;
 
 	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status before unbind");
+	/* a reader waiting for a frame that never comes (STATUS has no DONE) */
+	rj.fd = fd;
+	rj.rec = &rec;
+	rj.n = 0;
+	check(pthread_create(&th, NULL, read_blocking, &rj) == 0, "reader thread started");
+	usleep(200000);
 	ufd = open("/sys/bus/platform/drivers/plazer/unbind", O_WRONLY);
 	n = ufd >= 0 ? write(ufd, "4f000000.plazer", 15) : -1;
 	check(n == 15, "unbind the device with a file open");
 	if (ufd >= 0)
 		close(ufd);
 	check(access("/dev/plazer", F_OK) != 0, "/dev/plazer is gone");
+	pthread_join(th, NULL);
+	check(rj.n == -1 && rj.err == ENODEV, "a reader blocked in read() is woken by the unbind: ENODEV");
+	check(poll_in(fd, 0) & POLLHUP, "poll() on an unbound device reports POLLHUP");
+	check_read_errno(fd, &rec, sizeof(rec), ENODEV, "read() on an unbound device");
 	check_errno(fd, PLAZER_IOC_STATUS, &st, ENODEV, "status on an unbound device");
 	good_config(&c);
 	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure still validates (no register access)");

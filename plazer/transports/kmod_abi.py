@@ -12,6 +12,8 @@ import ctypes
 PLAZER_IOC_ABI_VERSION = 2
 PLAZER_IOC_MAX_TAPS = 15
 PLAZER_IOC_MAX_WINDOWS = 4
+PLAZER_FRAME_VERSION = 1
+PLAZER_FRAME_MAX_POSITIONS = 32768
 PLAZER_IOC_MAGIC = 0xB7
 PLAZER_IOC_ABI1_CONFIGURE = 0x4044b701
 PLAZER_IOC_ABI1_PROCESS = 0xc038b702
@@ -102,7 +104,34 @@ class plazer_ioc_status(ctypes.Structure):
         ("cycles", ctypes.c_uint32),
         ("stall_cycles", ctypes.c_uint32),
         ("fifo_level", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32 * 5),
+        ("frame_version", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32 * 4),
+    ]
+
+
+class plazer_frame_header(ctypes.Structure):
+    """``struct plazer_frame_header``."""
+
+    _fields_ = [
+        ("version", ctypes.c_uint32),
+        ("size", ctypes.c_uint32),
+        ("sequence", ctypes.c_uint32),
+        ("frame_count", ctypes.c_uint32),
+        ("cycles", ctypes.c_uint32),
+        ("errors", ctypes.c_uint32),
+        ("positions_written", ctypes.c_uint32),
+        ("pos_frac_bits", ctypes.c_uint32),
+        ("width", ctypes.c_uint32),
+        ("height", ctypes.c_uint32),
+        ("windows", ctypes.c_uint32),
+        ("win_x0", ctypes.c_uint16 * 4),
+        ("win_y0", ctypes.c_uint16 * 4),
+        ("win_x1", ctypes.c_uint16 * 4),
+        ("win_y1", ctypes.c_uint16 * 4),
+        ("win_cols", ctypes.c_uint16 * 4),
+        ("win_rows", ctypes.c_uint16 * 4),
+        ("win_axis", ctypes.c_uint8 * 4),
+        ("reserved", ctypes.c_uint32 * 4),
     ]
 
 
@@ -119,6 +148,7 @@ STRUCTS = {
     "plazer_ioc_frame": plazer_ioc_frame,
     "plazer_ioc_results": plazer_ioc_results,
     "plazer_ioc_status": plazer_ioc_status,
+    "plazer_frame_header": plazer_frame_header,
 }
 IOCTLS = {
     "PLAZER_IOC_VERSION": PLAZER_IOC_VERSION,

@@ -160,6 +160,29 @@ def test_errno_becomes_a_device_error(module: FakePlazerModule) -> None:
         kmod(module, "/dev/nothing")
 
 
+def test_results_after_a_failed_frame_are_refused(module: FakePlazerModule, monkeypatch: pytest.MonkeyPatch) -> None:
+    """As the module: a failed frame leaves the results areas part overwritten, so RESULTS has none."""
+    def stuck(*args: object, **kwargs: object) -> None:
+        raise DeviceError("the frame did not finish within 1 s")
+
+    cfg = model.Config.from_sigma(0.8, 3, threshold=40, min_weight=1)
+    rs = abi.plazer_ioc_results()
+    rs.abi = abi.PLAZER_IOC_ABI_VERSION
+    with kmod(module) as t:
+        t.run(frame(3), cfg)
+        fd = module.open("/dev/plazer", 0)
+        try:
+            assert module.ioctl(fd, abi.PLAZER_IOC_RESULTS, rs) == 0 and rs.width == W
+            monkeypatch.setattr(module.dev, "process_windows", stuck)
+            with pytest.raises(DeviceError, match="ETIMEDOUT"):
+                t.run(frame(3), cfg)
+            with pytest.raises(OSError) as e:
+                module.ioctl(fd, abi.PLAZER_IOC_RESULTS, rs)
+            assert e.value.errno == errno.EINVAL
+        finally:
+            module.close(fd)
+
+
 def test_registry_resolves_kmod() -> None:
     ref = devices.get("kmod")
     assert ref.arg == "/dev/plazer" and ref.has_registers

@@ -1,6 +1,7 @@
 /* SPDX-License-Identifier: (GPL-2.0 WITH Linux-syscall-note) OR MIT */
 /*
- * PLazeR laser-line processor: the /dev/plazer ioctl ABI, version 2.
+ * PLazeR laser-line processor: the /dev/plazer ioctl ABI, version 2, and the frame records read()
+ * returns.
  *
  * All structures have fixed-size fields, natural alignment and explicit padding, so the layout is
  * the same for 32-bit (armhf) and 64-bit user space; user pointers travel as __u64.  Reserved
@@ -23,6 +24,26 @@
  * row in frame columns x0..x1-1), then its y1 - y0 row positions (if it has ROWS).  Each is
  * unsigned fixed point with pos_frac_bits fraction bits (6: Q10.6, 5: Q11.5, 4: Q12.4; reported
  * by STATUS and with the results), 0xFFFF where nothing was lit.
+ *
+ * Reading frames.  Besides the ioctls, read() returns the results of finished frames as records,
+ * so a program can wait for them with poll()/select() instead of running the frame itself: every
+ * frame that finishes through PLAZER_IOC_PROCESS (whichever file ran it) becomes the frame waiting
+ * on each open file, which poll() reports as POLLIN | POLLRDNORM.  read() copies it as one struct
+ * plazer_frame_header followed by header.positions_written __u16 positions, the same array
+ * PLAZER_IOC_RESULTS returns, and returns header.size bytes.  A file sees the frames finished after
+ * it was opened, each at most once; when several finish before it reads, it gets the newest
+ * (sequence tells how many it missed).  A failed frame, PLAZER_IOC_RESET or a frame that faults
+ * before finishing leaves nothing waiting (the results areas no longer hold a finished frame).
+ * read() errors:
+ *   EINVAL   the buffer is smaller than the whole record (the record stays waiting: nothing is ever
+ *            copied in part); sizeof(struct plazer_frame_header) + 2 * PLAZER_FRAME_MAX_POSITIONS
+ *            bytes fit any record
+ *   EAGAIN   O_NONBLOCK and no frame is waiting, or another user is processing a frame
+ *   ERESTARTSYS  a signal arrived while waiting for a frame (the call restarts or fails with EINTR)
+ *   ENODEV   the device was unbound (poll() then reports POLLERR | POLLHUP)
+ *   EFAULT   the buffer is not writable for the record's length (the record stays waiting)
+ * A module without read() reports frame_version 0 in PLAZER_IOC_STATUS; a reader must check that
+ * header.version is the PLAZER_FRAME_VERSION it was built for before using the rest.
  *
  * Errors (errno):
  *   EINVAL   bad field value, non-zero reserved field, wrong length, not configured
@@ -86,13 +107,14 @@ struct plazer_ioc_frame {
 
 /*
  * Positions of the last frame the device finished (whoever ran it), with the size and windows it
- * was run with.
+ * was run with.  There is none (-EINVAL) before the first, after PLAZER_IOC_RESET and after a frame
+ * that failed, since a failed frame leaves the results areas part overwritten.
  */
 struct plazer_ioc_results {
 	__u32 abi;               /* in: PLAZER_IOC_ABI_VERSION */
 	__u32 positions_len;     /* in: entries at positions */
 	__u64 positions;         /* in: user pointer to __u16[positions_len], or 0 */
-	__u32 positions_written; /* out: results of that frame (none before the first: -EINVAL) */
+	__u32 positions_written; /* out: results of that frame */
 	__u32 pos_frac_bits;     /* out */
 	__u32 width;             /* out */
 	__u32 height;            /* out */
@@ -120,7 +142,38 @@ struct plazer_ioc_status {
 	__u32 cycles;
 	__u32 stall_cycles;
 	__u32 fifo_level;
-	__u32 reserved[5];   /* out: 0 */
+	__u32 frame_version; /* PLAZER_FRAME_VERSION of the records read() returns; 0: no read() */
+	__u32 reserved[4];   /* out: 0 */
+};
+
+#define PLAZER_FRAME_VERSION 1
+/* most positions of any record: PLAZER_IOC_MAX_WINDOWS windows of 4096 columns and 4096 rows */
+#define PLAZER_FRAME_MAX_POSITIONS 32768
+
+/*
+ * Header of a record read() returns; positions_written __u16 positions follow it directly, in the
+ * order of PLAZER_IOC_RESULTS (each window's win_cols columns, then its win_rows rows).
+ */
+struct plazer_frame_header {
+	__u32 version;           /* PLAZER_FRAME_VERSION */
+	__u32 size;              /* bytes of the record: this header and 2 * positions_written */
+	__u32 sequence;          /* frames finished since the device was bound, 1 for the first */
+	__u32 frame_count;       /* device frame counter after this frame */
+	__u32 cycles;            /* device cycles spent on this frame */
+	__u32 errors;            /* sticky error flags, read from the device just after the frame */
+	__u32 positions_written; /* positions after the header */
+	__u32 pos_frac_bits;     /* fraction bits of the positions */
+	__u32 width;             /* the frame's size */
+	__u32 height;
+	__u32 windows;           /* windows the frame was run with; the entries beyond are 0 */
+	__u16 win_x0[PLAZER_IOC_MAX_WINDOWS];
+	__u16 win_y0[PLAZER_IOC_MAX_WINDOWS];
+	__u16 win_x1[PLAZER_IOC_MAX_WINDOWS];
+	__u16 win_y1[PLAZER_IOC_MAX_WINDOWS];
+	__u16 win_cols[PLAZER_IOC_MAX_WINDOWS]; /* column positions of window n in the record */
+	__u16 win_rows[PLAZER_IOC_MAX_WINDOWS]; /* row positions of window n */
+	__u8 win_axis[PLAZER_IOC_MAX_WINDOWS];
+	__u32 reserved[4];       /* 0 */
 };
 
 #define PLAZER_IOC_MAGIC 0xB7
