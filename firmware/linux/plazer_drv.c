@@ -62,7 +62,8 @@ struct plazer_priv {
 	struct plazer_config last;
 	struct plazer_status last_st; /* the device's status read just after that frame */
 	u32 seq;                     /* frames finished since probe (0 skipped when it wraps) */
-	u32 ready_seq;               /* seq of the frame in the results areas, 0 = none; read unlocked */
+	/* seq of the frame in the results areas, 0 = none; poll and the wait read it unlocked */
+	u32 ready_seq;
 	wait_queue_head_t readq;     /* readers and pollers waiting for ready_seq or gone */
 	u8 *bounce;                  /* bounce_len bytes between user memory and the core */
 	size_t bounce_len;           /* PLAZER_CHUNK, or a whole window's results if more */
