@@ -32,6 +32,7 @@ from plazer.pixelformat import PixelFormat
 
 from .laser import LaserStateLayout
 from .layouts import PixelLayout, height_bits, width_bits
+from .stream import SkidBuffer
 
 __all__ = ["DVPPads", "DVPWordLayout", "DVPErrorLayout", "DVPCapture", "DVPInput"]
 
@@ -188,13 +189,17 @@ class DVPInput(wiring.Component):
             q.w_data.eq(capture.w_data), q.w_en.eq(capture.w_en), capture.w_rdy.eq(q.w_rdy),
             vsync.i.eq(capture.vsync_rise),
         ]
-        word = DVPWordLayout(q.r_data)
+        # A register slice at the FIFO's head: the decisions below would otherwise chain into the FIFO's read
+        # pointer, its LUT-RAM read and its output register in one clock (the longest path of a camera build).
+        m.submodules.head = head = SkidBuffer(DVPWordLayout)
+        m.d.comb += [head.i.valid.eq(q.r_rdy), head.i.payload.eq(q.r_data), q.r_en.eq(head.i.ready)]
+        word = head.o.payload
         self._frame_period(m, vsync.o)
 
         # Start-of-frame decision, made while the frame's first word waits at the FIFO's head.
         forwarding, decided = Signal(), Signal()
         fmt, swap = Signal(PixelFormat), Signal()
-        new_frame = q.r_rdy & word.sof & ~word.vsync & ~decided
+        new_frame = head.o.valid & word.sof & ~word.vsync & ~decided
         take = self.config.enable & self.accept
         with m.If(new_frame):
             m.d.sync += [decided.eq(1), forwarding.eq(take), self.frame_laser.eq(word.laser),
@@ -204,7 +209,7 @@ class DVPInput(wiring.Component):
             with m.Elif(self.config.enable):
                 m.d.sync += self.dropped.eq(self.dropped + 1)
         marker = word.bytes.marker
-        with m.If(q.r_rdy & word.vsync & (marker.cut | (marker.lost != 0))):
+        with m.If(head.o.valid & word.vsync & (marker.cut | (marker.lost != 0))):
             m.d.sync += self.errors.overflow.eq(1)
             with m.If(forwarding & marker.cut):  # the frame being forwarded arrived cut: it was not delivered
                 m.d.sync += [self.dropped.eq(self.dropped + 1 + marker.lost), self.frames.eq(self.frames - 1)]
@@ -212,15 +217,15 @@ class DVPInput(wiring.Component):
                 m.d.sync += self.dropped.eq(self.dropped + marker.lost)
 
         m.d.comb += self.o.payload.eq(self._decode(m, word, fmt, swap))
-        with m.If(q.r_rdy & word.vsync):
-            m.d.comb += q.r_en.eq(1)
+        with m.If(head.o.valid & word.vsync):
+            m.d.comb += head.o.ready.eq(1)
             m.d.sync += forwarding.eq(0)  # pixels before the next start-of-frame belong to no frame
         with m.Elif(~new_frame):
             with m.If(forwarding):
-                m.d.comb += [self.o.valid.eq(q.r_rdy), q.r_en.eq(self.o.ready)]
+                m.d.comb += [self.o.valid.eq(head.o.valid), head.o.ready.eq(self.o.ready)]
             with m.Else():
-                m.d.comb += q.r_en.eq(1)  # a frame not taken (or no frame yet) drains at full speed
-        popped = q.r_en & q.r_rdy
+                m.d.comb += head.o.ready.eq(1)  # a frame not taken (or no frame yet) drains at full speed
+        popped = head.o.ready & head.o.valid
         with m.If(popped & word.sof):
             m.d.sync += decided.eq(0)
         self._measure(m, word, popped, new_frame)
