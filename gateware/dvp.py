@@ -217,24 +217,32 @@ class DVPInput(wiring.Component):
                 m.d.sync += self.dropped.eq(self.dropped + marker.lost)
 
         m.d.comb += self.o.payload.eq(self._decode(m, word, fmt, swap))
+        # RAW8: the odd lines hold no red sites; they pass the FIFO and are measured by nobody
+        odd_line = Signal()
+        skip = (fmt == PixelFormat.RAW8_RED) & odd_line
         with m.If(head.o.valid & word.vsync):
             m.d.comb += head.o.ready.eq(1)
             m.d.sync += forwarding.eq(0)  # pixels before the next start-of-frame belong to no frame
         with m.Elif(~new_frame):
-            with m.If(forwarding):
+            with m.If(forwarding & ~skip):
                 m.d.comb += [self.o.valid.eq(head.o.valid), head.o.ready.eq(self.o.ready)]
             with m.Else():
                 m.d.comb += head.o.ready.eq(1)  # a frame not taken (or no frame yet) drains at full speed
         popped = head.o.ready & head.o.valid
         with m.If(popped & word.sof):
             m.d.sync += decided.eq(0)
-        self._measure(m, word, popped, new_frame)
+        with m.If(new_frame):
+            m.d.sync += odd_line.eq(0)
+        with m.Elif(popped & ~word.vsync & word.eol):
+            m.d.sync += odd_line.eq(~odd_line)
+        self._measure(m, word, popped, skip, new_frame)
         with m.If(self.clear_errors):
             m.d.sync += self.errors.eq(0)
         return m
 
     def _decode(self, m: Module, word: data.View, fmt: Signal, swap: Signal) -> data.View:
-        """The word's RGB888 pixel and framing (:func:`plazer.pixelformat.dvp_pixels`)."""
+        """The word's RGB888 pixel and framing (:func:`plazer.pixelformat.dvp_pixels`); in RAW8 the first
+        byte of a pair is the red site (second with ``swap``), taken as Y is."""
         px = Signal(PixelLayout)
         b = word.bytes.pixel
         first = Mux(swap, b.second_byte, b.first_byte)
@@ -257,8 +265,9 @@ class DVPInput(wiring.Component):
         with m.Elif(count != (1 << PERIOD_BITS) - 1):
             m.d.sync += count.eq(count + 1)
 
-    def _measure(self, m: Module, word: data.View, popped: Signal, new_frame: Signal) -> None:
-        """Size of every frame that passes the FIFO (taken or not): the sensor's, not the pipeline's.
+    def _measure(self, m: Module, word: data.View, popped: Signal, skip: Signal, new_frame: Signal) -> None:
+        """Size of every frame that passes the FIFO (taken or not): the sensor's, not the pipeline's (in RAW8
+        its red sites': ``skip`` marks the odd lines, which are not counted).
 
         A frame closes at its VSYNC marker; one that arrived cut (FIFO overflow) says nothing about the
         sensor, so it neither updates the measurements nor sets ``size_mismatch``.
@@ -274,7 +283,7 @@ class DVPInput(wiring.Component):
                     m.d.sync += self.errors.size_mismatch.eq(1)
         with m.If(new_frame):
             m.d.sync += [lines.eq(0), cols.eq(0), in_frame.eq(1), bad_line.eq(0)]
-        with m.Elif(popped & in_frame & ~word.vsync):
+        with m.Elif(popped & in_frame & ~word.vsync & ~skip):
             with m.If(word.eol):
                 m.d.sync += [cols.eq(0), lines.eq(Mux(lines == top, top, lines + 1))]
                 with m.If(lines == 0):

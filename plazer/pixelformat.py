@@ -2,13 +2,19 @@
 
 The DVP input (:mod:`plazer.gateware.dvp`) and the sensor model (:mod:`plazer.sim.sensor`) both take their
 format codes from here, and :func:`dvp_pixels` is the bit-exact reference for what the gateware hands the
-pipeline.  Two bytes make one pixel in both formats; ``swap`` says the sensor sends them the other way round.
+pipeline.  Two bytes make one pixel in the RGB565 and YUV422 formats; ``swap`` says the sensor sends them
+the other way round.
 
 - ``RGB565``: first byte ``R4..R0 G5..G3``, second ``G2..G0 B4..B0`` (the OV7670's and OV5640's RGB565
   order).  Each channel widens to 8 bits by repeating its top bits (``r8 = r5 << 3 | r5 >> 2``), so full
   scale stays full scale; the pipeline's channel weights then apply as for any RGB888 pixel.
 - ``YUV422``: first byte Y, second U or V alternately (``YUYV``; ``swap`` is ``UYVY``).  Y goes to all three
   channels, so any channel weights that sum to 256 give intensity = Y exactly.
+- ``RAW8_RED``: the sensor's Bayer mosaic, one byte per photosite, RGGB (even lines ``R G R G``, odd lines
+  ``G B G B``; ``swap`` is GRBG, red second).  The pipeline takes the red sites alone, every other byte of
+  every other line, so a W x H mosaic is a W/2 x H/2 frame of the red channel (in all three channels, as
+  Y is): for a red line laser that is the sharpest channel, and at one byte a pixel the same PCLK carries
+  twice the frame rate of the two-byte formats.
 """
 
 from __future__ import annotations
@@ -19,12 +25,23 @@ from amaranth.lib import enum as hdl_enum
 from . import spec
 
 
-class PixelFormat(hdl_enum.IntEnum, shape=1):
+class PixelFormat(hdl_enum.IntEnum, shape=2):
     RGB565 = 0
     YUV422 = 1
+    RAW8_RED = 2
 
 
-BYTES_PER_PIXEL = 2
+BYTES_PER_PIXEL = 2  # RGB565 and YUV422
+
+
+def bytes_per_pixel(fmt: PixelFormat) -> int:
+    """Bytes the sensor sends per pixel of its line (per photosite in RAW8)."""
+    return 1 if fmt == PixelFormat.RAW8_RED else BYTES_PER_PIXEL
+
+
+def frame_size(fmt: PixelFormat, width: int, height: int) -> tuple[int, int]:
+    """The pipeline's frame for a sensor frame of ``width`` x ``height``: the red sites' grid in RAW8."""
+    return (width // 2, height // 2) if fmt == PixelFormat.RAW8_RED else (width, height)
 
 
 def _luma(frame: np.ndarray) -> np.ndarray:
@@ -34,7 +51,8 @@ def _luma(frame: np.ndarray) -> np.ndarray:
 
 
 def sensor_bytes(frame: np.ndarray, fmt: PixelFormat, swap: bool = False) -> np.ndarray:
-    """The bytes a sensor sends for an RGB888 ``frame``: shape (height, 2 * width), line by line.
+    """The bytes a sensor sends for an RGB888 ``frame``: shape (height, 2 * width), line by line (RAW8:
+    (height, width), each photosite's own channel of the frame's pixel there).
 
     What a real sensor computes for YUV is its own business (the pipeline only sees Y); this model uses the
     BT.601 weights of :data:`plazer.spec.LUMA_CHANNEL_WEIGHTS` for Y and plain BT.601 chroma for U and V.
@@ -43,6 +61,8 @@ def sensor_bytes(frame: np.ndarray, fmt: PixelFormat, swap: bool = False) -> np.
     if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
         raise ValueError(f"an RGB888 frame is (height, width, 3) uint8, not {f.shape} {f.dtype}")
     h, w, _ = f.shape
+    if fmt == PixelFormat.RAW8_RED:
+        return _mosaic(f, swap)
     out = np.empty((h, w, 2), np.uint8)
     if fmt == PixelFormat.RGB565:
         r, g, b = (f[..., k].astype(np.uint16) for k in range(3))
@@ -59,10 +79,28 @@ def sensor_bytes(frame: np.ndarray, fmt: PixelFormat, swap: bool = False) -> np.
     return np.ascontiguousarray(out).reshape(h, 2 * w)
 
 
+def _mosaic(f: np.ndarray, swap: bool) -> np.ndarray:
+    """RGGB (GRBG with ``swap``) Bayer bytes of an RGB888 frame."""
+    h, w, _ = f.shape
+    if h % 2 or w % 2:
+        raise ValueError(f"a Bayer mosaic has an even width and height, not {w}x{h}")
+    out = np.empty((h, w), np.uint8)
+    r, b = (1, 0) if swap else (0, 1)  # column of red on even lines, of blue on odd lines
+    out[0::2, r::2] = f[0::2, r::2, 0]
+    out[0::2, 1 - r::2] = f[0::2, 1 - r::2, 1]
+    out[1::2, b::2] = f[1::2, b::2, 2]
+    out[1::2, 1 - b::2] = f[1::2, 1 - b::2, 1]
+    return out
+
+
 def dvp_pixels(data: np.ndarray, fmt: PixelFormat, swap: bool = False) -> np.ndarray:
-    """The RGB888 frame the DVP input makes of a sensor's bytes (shape (height, 2 * width)): bit-exact."""
+    """The RGB888 frame the DVP input makes of a sensor's bytes (shape (height, 2 * width), RAW8 (height,
+    width)): bit-exact."""
     d = np.asarray(data, dtype=np.uint8)
     h, n = d.shape
+    if fmt == PixelFormat.RAW8_RED:
+        red = d[0::2, int(swap)::2][: h // 2, : n // 2]
+        return np.ascontiguousarray(np.repeat(red[..., None], 3, axis=2))
     pair = d.reshape(h, n // 2, 2)
     if swap:
         pair = pair[..., ::-1]

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from .errors import PlazerError
-from .pixelformat import BYTES_PER_PIXEL, PixelFormat
+from .pixelformat import BYTES_PER_PIXEL, PixelFormat, frame_size
 
 DVP_MAX_PCLK_HZ = 96e6  # the OV5640 datasheet's DVP output limit; the OV7670 runs far below it
 XCLK_HZ = 24e6  # the sensor clock the boards supply (a PLL output of the FPGA)
@@ -45,7 +45,8 @@ class SCCBBus(Protocol):
 
 @dataclass(frozen=True)
 class SensorTiming:
-    """Line and frame timing of one sensor mode, in pixel times and lines (two PCLKs per pixel)."""
+    """Line and frame timing of one sensor mode, in pixel times and lines (``bytes_per_pixel`` PCLKs per
+    pixel: two, or one for a Bayer mosaic)."""
 
     width: int
     height: int
@@ -72,14 +73,15 @@ class SensorTiming:
         return self.frame_pclks * fps
 
 
-def from_totals(width: int, height: int, hts: int, vts: int, vsync_lines: int = 4) -> SensorTiming:
+def from_totals(width: int, height: int, hts: int, vts: int, vsync_lines: int = 4,
+                bytes_per_pixel: int = BYTES_PER_PIXEL) -> SensorTiming:
     """A timing from the sensor's total line length and frame height registers (HTS, VTS).
 
     The split of the vertical blanking into VSYNC width and porches is this model's choice: the sensor
     sets it by registers, and the DVP input depends only on the edges.
     """
     blank = vts - height - vsync_lines
-    return SensorTiming(width, height, hts - width, vsync_lines, blank - blank // 2, blank // 2)
+    return SensorTiming(width, height, hts - width, vsync_lines, blank - blank // 2, blank // 2, bytes_per_pixel)
 
 
 Write = tuple[int, int]  # (register, value)
@@ -95,6 +97,11 @@ class SensorMode:
     swap: bool
     table: tuple[Write, ...]
     pclk_hz: float  # from the table's clock registers and XCLK_HZ
+
+    @property
+    def frame(self) -> tuple[int, int]:
+        """The pipeline's frame (width, height): the sensor's, or its red sites' grid in RAW8."""
+        return frame_size(self.fmt, self.timing.width, self.timing.height)
 
 
 @dataclass(frozen=True)
@@ -192,9 +199,11 @@ _OV5640_COMMON: tuple[Write, ...] = (
     (0x300E, 0x58),  # DVP on, MIPI off
     # PLL: 24 MHz / 6 x 168 = 672 MHz; / 1 / 2 (root) / 2 (8-bit) / 1 / 2 -> PCLK 84 MHz; SCLK / 4
     (0x3034, 0x18), (0x3035, 0x11), (0x3036, 0xA8), (0x3037, 0x16), (0x3108, 0x02),
-    (0x4300, 0x30), (0x501F, 0x00),  # format: YUV422, Y U Y V; ISP output YUV
     (0x4740, 0x22),  # DVP polarity: PCLK rising edge, HREF active high, VSYNC active high
 )
+# FORMAT CONTROL 00 (0x4300) and the ISP's format mux (0x501F, bits 2:0)
+_OV5640_YUV422 = ((0x4300, 0x30), (0x501F, 0x00))  # YUV422, Y U Y V; ISP output YUV
+_OV5640_RAW8 = ((0x4300, 0x03), (0x501F, 0x03))  # Bayer RGGB (R G R G / G B G B); ISP RAW after DPC
 
 
 def _ov5640_window(x0: int, y0: int, x1: int, y1: int, width: int, height: int, hts: int, vts: int,
@@ -212,8 +221,8 @@ def _ov5640_window(x0: int, y0: int, x1: int, y1: int, width: int, height: int, 
     )
 
 
-def _ov5640_table(window: tuple[Write, ...]) -> tuple[Write, ...]:
-    return (*_OV5640_COMMON, *window, (0x3008, 0x02))  # wake up: streaming starts
+def _ov5640_table(window: tuple[Write, ...], fmt: tuple[Write, ...] = _OV5640_YUV422) -> tuple[Write, ...]:
+    return (*_OV5640_COMMON, *fmt, *window, (0x3008, 0x02))  # wake up: streaming starts
 
 
 OV5640 = Sensor("OV5640", device=0x3C, wide=True, ids=((0x300A, 0x56), (0x300B, 0x40)))
@@ -226,6 +235,12 @@ for _name, _timing, _fps, _window in (
     _table = _ov5640_table(_window)
     OV5640.modes[_name] = SensorMode(_name, _timing, _fps, PixelFormat.YUV422, False, _table,
                                      ov5640_pclk_hz(_registers(_table)))
+# The same PLL and window in RAW8: one byte a photosite, so the same 84 MHz PCLK carries 60 frames/s (the
+# Linux driver's DVP clock model: PCLK = HTS x VTS x fps x bytes per pixel); the pipeline sees the red sites.
+_table = _ov5640_table(_ov5640_window(0, 250, 2623, 1705, 1280, 720, 1892, 740, subsample=True), _OV5640_RAW8)
+OV5640.modes["1280x720@60-raw8"] = SensorMode(
+    "1280x720@60-raw8", from_totals(1280, 720, 1892, 740, bytes_per_pixel=1), 60, PixelFormat.RAW8_RED, False,
+    _table, ov5640_pclk_hz(_registers(_table)))
 
 SENSORS = {"ov7670": OV7670, "ov5640": OV5640}
 

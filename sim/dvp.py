@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from plazer.gateware.dvp import DVPInput
 
-from plazer.pixelformat import PixelFormat
+from plazer.pixelformat import PixelFormat, frame_size
 
 from .sensor import SensorTiming, camera_simulator, play
 
@@ -39,6 +39,7 @@ def run_dvp(timing: SensorTiming, frames: Sequence[np.ndarray], *, fmt: PixelFor
     ``tail_lines`` lines with a final VSYNC, so the last frame's size is measured too.
     """
     dut = DVPInput(max_width=max(timing.width, 16), max_height=max(timing.height, 16), fifo_depth=fifo_depth)
+    size = frame_size(fmt, timing.width, timing.height)  # the pipeline's frame: the red sites' in RAW8
     sim = camera_simulator("dvp", dut, pclk_ns=pclk_ns, sync_ns=sync_ns)
     rng = np.random.default_rng(seed)
     pixels: list[tuple[int, int, int, int, int]] = []
@@ -48,7 +49,7 @@ def run_dvp(timing: SensorTiming, frames: Sequence[np.ndarray], *, fmt: PixelFor
 
     async def sensor(ctx: object) -> None:
         ctx.set(dut.config, {"enable": 1, "format": fmt, "swap": int(swap),
-                             "width": width or timing.width, "height": height or timing.height})
+                             "width": width or size[0], "height": height or size[1]})
         for k, frame in enumerate(frames):
             ctx.set(dut.accept, 1 if accept is None else int(accept[k]))
             playing[0] = k

@@ -305,3 +305,15 @@ def test_alternate_laser_needs_a_frame_the_background_store_holds(chain: object,
     assert code == 2
     err = capsys.readouterr().err
     assert "up to 640x480" in err and len(err.strip().splitlines()) == 1
+
+
+def test_raw8_mode_streams_the_red_sites_at_sixty_frames_a_second(chain: object, tmp_path: object,
+                                                                  capsys: pytest.CaptureFixture) -> None:
+    """OV5640 RAW8: a 1280x720 mosaic, the pipeline's 640x360 frame of its red sites, 60 frames/s."""
+    imgs = lined_images(tmp_path, 1, size=(1280, 720))
+    code, out, err = live(capsys, "--scene", *imgs, "--frames", "2", "--json-lines", "--camera", "ov5640",
+                          "--mode", "1280x720@60-raw8")
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert code == 0, err
+    assert all(x["bit_exact"] for x in lines) and len(lines[0]["ranges_m"]) == 640  # a range per red-site column
+    assert "60.00 frames/s frame time" in err

@@ -57,8 +57,8 @@ def camera_resource(pins: dict[str, str], conn: tuple[str, int], attrs: Attrs) -
 
 
 def largest_frame(sensor: sensors.Sensor) -> tuple[int, int]:
-    """The widest and tallest frame of the sensor's modes: the size the pipeline is built for."""
-    return (max(m.timing.width for m in sensor.modes.values()), max(m.timing.height for m in sensor.modes.values()))
+    """The widest and tallest pipeline frame of the sensor's modes: the size the pipeline is built for."""
+    return (max(m.frame[0] for m in sensor.modes.values()), max(m.frame[1] for m in sensor.modes.values()))
 
 
 def fastest_pclk_hz(sensor: sensors.Sensor) -> float:

@@ -18,8 +18,8 @@ __all__ = ["camera_config"]
 def camera_config(camera: str, taps: int) -> dict:
     """The live chain's configuration value for ``camera`` on a ``taps`` build."""
     sensor = sensors.sensor(camera)
-    timing = sensor.default_mode.timing
+    width, height = sensor.default_mode.frame
     # the default filter, on no more taps than the build has (a 3-tap build runs a 3-tap Gaussian)
     config = model.Config.from_sigma(spec.DEFAULT_SIGMA, min(taps, spec.DEFAULT_TAPS))
-    return config_value(config, timing.width, timing.height, taps, units=spec.DEFAULT_WINDOWS,
+    return config_value(config, width, height, taps, units=spec.DEFAULT_WINDOWS,
                         geometry=spec.Geometry(*largest_frame(sensor)))

@@ -107,10 +107,11 @@ def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode
                           f"{args.device!r}: a board streams live only once its SoC takes the camera input")
     sensor = sensors.sensor(args.camera)
     mode = sensor.mode(args.mode)
-    options.check_windows(options.windows_of(args), mode.timing.width, mode.timing.height, spec.DEFAULT_WINDOWS)
-    if args.laser == "alternate" and mode.timing.width * mode.timing.height > spec.BACKGROUND_MAX_PIXELS:
+    width, height = mode.frame
+    options.check_windows(options.windows_of(args), width, height, spec.DEFAULT_WINDOWS)
+    if args.laser == "alternate" and width * height > spec.BACKGROUND_MAX_PIXELS:
         raise ConfigError(f"--laser alternate: the background store holds frames up to 640x480, the "
-                          f"{mode.name} mode's are {mode.timing.width}x{mode.timing.height}")
+                          f"{mode.name} mode's are {width}x{height}")
     return sensor, mode
 
 
@@ -181,6 +182,13 @@ def _scene_frames(args: argparse.Namespace, width: int,
     return ((f, None, not (alternate and k % 2)) for k, (f, _) in enumerate(zip(files, range(count))))
 
 
+def _sensor_picture(frame: np.ndarray, timing: sensors.SensorTiming) -> np.ndarray:
+    """What the sensor's photosites see for a pipeline frame: the frame itself, or in RAW8 (a pipeline pixel
+    per 2x2 photosites) each pixel on its four sites, so the red sites carry the frame's red channel."""
+    fy, fx = timing.height // frame.shape[0], timing.width // frame.shape[1]
+    return frame if fy == fx == 1 else np.repeat(np.repeat(frame, fy, axis=0), fx, axis=1)
+
+
 class Status:
     """The status line on stderr: rewritten in place on a terminal, a line of its own (at most once a second,
     and the last one at the end) otherwise, so a log file gets readable lines instead of carriage returns."""
@@ -218,10 +226,11 @@ def run(args: argparse.Namespace) -> int:
     # the chain is built for the most taps and runs a shorter kernel zero-padded, border band included
     config = config.padded(spec.MAX_TAPS) if config.taps < spec.MAX_TAPS else config
     t = mode.timing
+    fw, fh = mode.frame  # the pipeline's frame: the sensor's, or its red sites' in RAW8
     # the demo rig at the mode's size: its camera, its laser per window (or the calibration file's), its truth
-    plan = RigPlan(args, "horizontal", (t.width, t.height), options.windows_of(args))
-    windows = plan.device_windows or (spec.Window.full(t.width, t.height),)
-    frames = _scene_frames(args, t.width, t.height)
+    plan = RigPlan(args, "horizontal", (fw, fh), options.windows_of(args))
+    windows = plan.device_windows or (spec.Window.full(fw, fh),)
+    frames = _scene_frames(args, fw, fh)
     sinks = livesinks.LiveOutputs(json_lines=args.json_lines, csv_path=args.csv, mcap_path=args.mcap,
                                   plot_path=args.plot, udp=args.udp, camera=plan.camera,
                                   frame_period_s=t.frame_pclks / mode.pclk_hz)
@@ -231,9 +240,9 @@ def run(args: argparse.Namespace) -> int:
     writes = sensors.configure(SimulatedSCCB(slave), sensor, mode)
     # the chain is built at the mode's geometry (its position format), so any sensor mode fits it exactly
     alternate = args.laser == "alternate"
-    chain = VerilatorLive(taps=spec.MAX_TAPS, max_width=t.width, max_height=t.height, windows=spec.DEFAULT_WINDOWS,
+    chain = VerilatorLive(taps=spec.MAX_TAPS, max_width=fw, max_height=fh, windows=spec.DEFAULT_WINDOWS,
                           background=alternate, pclk_ns=1e9 / mode.pclk_hz, clk_ns=1e9 / CLOCK_HZ, progress=True)
-    chain.configure(config, t.width, t.height, mode.fmt, mode.swap, windows, laser=args.laser)
+    chain.configure(config, fw, fh, mode.fmt, mode.swap, windows, laser=args.laser)
     chain.idle(16)  # the laser mode through the strobe's synchroniser before the first VSYNC
     print(f"plazer live: {sensor.name} {mode.name} ({writes} registers over SCCB, PCLK {mode.pclk_hz / 1e6:.2f} MHz),"
           f" {args.frames} frames, {len(windows)} window(s), laser {args.laser}", file=sys.stderr)
@@ -251,12 +260,12 @@ def run(args: argparse.Namespace) -> int:
         with sinks:
             try:
                 for k, (rgb, rendered, lit) in enumerate(frames):
-                    data = sensor_bytes(rgb, mode.fmt, mode.swap)
+                    data = sensor_bytes(_sensor_picture(rgb, t), mode.fmt, mode.swap)
                     played[k] = (data, rendered, lit)
                     chain.play(t, data)
                     done += frame.emit(_decode(reader, chain.read(), summary), played)
                 chain.play(t, np.zeros((0, 0), np.uint8))  # one more VSYNC and blanking: the last frame's results
-                chain.idle(4 * (t.width + t.height))
+                chain.idle(4 * (fw + fh))
                 done += frame.emit(_decode(reader, chain.read(), summary) + reader.flush(), played)
             except KeyboardInterrupt:
                 interrupted = True  # the frames streamed so far are the result: files are put in place whole

@@ -108,3 +108,20 @@ def test_sensor_modes_pclk_is_under_the_dvp_maximum() -> None:
     assert round(OV5640_720P.pclk_hz(30) / 1e4) == 8400
     assert round(OV5640_1080P.pclk_hz(15) / 1e4) == 8400
     assert max(OV5640_720P.pclk_hz(30), OV5640_1080P.pclk_hz(15)) < 96e6
+
+
+def test_raw8_takes_the_red_sites_and_measures_their_grid() -> None:
+    """RGGB bytes (GRBG with swap): every other byte of every other line is a pixel, the red channel."""
+    timing = SensorTiming(12, 6, h_blank=3, vsync_lines=1, back_lines=1, front_lines=1, bytes_per_pixel=1)
+    rgb = frames(2, timing, seed=4)
+    for swap in (False, True):
+        data = [sensor_bytes(f, PixelFormat.RAW8_RED, swap) for f in rgb]
+        assert data[0].shape == (6, 12)
+        run = run_dvp(timing, data, fmt=PixelFormat.RAW8_RED, swap=swap, ready=0.7, seed=2)
+        exp = expected(rgb, PixelFormat.RAW8_RED, swap)
+        assert exp[0].shape == (3, 6, 3) and np.array_equal(exp[0][..., 0], rgb[0][0::2, int(swap)::2, 0])
+        assert all(np.array_equal(a, b) for a, b in zip(run.frames, exp, strict=True))
+        r = run.registers
+        assert (r["frames"], r["width"], r["height"], r["size_mismatch"]) == (2, 6, 3, 0)
+    short = sensor_bytes(rgb[0], PixelFormat.RAW8_RED)[:4]  # two red-site lines, not three
+    assert run_dvp(timing, [short], fmt=PixelFormat.RAW8_RED).registers["size_mismatch"] == 1
