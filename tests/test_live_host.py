@@ -317,3 +317,74 @@ def test_raw8_mode_streams_the_red_sites_at_sixty_frames_a_second(chain: object,
     assert code == 0, err
     assert all(x["bit_exact"] for x in lines) and len(lines[0]["ranges_m"]) == 640  # a range per red-site column
     assert "60.00 frames/s frame time" in err
+
+
+def _board_packets(frame: np.ndarray, numbers: list[int]) -> list[bytes]:
+    """What a camera board sends for ``frame``: its default settings, window 0 over the whole frame."""
+    g = spec.Geometry(640, 480)
+    (whole,) = model.process_windows(frame, model.Config(), geometry=g)
+    w = packets.window_result(0, 3, (0, 0, 640, 480), whole.columns, whole.rows)
+    return [packets.encode_packet(packets.ResultsPacket(frame=n, timestamp=n * 3_333_333, errors=0,
+                                                         frac_bits=g.pos_frac_bits, windows=(w,),
+                                                         flags=packets.FLAG_LASER_LIT)) for n in numbers]
+
+
+def test_a_board_on_a_serial_port_is_read_and_ranged(tmp_path: object, capsys: pytest.CaptureFixture,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """A pseudo-terminal stands in for the board's USB serial port: noise, a register reply and a cut packet
+    among the results packets; the intact ones are ranged with the calibration, the lost one counted."""
+    import os
+    import threading
+    import tty
+
+    import cv2
+    import serial
+
+    from plazer import protocol
+
+    out_dir = tmp_path / "demo"
+    assert cli.main(["demo", "--device", "model", "--no-compare", "--json", "--out", str(out_dir)]) == 0
+    capsys.readouterr()
+    frame = cv2.cvtColor(cv2.imread(str(out_dir / "frame.png")), cv2.COLOR_BGR2RGB)
+    p0, p1, p2, p3 = _board_packets(frame, [0, 1, 2, 3])
+    wire = (b"\x00\x17" + p0 + protocol.encode_response(0, 1, 1, [0x504C5A52]) + p1[:300] + p2
+            + b"\xd5\x4c\x01" + p3)
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    opened = threading.Event()
+
+    class Port(serial.Serial):  # the board streams all the time; opening the port drops what came before
+        def __init__(self, *a: object, **k: object) -> None:
+            super().__init__(*a, **k)
+            opened.set()
+
+    monkeypatch.setattr(serial, "Serial", Port)
+    writer = threading.Thread(target=lambda: opened.wait(30) and os.write(master, wire), daemon=True)
+    writer.start()
+    try:
+        code = cli.main(["live", "--device", f"serial:{os.ttyname(slave)}", "--camera", "ov7670", "--frames", "3",
+                         "--json-lines", "--calibration", str(out_dir / "calibration.yml")])
+    finally:
+        writer.join(5)
+        os.close(master)
+        os.close(slave)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    lines = [json.loads(x) for x in out.splitlines()]
+    assert [(x["frame"], x["bit_exact"]) for x in lines] == [(0, None), (2, None), (3, None)]
+    assert lines[1]["dropped"] == 1 and "1 dropped" in err
+    assert lines[0]["time_s"] == 0 and lines[1]["time_s"] == pytest.approx(2 * 3_333_333 / 100e6)
+    assert lines[0]["returned"] > 550  # the demo's line, ranged across most of the frame
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--threshold", "40"], "--threshold: a board built with --camera"),
+    (["--mode", "640x480@30-yuv422"], "--mode: a board"),
+    (["--laser", "alternate"], "--laser: a board"),
+    ([], "need its rig's --calibration"),
+])
+def test_a_board_takes_only_what_it_was_not_built_with(extra: list, message: str,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    code = cli.main(["live", "--device", "serial:/dev/null", "--camera", "ov7670", *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -35,6 +35,9 @@ from .demo import DEMO_DEFAULTS, RigPlan, _combined
 
 CLOCK_HZ = 150e6  # the pipeline clock of the board builds
 UART_BAUD = 3e6  # the ULX3S build's link, for the link's share of a frame
+UART_BAUD_DEFAULT = 3_000_000
+BOARD_CLOCK_MHZ = 100.0  # the ULX3S build's default pipeline clock (plazer build --freq)
+SILENCE_S = 5.0  # a board that sends no packet for this long is not streaming
 UART_BITS_PER_BYTE = 10  # 8N1
 VIDEO_SUFFIXES = frozenset({".mp4", ".avi", ".mkv", ".mov", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv"})
 STATUS_EVERY_S = 1.0  # off a terminal the status is a line of its own, at most this often
@@ -59,7 +62,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "against the model.")
     p.add_argument("--device", default="verilator", metavar="DEVICE",
                    help="verilator: the standalone live chain (not the register-bank SoC) simulated with a "
-                        "sensor model (default)")
+                        "sensor model (default); serial:PORT[@BAUD]: a board built with plazer build --camera, "
+                        "which streams from power-up with the mode, settings and window it was built with "
+                        "(needs --calibration)")
+    p.add_argument("--clock-mhz", type=options.number(1, 1000, unit="MHz"), default=BOARD_CLOCK_MHZ, metavar="MHZ",
+                   help=f"a board's pipeline clock, which its packets' timestamps count (default {BOARD_CLOCK_MHZ:g}, "
+                        "the ULX3S build's; plazer build --freq)")
     p.add_argument("--camera", required=True, choices=sorted(sensors.SENSORS), help="the sensor on the DVP port")
     p.add_argument("--mode", default=None, metavar="WxH@FPS",
                    help="sensor mode (default: the camera's first; OV7670 640x480@30, OV5640 1280x720@30); the "
@@ -102,10 +110,12 @@ def _udp(text: str) -> tuple[str, int]:
 
 
 def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode]:
-    if args.device != "verilator":
-        raise ConfigError(f"plazer live runs on --device verilator (the standalone live chain, simulated), not "
-                          f"{args.device!r}: a board streams live only once its SoC takes the camera input")
     sensor = sensors.sensor(args.camera)
+    if args.device.startswith("serial:"):
+        return sensor, _check_board(args, sensor)
+    if args.device != "verilator":
+        raise ConfigError(f"plazer live runs on --device verilator (the standalone live chain, simulated) or "
+                          f"serial:PORT[@BAUD] (a board built with --camera), not {args.device!r}")
     mode = sensor.mode(args.mode)
     width, height = mode.frame
     options.check_windows(options.windows_of(args), width, height, spec.DEFAULT_WINDOWS)
@@ -113,6 +123,35 @@ def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode
         raise ConfigError(f"--laser alternate: the background store holds frames up to 640x480, the "
                           f"{mode.name} mode's are {width}x{height}")
     return sensor, mode
+
+
+PIPELINE_OPTIONS = ("taps", "sigma", "threshold", "min_weight", "channel", "weight_mode", "segment_mode")
+
+
+def _check_board(args: argparse.Namespace, sensor: sensors.Sensor) -> sensors.SensorMode:
+    """What a board built with ``--camera`` takes from this command: its serial port, a calibration, the
+    outputs.  Its mode, pipeline settings, windows and laser are fixed when it is built (plazer build)."""
+    serial_port(args.device)
+    mode = sensor.default_mode
+    fixed = [f"--{name.replace('_', '-')}" for name in PIPELINE_OPTIONS if getattr(args, name, None) is not None]
+    fixed += ["--window"] * bool(options.windows_of(args)) + ["--laser"] * (args.laser != "on")
+    fixed += ["--mode"] * (args.mode not in (None, mode.name)) + ["--scene"] * (args.scene != ["demo"])
+    if fixed:
+        raise ConfigError(f"{fixed[0]}: a board built with --camera runs the {mode.name} mode with the default "
+                          "pipeline settings, window 0 over the whole frame and the laser on, all fixed when it "
+                          "is built; --device verilator takes them")
+    if args.calibration is None:
+        raise ConfigError("a board's ranges need its rig's --calibration (plazer calibrate camera and laser)")
+    return mode
+
+
+def serial_port(device: str) -> tuple[str, int]:
+    """``serial:PORT[@BAUD]`` as (port, baud)."""
+    arg = device.removeprefix("serial:")
+    port, at, baud = arg.rpartition("@") if "@" in arg else (arg, "", "")
+    if not port or (at and not baud.isdigit()) or (at and int(baud) <= 0):
+        raise ConfigError(f"bad serial device {device!r}: expected serial:PORT[@BAUD]")
+    return port, int(baud) if at else UART_BAUD_DEFAULT
 
 
 class SceneFiles:
@@ -222,6 +261,8 @@ def run(args: argparse.Namespace) -> int:
     from ..sim.sccb import SCCBSlave, SimulatedSCCB
 
     sensor, mode = _check(args)
+    if args.device.startswith("serial:"):
+        return _run_board(args, mode)
     config = options.pipeline_config(args, DEMO_DEFAULTS)
     # the chain is built for the most taps and runs a shorter kernel zero-padded, border band included
     config = config.padded(spec.MAX_TAPS) if config.taps < spec.MAX_TAPS else config
@@ -303,8 +344,10 @@ class _Frame:
     """What happens to each decoded packet: checked against the model, ranged per window, sent out."""
 
     def __init__(self, plan: RigPlan, chain: object, config: model.Config, windows: tuple[spec.Window, ...],
-                 mode: sensors.SensorMode, sinks: livesinks.LiveOutputs, summary: dict, status: Status) -> None:
+                 mode: sensors.SensorMode, sinks: livesinks.LiveOutputs, summary: dict, status: Status, *,
+                 clock_hz: float = CLOCK_HZ, clock_name: str = "simulated") -> None:
         self.plan, self.chain, self.config, self.windows = plan, chain, config, windows
+        self.clock_hz, self.clock_name = clock_hz, clock_name
         self.mode, self.sinks, self.summary, self.status = mode, sinks, summary, status
         self.on = [w for w in windows if w.on]
         self.last_rendered: scene.Rendered | None = None
@@ -330,7 +373,7 @@ class _Frame:
 
     def emit(self, got: list[packets.ResultsPacket], played: dict) -> int:
         """Check, range and send each packet; the number of lit frames among them."""
-        plan, summary, mode = self.plan, self.summary, self.mode
+        summary, mode = self.summary, self.mode
         lit_frames = 0
         for p in got:
             data, rendered, lit = played.pop(p.frame, (None, None, True))
@@ -354,37 +397,104 @@ class _Frame:
                 continue
             exact = p.laser_lit and expected is not None and positions == expected
             summary["bit_exact"] += exact
-            t0 = time.perf_counter()
-            scan = plan.range(positions)  # the device's positions, as a board's would be; bit_exact says if
-            summary["ranging_s"] += time.perf_counter() - t0  # they are the model's
-            seconds = p.timestamp / CLOCK_HZ
-            errors = [name for bit, name in enumerate(packets.ERROR_BITS) if p.errors >> bit & 1]
-            line = {
-                "frame": p.frame, "timestamp_clocks": p.timestamp, "time_s": seconds, "errors": errors,
-                "dropped": status["dropped"], "bit_exact": exact,
-                "background_subtracted": p.background_subtracted,
-                "returned": int(np.isfinite(scan.range_camera).sum()),
-            }
-            if rendered is not None:  # the demo: scored against the scene's exact truth
-                reports = plan.evaluate(scan, rendered, spec.MAX_TAPS)
-                report = _combined(reports)
-                line.update({k: report[k] for k in ("range_rel_err_median", "range_rel_err_p95",
-                                                    "returned_fraction")})
-                self.last_rendered = rendered
-                self.last_lines = [f"{r['laser']}: returned {100 * r['returned_fraction']:.1f} %, range error "
-                                   f"median {100 * r['range_rel_err_median']:.3f} %" for r in reports]
-            line["windows"] = [
-                {"window": n, "rect": str(w), "laser": las.name, "entries": int((scan.window == n).sum())}
-                for n, (w, las) in enumerate(zip(self.on, plan.lasers, strict=False))]
-            line["ranges_m"] = [None if not math.isfinite(r) else round(float(r), 6) for r in scan.range_camera]
-            self.sinks.frame(line, scan, stamp_ns=round(seconds * 1e9))
-            fps = summary["frames"] / seconds if seconds > 0 else float("nan")
-            self.status.show(f"frame {p.frame}: {fps:.1f} frames/s (simulated), {status['dropped']} dropped, "
-                             f"{line['returned']} returns")
+            self.publish(p, positions, exact, status["dropped"], rendered)
         return lit_frames
+
+    def publish(self, p: packets.ResultsPacket, positions: tuple[model.Positions, ...], exact: bool | None,
+                dropped: int, rendered: scene.Rendered | None = None) -> None:
+        """Range the packet's positions per window and send the frame to every output (``exact`` None: no
+        reference to check them against, as on a board)."""
+        plan, summary = self.plan, self.summary
+        t0 = time.perf_counter()
+        scan = plan.range(positions)  # the device's positions, as a board's would be; bit_exact says if
+        summary["ranging_s"] += time.perf_counter() - t0  # they are the model's
+        seconds = p.timestamp / self.clock_hz
+        errors = [name for bit, name in enumerate(packets.ERROR_BITS) if p.errors >> bit & 1]
+        line = {
+            "frame": p.frame, "timestamp_clocks": p.timestamp, "time_s": seconds, "errors": errors,
+            "dropped": dropped, "bit_exact": exact,
+            "background_subtracted": p.background_subtracted,
+            "returned": int(np.isfinite(scan.range_camera).sum()),
+        }
+        if rendered is not None:  # the demo: scored against the scene's exact truth
+            reports = plan.evaluate(scan, rendered, spec.MAX_TAPS)
+            report = _combined(reports)
+            line.update({k: report[k] for k in ("range_rel_err_median", "range_rel_err_p95",
+                                                "returned_fraction")})
+            self.last_rendered = rendered
+            self.last_lines = [f"{r['laser']}: returned {100 * r['returned_fraction']:.1f} %, range error "
+                               f"median {100 * r['range_rel_err_median']:.3f} %" for r in reports]
+        line["windows"] = [
+            {"window": n, "rect": str(w), "laser": las.name, "entries": int((scan.window == n).sum())}
+            for n, (w, las) in enumerate(zip(self.on, plan.lasers, strict=False))]
+        line["ranges_m"] = [None if not math.isfinite(r) else round(float(r), 6) for r in scan.range_camera]
+        self.sinks.frame(line, scan, stamp_ns=round(seconds * 1e9))
+        fps = summary["frames"] / seconds if seconds > 0 else float("nan")
+        self.status.show(f"frame {p.frame}: {fps:.1f} frames/s ({self.clock_name}), {dropped} dropped, "
+                         f"{line['returned']} returns")
 
     @staticmethod
     def _positions(p: packets.ResultsPacket) -> tuple[model.Positions, ...]:
         return tuple(model.Positions(columns=w.columns, rows=w.rows, frac_bits=p.frac_bits,
                                      window=spec.Window(w.x0, w.y0, w.x1, w.y1, spec.WindowAxis(w.axis)))
                      for w in p.windows)
+
+
+def _run_board(args: argparse.Namespace, mode: sensors.SensorMode) -> int:
+    """Read a camera board's results packets from its serial port and range them, until --frames or Ctrl-C.
+
+    The board streams from power-up (its sensor configured by the bitstream itself); the packets share the
+    line with the register bridge's replies, which the reader skips by their first byte.  Nothing here can
+    check the positions against the model (the frames never reach the host), so ``bit_exact`` is null.
+    """
+    import serial
+
+    port_name, baud = serial_port(args.device)
+    fw, fh = mode.frame
+    plan = RigPlan(args, "horizontal", (fw, fh), None)
+    windows = (spec.Window.full(fw, fh),)
+    frame_s = mode.timing.frame_pclks / mode.pclk_hz
+    sinks = livesinks.LiveOutputs(json_lines=args.json_lines, csv_path=args.csv, mcap_path=args.mcap,
+                                  plot_path=args.plot, udp=args.udp, camera=plan.camera, frame_period_s=frame_s)
+    try:
+        port = serial.Serial(port_name, baud, timeout=0.1)
+    except (serial.SerialException, ValueError) as e:
+        raise ConfigError(f"cannot open serial port {port_name!r}: {e}") from e
+    print(f"plazer live: reading {port_name} at {baud} baud: {mode.name}, {args.frames} frames", file=sys.stderr)
+    reader = packets.PacketReader()
+    summary = {"frames": 0, "ranging_s": 0.0, "decode_s": 0.0, "bytes": 0}
+    status = Status()
+    frame = _Frame(plan, None, model.Config(), windows, mode, sinks, summary, status,
+                   clock_hz=args.clock_mhz * 1e6, clock_name="board clock")
+    interrupted = silent = False
+    try:
+        with sinks:
+            try:
+                heard = time.monotonic()
+                while summary["frames"] < args.frames:
+                    got = _decode(reader, port.read(4096), summary)
+                    heard = time.monotonic() if got else heard
+                    for p in got[: args.frames - summary["frames"]]:
+                        summary["frames"] += 1
+                        if frame._layout_ok(p):
+                            frame.publish(p, frame._positions(p), None, reader.dropped)
+                    if time.monotonic() - heard > SILENCE_S:
+                        silent = True
+                        break
+            except KeyboardInterrupt:
+                interrupted = True
+            sinks.commit(laser_origins=plan.origins())
+    finally:
+        port.close()
+    status.finish()
+    n = max(1, summary["frames"])
+    print(f"plazer live: {summary['frames']} frames, {reader.dropped} dropped, {reader.corrupt} corrupt packets; "
+          f"host decode {summary['decode_s'] / n * 1e3:.2f} ms and ranging {summary['ranging_s'] / n * 1e3:.2f} ms "
+          "per frame", file=sys.stderr)
+    if interrupted:
+        return EXIT_INTERRUPTED
+    if silent:
+        print(f"plazer live: no results packet from {port_name} for {SILENCE_S:g} s: is the board built with "
+              "--camera, the sensor wired and the baud rate the build's?", file=sys.stderr)
+        return 1
+    return 0
