@@ -59,7 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "standalone live chain (camera input, pipeline, packetizer; not the "
                                    "register-bank SoC of plazer sim) on two clocks with a sensor model on the "
                                    "camera pins, configured over SCCB; every frame is checked bit for bit "
-                                   "against the model.")
+                                   "against the model. A serial device is a board built with --camera, read "
+                                   "as it streams.")
     p.add_argument("--device", default="verilator", metavar="DEVICE",
                    help="verilator: the standalone live chain (not the register-bank SoC) simulated with a "
                         "sensor model (default); serial:PORT[@BAUD]: a board built with plazer build --camera, "
@@ -70,8 +71,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the ULX3S build's; plazer build --freq)")
     p.add_argument("--camera", required=True, choices=sorted(sensors.SENSORS), help="the sensor on the DVP port")
     p.add_argument("--mode", default=None, metavar="WxH@FPS",
-                   help="sensor mode (default: the camera's first; OV7670 640x480@30, OV5640 1280x720@30); the "
-                        "chain is built at its frame size")
+                   help="sensor mode (default: the camera's first; OV7670 640x480@30, OV5640 1280x720@30; the "
+                        "OV5640 also 1920x1080@15 and 1280x720@60-raw8, whose 640x360 red sites the pipeline "
+                        "sees); the chain is built at its frame size")
     p.add_argument("--scene", nargs="+", default=["demo"], metavar="SCENE",
                    help="what the simulated sensor sees: demo (the demo rig rendered at the mode's size, scored "
                         "against its truth), a video file, or image files or folders of them (played in order "
