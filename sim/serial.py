@@ -22,7 +22,8 @@ __all__ = ["SimulatedSerialPort", "SoCTarget"]
 
 
 class SoCTarget(wiring.Component):
-    """The PLazeR SoC behind the bridge's Wishbone adapter, as on the ULX3S (minus PLL and pins)."""
+    """The PLazeR SoC behind the bridge's Wishbone adapter and the bus register slice, as on the ULX3S (minus
+    PLL and pins)."""
 
     def __init__(self, **soc_kwargs: object) -> None:
         self.soc_kwargs = soc_kwargs
@@ -30,13 +31,16 @@ class SoCTarget(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         from plazer.gateware.bridges.adapters import TxnToWishbone
+        from plazer.gateware.bus import RegisterSlice
         from plazer.gateware.soc import PlazerSoC
 
         m = Module()
         m.submodules.soc = soc = PlazerSoC(**self.soc_kwargs)
         m.submodules.adapter = adapter = TxnToWishbone(soc.addr_width)
+        m.submodules.bus_slice = bus_slice = RegisterSlice(soc.addr_width)
         wiring.connect(m, wiring.flipped(self.bus), adapter.txn)
-        wiring.connect(m, adapter.bus, soc.bus)
+        wiring.connect(m, adapter.bus, bus_slice.i)
+        wiring.connect(m, bus_slice.o, soc.bus)
         m.d.comb += self.irq.eq(soc.irq)
         return m
 

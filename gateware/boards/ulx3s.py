@@ -20,6 +20,7 @@ from plazer.sensors import XCLK_HZ
 
 from ..bridges.adapters import TxnToWishbone
 from ..bridges.uart import UARTBridge
+from ..bus import RegisterSlice
 from ..soc import PlazerSoC
 from .camera import CameraBlock, camera_resource
 
@@ -203,7 +204,11 @@ class ULX3STop(Elaboratable):
             wiring.connect(m, cam.packets, bridge.packets)
         m.submodules.adapter = adapter = TxnToWishbone(soc.addr_width)
         wiring.connect(m, bridge.bus, adapter.txn)
-        wiring.connect(m, adapter.bus, soc.bus)
+        # flip-flops between the adapter and the SoC's decode: the placer may put them far apart (a camera
+        # build's longest path was the write data's route into the CSR bank's value checks)
+        m.submodules.bus_slice = bus_slice = RegisterSlice(soc.addr_width)
+        wiring.connect(m, adapter.bus, bus_slice.i)
+        wiring.connect(m, bus_slice.o, soc.bus)
 
         uart = platform.request("uart", 0)
         m.d.comb += [bridge.rx.eq(uart.rx.i), uart.tx.o.eq(bridge.tx)]

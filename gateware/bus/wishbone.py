@@ -20,7 +20,7 @@ from amaranth.lib.wiring import In, Out
 
 from ...regmap import UNMAPPED_VALUE
 
-__all__ = ["Signature", "Decoder", "UnmappedResponder"]
+__all__ = ["Signature", "Decoder", "UnmappedResponder", "RegisterSlice"]
 
 
 class Signature(wiring.Signature):
@@ -123,3 +123,33 @@ class Decoder(wiring.Component):
                 m.d.comb += [bus.dat_r.eq(sub.dat_r), bus.ack.eq(sub.ack), bus.err.eq(sub.err)]
         return m
 
+
+
+class RegisterSlice(wiring.Component):
+    """Flip-flops on every signal between an initiator (``i``) and a subordinate (``o``), for a long route.
+
+    An access goes out a clock after the initiator presents it and its answer (``ack`` or ``err`` with
+    ``dat_r``) comes back a clock after the subordinate gives it; in the clock that answer is seen the
+    initiator still holds its request, so it is not taken again.  Each access costs two clocks more, which a
+    serial bridge (hundreds of clocks a byte) never notices, and the route from the initiator's flip-flops to
+    the subordinate's address decode and value checks is split in two: on a camera build nextpnr placed the
+    UART adapter far enough from the CSR bank that the write data's route alone took 5.5 ns.
+    """
+
+    def __init__(self, addr_width: int) -> None:
+        self.addr_width = addr_width
+        super().__init__({"i": In(Signature(addr_width)), "o": Out(Signature(addr_width))})
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        i, o = self.i, self.o
+        answered = Signal()  # the answer is on ``i`` this clock: the initiator's request is the old one
+        m.d.sync += [i.ack.eq(0), i.err.eq(0), answered.eq(0)]
+        with m.If(o.stb):
+            with m.If(o.ack | o.err):
+                m.d.sync += [o.cyc.eq(0), o.stb.eq(0), i.ack.eq(o.ack), i.err.eq(o.err), i.dat_r.eq(o.dat_r),
+                             answered.eq(1)]
+        with m.Elif(i.cyc & i.stb & ~answered):
+            m.d.sync += [o.cyc.eq(1), o.stb.eq(1), o.we.eq(i.we), o.adr.eq(i.adr), o.dat_w.eq(i.dat_w),
+                         o.sel.eq(i.sel)]
+        return m

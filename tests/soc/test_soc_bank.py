@@ -410,3 +410,41 @@ def test_soc_start_refuses_a_frame_larger_than_the_build() -> None:
         regs.ctrl.write(abort=1)
     finally:
         dev.t.close()
+
+
+def test_register_slice_passes_every_access_and_answer_once() -> None:
+    """The bank behind a register slice: back-to-back reads and writes, a refused value and a hole answer as
+    they do directly, each exactly once, two clocks later."""
+    from amaranth import Module
+    from amaranth.lib import wiring
+    from plazer.gateware.bus import RegisterSlice
+
+    bank = CSRBank()
+    top = Module()
+    top.submodules.bank = bank
+    top.submodules.slice = sl = RegisterSlice(len(bank.bus.adr))
+    wiring.connect(top, sl.o, bank.bus)
+    a, b = REGMAP.threshold.offset, REGMAP.min_weight.offset
+    hole = next(x for x in range(0, 0x800, 4) if all(r.offset != x for r in REGMAP.registers))
+
+    async def bench(ctx: object) -> None:
+        rng = random.Random(3)
+        expect = {a: REGMAP.threshold.reset, b: REGMAP.min_weight.reset}
+        for _ in range(40):
+            addr = rng.choice((a, b))
+            if rng.random() < 0.5:
+                value = rng.randrange(256)
+                assert await wb.write(ctx, sl.i, addr, value, keep=rng.random() < 0.5) == 0
+                expect[addr] = value
+            else:
+                data, err = await wb.read(ctx, sl.i, addr, keep=rng.random() < 0.5)
+                assert (data, err) == (expect[addr], 0)
+        wb.idle(ctx, sl.i)
+        assert await wb.write(ctx, sl.i, hole, 7) == 1
+        data, err = await wb.read(ctx, sl.i, hole)
+        assert (data, err) == (UNMAPPED_VALUE, 1)
+        assert await wb.write(ctx, sl.i, REGMAP.threshold.offset, 1 << 20) == 0  # out of range: dropped
+        data, _ = await wb.read(ctx, sl.i, a)
+        assert data == expect[a]
+
+    run(top, bench)
