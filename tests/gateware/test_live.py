@@ -79,7 +79,8 @@ def run_live(*argv: str) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("argv,message", [
-    (["--camera", "ov7670", "--device", "serial:/dev/ttyUSB0"], "plazer live runs on --device verilator"),
+    (["--camera", "ov7670", "--device", "uio:0"], "plazer live runs on --device verilator"),
+    (["--camera", "ov7670", "--device", "serial:/dev/ttyUSB0"], "a board's ranges need its rig's --calibration"),
     (["--camera", "ov7670", "--scene", "clip.mp4"], "clip.mp4"),
     (["--camera", "ov7670", "--window", "0,0,700,100:cols"], "--window 0"),
     (["--camera", "ov7670", "--window", "0,0,64,64:cols", "--window", "0,0,64,64:rows",
