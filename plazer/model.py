@@ -234,17 +234,25 @@ def check_frame(frame: object) -> np.ndarray:
 def intensity(frame: np.ndarray, channel_weights: Sequence[int] = spec.DEFAULT_CHANNEL_WEIGHTS) -> np.ndarray:
     """``I = min(255, (wr*R + wg*G + wb*B) >> 8)`` as uint8, shape (height, width)."""
     frame = check_frame(frame)
+    i = _pass_through_channel(channel_weights)
+    if i is not None:
+        return cv2.extractChannel(frame, i) if frame.size > 12 else np.ascontiguousarray(frame[:, :, i])
     wr, wg, wb = (int(w) for w in channel_weights)
-    one = 1 << spec.INTENSITY_SHIFT
-    for i, w in enumerate((wr, wg, wb)):
-        if w == one and (wr + wg + wb) == one:  # a single channel passes through unchanged
-            return cv2.extractChannel(frame, i) if frame.size > 12 else np.ascontiguousarray(frame[:, :, i])
     acc = frame[:, :, 0].astype(np.int32) * wr
     acc += frame[:, :, 1].astype(np.int32) * wg
     acc += frame[:, :, 2].astype(np.int32) * wb
     acc >>= spec.INTENSITY_SHIFT
     np.minimum(acc, spec.INTENSITY_MAX, out=acc)
     return acc.astype(np.uint8)
+
+
+def _pass_through_channel(channel_weights: Sequence[int]) -> int | None:
+    """The channel whose value is the intensity unchanged (its weight is one, the others 0), if there is one."""
+    one = 1 << spec.INTENSITY_SHIFT
+    weights = tuple(int(w) for w in channel_weights)
+    if sum(weights) == one and one in weights:
+        return weights.index(one)
+    return None
 
 
 def _normalise(acc: np.ndarray, shift: int) -> np.ndarray:
@@ -358,53 +366,46 @@ def _sums(
     return s0, both[1].astype(np.int64)
 
 
-def _lit_pixels(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(row, column, value)`` of every pixel of ``m > 0`` in raster order (int32, int32, ``m.dtype``).
+def _strongest_runs(buf: np.ndarray, line_starts: np.ndarray, line_ends: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per line of a flat weight buffer: where its strongest run starts and that run's sums, exact in int64.
 
-    ``cv2.findNonZero`` walks the image once and returns only the lit pixels (a few per cent of a real frame),
-    so everything after it costs in proportion to the laser line, not to the image.
+    ``buf`` (uint8, 1-D) holds the lines ``line_starts[i]..line_ends[i]-1``, each followed by a dark pixel, so
+    two lit pixels next to each other in ``buf`` are neighbours in one line; its last pixel is lit and in no
+    line (a sentinel run, so every line's runs end before some run).  Returns, per line, ``(start, S0, M)``:
+    the flat index of its strongest run's first pixel, that run's ``S0`` and ``M = sum(w * index)`` (the
+    caller turns an index into a position), and ``has`` (the line holds a lit pixel; the other three are
+    meaningless where it does not).
+
+    ``cv2.findNonZero`` walks the buffer once and returns only the lit pixels (a few per cent of a real frame),
+    so everything after it costs in proportion to the laser line, not to the image: a step other than one
+    between consecutive lit indices starts a run and ``reduceat`` adds each run up.  The gateware replaces
+    its best run only on a strictly larger sum, so the earliest run wins a tie: a run's score is ``S0``
+    shifted up minus the run's index, and the largest score of a line is its first run with the largest
+    ``S0``.
     """
-    pts = cv2.findNonZero(m) if m.size else None
-    if pts is None or len(pts) == 0:
-        empty = np.zeros(0, dtype=np.int32)
-        return empty, empty, np.zeros(0, dtype=m.dtype)
-    xy = pts.reshape(-1, 2)
-    col, row = xy[:, 0], xy[:, 1]
-    flat = row * m.shape[1]
-    flat += col
-    return row, col, m.ravel().take(flat)
-
-
-def _strongest_runs(
-    key: np.ndarray, value: np.ndarray, weighted: np.ndarray, stride: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per line with a lit pixel: the line and ``(S0, S1)`` of its strongest run, exact in int64.
-
-    One entry per lit pixel, sorted by ``key = line * stride + position``; ``weighted`` is ``value * position``.
-    ``stride`` exceeds every position by 2, so a step of one in ``key`` joins two neighbours of one run and a
-    line change never looks like one.  The gateware replaces its best run only on a strictly larger sum, so the
-    earliest run wins a tie: a run's score is ``S0`` shifted up minus the run's index, and the largest score of
-    a line is its first run with the largest ``S0``.
-    """
-    if len(key) == 0:
-        empty = np.zeros(0, dtype=np.int64)
-        return empty, empty, empty
-    new_run = np.empty(len(key), dtype=bool)
-    new_run[0] = True
-    np.not_equal(key[1:] - key[:-1], 1, out=new_run[1:])
-    starts = np.flatnonzero(new_run)
-    run_s0 = np.add.reduceat(value, starts, dtype=np.int64)
-    run_s1 = np.add.reduceat(weighted, starts, dtype=np.int64)
-    run_line = key.take(starts) // stride
+    pts = cv2.findNonZero(buf.reshape(1, -1)).reshape(-1, 2)
+    # a 1 x N image: every point is (index, 0), which read as one little-endian int64 is the index itself
+    idx = pts.view(np.int64).ravel() if np.little_endian else pts[:, 0].astype(np.int64)
+    value = buf.take(idx).astype(np.int64)
+    starts = (idx[1:] - idx[:-1] != 1).nonzero()[0]
+    starts += 1
+    starts = np.concatenate(((0,), starts))
+    run_s0 = np.add.reduceat(value, starts)
+    value *= idx
+    run_m = np.add.reduceat(value, starts)
+    run_start = idx.take(starts)
+    # The runs of line i are firsts[i]..firsts[i+1]-1 (the sentinel closes the last line); an empty line reads
+    # the next line's first run, which starts past its end.
+    firsts = run_start.searchsorted(line_starts)
     bits = len(starts).bit_length()
     score = run_s0 << bits
-    score -= np.arange(len(starts), dtype=np.int64)
-    new_line = np.empty(len(starts), dtype=bool)
-    new_line[0] = True
-    np.not_equal(run_line[1:], run_line[:-1], out=new_line[1:])
-    firsts = np.flatnonzero(new_line)
-    best = -np.maximum.reduceat(score, firsts) & ((1 << bits) - 1)
-    return run_line.take(firsts).astype(np.int64), run_s0.take(best), run_s1.take(best)
+    score -= np.arange(len(starts))
+    best = np.maximum.reduceat(score, firsts)
+    np.negative(best, out=best)
+    best &= (1 << bits) - 1
+    start = run_start.take(best)
+    return start, run_s0.take(best), run_m.take(best), start < line_ends
 
 
 def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
@@ -413,24 +414,42 @@ def strongest_segment_sums(w: np.ndarray, axis: int) -> tuple[np.ndarray, np.nda
     The gateware keeps a running run and the best run per column and replaces the best only on a strictly
     larger sum, so the earliest (topmost / leftmost) run wins a tie; this does the same over the lit pixels.
     """
-    m = np.ascontiguousarray(w.T if axis == 0 else w)
-    line, pos, value = _lit_pixels(m)
-    stride = m.shape[1] + 2
-    lines, s0, s1 = _strongest_runs(line * stride + pos, value, value * pos, stride)
-    out0 = np.zeros(m.shape[0], dtype=np.int64)
-    out1 = np.zeros(m.shape[0], dtype=np.int64)
-    out0[lines], out1[lines] = s0, s1
-    return out0, out1
+    m = w.T if axis == 0 else w
+    n_lines, n = m.shape
+    buf = np.zeros(n_lines * (n + 1) + 1, dtype=np.uint8)
+    buf[:-1].reshape(n_lines, n + 1)[:, :n] = m
+    buf[-1] = 1
+    starts, ends, _ = _line_layout(n_lines, n + 1, 0, 0)
+    _, s0, m1, has = _strongest_runs(buf, starts, ends)
+    s0 *= has
+    m1 -= s0 * starts
+    m1 *= has
+    return s0, m1
+
+
+@functools.lru_cache(maxsize=64)
+def _line_layout(n1: int, stride1: int, n2: int, stride2: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """``n1`` lines ``stride1`` apart, then ``n2`` lines ``stride2`` apart: their starts and ends (each line is
+    one shorter than its stride, the rest dark) and the buffer size with the sentinel (arrays read only: the
+    same frame size and number of lit rows recur from frame to frame)."""
+    n = n1 * stride1
+    starts = np.concatenate((np.arange(n1, dtype=np.int64) * stride1, n + np.arange(n2, dtype=np.int64) * stride2))
+    ends = starts + np.concatenate((np.full(n1, stride1 - 1, dtype=np.int64), np.full(n2, stride2 - 1, dtype=np.int64)))
+    starts.flags.writeable = ends.flags.writeable = False
+    return starts, ends, n + n2 * stride2 + 1
 
 
 def positions_from_sums(s0: np.ndarray, s1: np.ndarray, min_weight: int, frac_bits: int = 6) -> np.ndarray:
     """``((S1 << frac_bits) + S0 // 2) // S0`` as uint16, the sentinel where ``S0 < max(1, min_weight)``."""
     s0 = np.asarray(s0, dtype=np.int64)
     s1 = np.asarray(s1, dtype=np.int64)
-    ok = s0 >= max(1, int(min_weight))
-    den = np.where(ok, s0, 1)
-    pos = ((s1 << frac_bits) + (den >> 1)) // den
-    return np.where(ok, pos, spec.POS_NO_RETURN).astype(np.uint16)
+    none = s0 < max(1, int(min_weight))
+    den = np.maximum(s0, 1)
+    pos = s1 << frac_bits
+    pos += den >> 1
+    pos //= den
+    pos[none] = spec.POS_NO_RETURN
+    return pos.astype(np.uint16)
 
 
 @functools.lru_cache(maxsize=16)
@@ -443,48 +462,76 @@ def _pass_taps(kernel: tuple, shift: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _rows_above(img: np.ndarray, threshold: int) -> np.ndarray:
-    """Indices of the rows of ``img`` holding a value above ``threshold``."""
-    above = cv2.threshold(img, threshold, 1, cv2.THRESH_BINARY)[1]
-    return np.flatnonzero(cv2.reduce(above, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S))
+    """Which rows of ``img`` hold a value above ``threshold`` (bool, one per row)."""
+    return img.max(axis=1) > threshold
 
 
-def _lit_rows_weights(img: np.ndarray, config: Config) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows, wt)``: the frame rows that can be lit and their weights, transposed (``wt[c, i]`` is the weight
-    of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0 everywhere.
+@functools.lru_cache(maxsize=64)
+def _rows_only(config: Config) -> bool:
+    """Whether :func:`_lit_rows_weights` can leave out the rows no value above the threshold reaches (asked per
+    frame of a config that rarely changes, hence the cache)."""
+    k, s = config.kernel, config.shift
+    return config.weight_mode is spec.WeightMode.SUBPIXEL and _fast_pass_is_exact(k, s) and sum(k) <= (1 << s)
+
+
+@functools.lru_cache(maxsize=64)
+def _band_channel(config: Config) -> int | None:
+    """The frame channel :func:`_lit_rows_weights` can read its band straight from, if any."""
+    return _pass_through_channel(config.channel_weights) if _rows_only(config) else None
+
+
+def _no_rows(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_lit_rows_weights` of a frame where nothing can be lit."""
+    return np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8)
+
+
+def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, wt)``: the frame rows that can be lit (and some that cannot) and their weights, transposed
+    (``wt[c, i]`` is the weight of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0
+    everywhere.  With a ``channel`` (only when :func:`_rows_only`), ``img`` is the RGB888 frame whose intensity
+    is that channel unchanged, and only the band of rows the blur needs is taken out of it.
 
     In sub-pixel mode with a kernel that sums to at most ``2**shift``, a pass never exceeds the largest input in
     its window.  So the vertical pass can pass the threshold only within ``taps // 2`` rows of an intensity that
     does, and it runs over that band alone; and only a row whose vertical pass passes the threshold can weigh
     anything, so only those rows (the laser line, a reflection: a few per cent of a real frame) take the
     horizontal pass.  That one runs as a vertical pass over the transposed rows (OpenCV's faster direction)
-    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``.  Other
-    configurations compute the whole weight image.
+    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``.  Each
+    group of consecutive lit rows comes with the row after it, which weighs 0, so wherever ``rows`` skips a
+    frame row the row before the gap is dark everywhere (what :func:`_strongest_window_sums` relies on).
+    Other configurations compute the whole weight image (no gaps).
     """
     k, s, t = config.kernel, config.shift, config.threshold
-    height, width = img.shape
-    if not (
-        config.weight_mode is spec.WeightMode.SUBPIXEL and _fast_pass_is_exact(k, s) and sum(k) <= (1 << s)
-    ):
+    height, width = img.shape[:2]
+    if not _rows_only(config):
         w = weight(blur(img, k, s), t, config.weight_mode)
         return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T)
     h = len(k) // 2
-    none = np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8)
-    _, y, _, n = cv2.boundingRect(cv2.threshold(img, t, 1, cv2.THRESH_BINARY)[1])  # the rows above t
-    if n == 0:
-        return none
-    first, last = max(y - h, h), min(y + n - 1 + h, height - 1 - h)
+    # With a channel, a row where it passes t has some byte above t: one read of the frame (no copy) finds a
+    # superset of those rows, and only the band around them is taken out of the frame (the extra rows, if any,
+    # go dark in the vertical pass)
+    hot = _rows_above(img if channel is None else img.reshape(height, -1), t).nonzero()[0]
+    if len(hot) == 0:
+        return _no_rows(width)
+    first, last = max(int(hot[0]) - h, h), min(int(hot[-1]) + h, height - 1 - h)
     if first > last:
-        return none
+        return _no_rows(width)
     one, kv = _pass_taps(k, s)
     top = first - h  # the band's rows h..-h-1 are frame rows first..last with whole windows; the rest go dark
-    band = cv2.sepFilter2D(img[top : last + h + 1], cv2.CV_8U, one, kv, delta=0.25 / (1 << s),
-                           borderType=cv2.BORDER_CONSTANT)
+    src = img[top : last + h + 1] if channel is None else cv2.extractChannel(img[top : last + h + 1], channel)
+    band = cv2.sepFilter2D(src, cv2.CV_8U, one, kv, delta=0.25 / (1 << s), borderType=cv2.BORDER_CONSTANT)
     lit = _rows_above(_zero_band(band, h, axis=0), t)
+    lit[1:] |= lit[:-1]  # the row after a lit one: never past the band, whose last h rows are dark
+    lit = lit.nonzero()[0]
     if len(lit) == 0:
-        return none
-    wt = cv2.sepFilter2D(cv2.transpose(band.take(lit, axis=0)), cv2.CV_8U, one, kv,
-                         delta=0.25 / (1 << s) - t, borderType=cv2.BORDER_CONSTANT)
-    return (lit + top).astype(np.int32), _zero_band(wt, h, axis=0)
+        return _no_rows(width)
+    # OpenCV's vertical filter runs 32 pixels at a time and the rest one by one: dark columns up to a multiple
+    # of 32 cost less than the tail they replace
+    n = len(lit)
+    src = np.zeros((width, -(-n // 32) * 32), dtype=np.uint8)
+    cv2.transpose(band.take(lit, axis=0), dst=src[:, :n])
+    wt = cv2.sepFilter2D(src, cv2.CV_8U, one, kv, delta=0.25 / (1 << s) - t, borderType=cv2.BORDER_CONSTANT)
+    return (lit + top).astype(np.int32), _zero_band(wt[:, :n], h, axis=0)
 
 
 def _geometry(geometry: spec.Geometry | None, width: int, height: int, config: Config) -> spec.Geometry:
@@ -497,9 +544,15 @@ def _geometry(geometry: spec.Geometry | None, width: int, height: int, config: C
     return geometry
 
 
+@functools.lru_cache(maxsize=16)
+def _full_window(width: int, height: int) -> spec.Window:
+    """The default window (windows are frozen, so one per frame size serves every frame)."""
+    return spec.Window.full(width, height)
+
+
 def _windows(windows: Sequence[spec.Window] | None, width: int, height: int) -> list[spec.Window]:
     """The windows that are on, each checked against the frame (the gateware's ``bad_config`` rule)."""
-    windows = [spec.Window.full(width, height)] if windows is None else list(windows)
+    windows = [_full_window(width, height)] if windows is None else list(windows)
     if len(windows) > spec.MAX_WINDOWS:
         raise ConfigError(f"at most {spec.MAX_WINDOWS} windows, got {len(windows)}")
     on = [w for w in windows if w.on]
@@ -508,6 +561,38 @@ def _windows(windows: Sequence[spec.Window] | None, width: int, height: int) -> 
     for w in on:
         w.check(width, height)
     return on
+
+
+def _strongest_window_sums(w: np.ndarray, wrows: np.ndarray, x0: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(S0, S1)`` of the strongest run of each window column (``w``'s rows, in order) and then of each frame
+    row ``wrows`` holds (``w``'s columns), from one pass over the lit pixels of both axes (:func:`_strongest_runs`).
+
+    One flat buffer holds ``w`` (the columns as lines) and its transpose (the rows as lines), each line
+    followed by a dark pixel.  A column's neighbours in ``w`` are neighbours in the frame only within a group
+    of consecutive ``wrows``; :func:`_lit_rows_weights` leaves the last row of every group but the last one
+    dark, and a window only ever drops rows from either end, so runs never join across a gap.
+    """
+    nx, n_rows = w.shape
+    if n_rows == 0:
+        zero = np.zeros(nx, dtype=np.int64)
+        return zero, zero
+    starts, ends, size = _line_layout(nx, n_rows + 1, n_rows, nx + 1)
+    n1 = nx * (n_rows + 1)
+    buf = np.zeros(size, dtype=np.uint8)
+    np.copyto(buf[:n1].reshape(nx, n_rows + 1)[:, :n_rows], w)
+    cv2.transpose(w, dst=buf[n1 : size - 1].reshape(n_rows, nx + 1)[:, :nx])
+    buf[-1] = 1
+    start, s0, m, has = _strongest_runs(buf, starts, ends)
+    s0 *= has
+    # the position of each best run's first pixel: a row's is its column, a column's the frame row it holds
+    pos = start - starts
+    pos[:nx] = wrows.take(pos[:nx], mode="clip")  # (garbage where a column has no run)
+    if x0:
+        pos[nx:] += x0
+    start -= pos
+    m -= s0 * start
+    m *= has
+    return s0, m
 
 
 def _window_positions(rows: np.ndarray, wt: np.ndarray, height: int, win: spec.Window, config: Config,
@@ -523,42 +608,22 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, height: int, win: spec.W
         wrows = rows.take(inside)
         w = np.ascontiguousarray(wt[x0:x1].take(inside, axis=1))
     nx = x1 - x0
-    # Line numbers: frame row r is line r, window column c (frame column x0 + c) is line height + c; a lit
-    # row that is not in wrows does not exist for the window.
+    # Sums per line: the window's columns first, then the rows wrows holds.
     if config.segment_mode is spec.SegmentMode.STRONGEST:
-        # One pass over the lit pixels of both axes: the rows through w's transpose (position = frame
-        # column), the columns through w (position = the frame row that column of w holds).
-        stride = max(height, x1) + 2
-        r_line, r_pos, r_value = _lit_pixels(cv2.transpose(w) if w.size else w.T)
-        c_line, c_row, c_value = _lit_pixels(w)
-        if x0:
-            r_pos = r_pos + x0
-        c_pos = wrows.take(c_row)
-        r_key = wrows.take(r_line)
-        r_key *= stride
-        r_key += r_pos
-        c_key = c_line * stride
-        c_key += c_pos
-        c_key += height * stride
-        lines, s0, s1 = _strongest_runs(
-            np.concatenate((r_key, c_key)),
-            np.concatenate((r_value, c_value)),
-            np.concatenate((r_value * r_pos, c_value * c_pos)),
-            stride,
-        )
+        s0, s1 = _strongest_window_sums(w, wrows, x0)
     else:
         wf = w.astype(np.float32)
         c_s0, c_s1 = _sums(w, wf, 1, index=wrows)  # per window column: over the rows w holds
         r_s0, r_s1 = _sums(w, wf, 0, index=np.arange(x0, x1))  # per row w holds: over the window's columns
-        lines = np.concatenate((wrows, np.arange(height, height + nx)))
-        s0, s1 = np.concatenate((r_s0, c_s0)), np.concatenate((r_s1, c_s1))
-    out = np.full(height + nx, spec.POS_NO_RETURN, dtype=np.uint16)
-    ok = s0 >= max(1, config.min_weight)  # as positions_from_sums, on the lines that have weight
-    den = s0[ok]
-    out[lines[ok]] = ((s1[ok] << frac_bits) + (den >> 1)) // den
-    empty = np.zeros(0, dtype=np.uint16)
-    return Positions(columns=out[height:].copy() if win.has_cols else empty,
-                     rows=out[y0:y1].copy() if win.has_rows else empty, frac_bits=frac_bits, window=win)
+        s0, s1 = np.concatenate((c_s0, r_s0)), np.concatenate((c_s1, r_s1))
+    pos = positions_from_sums(s0, s1, config.min_weight, frac_bits)
+    rows_out = pos[:0]
+    if win.has_rows:
+        out = np.empty(height, dtype=np.uint16)
+        out.fill(spec.POS_NO_RETURN)
+        out[wrows] = pos[nx:]
+        rows_out = out[y0:y1]
+    return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
 
 
 def process_windows(frame: np.ndarray, config: Config | None = None,
@@ -575,11 +640,15 @@ def process_windows(frame: np.ndarray, config: Config | None = None,
     is what a background store does in ``SUBTRACT`` mode (:func:`background_intensity`).
     """
     config = config or Config()
-    img = background_intensity(frame, config, background)
-    height, width = img.shape
+    channel = _band_channel(config) if background is None else None
+    if channel is not None:  # the intensity is one channel: take out only its band
+        img = check_frame(frame)
+    else:
+        img, channel = background_intensity(frame, config, background), None
+    height, width = img.shape[:2]
     frac_bits = _geometry(geometry, width, height, config).pos_frac_bits
     on = _windows(windows, width, height)
-    rows, wt = _lit_rows_weights(img, config)
+    rows, wt = _lit_rows_weights(img, config, channel)
     return tuple(_window_positions(rows, wt, height, win, config, frac_bits) for win in on)
 
 
