@@ -365,6 +365,73 @@ def test_lit_rows_in_separate_groups(height: int, width: int, taps: int, seed: i
     assert model.process(rgb(img), cfg) == model.process_reference(rgb(img), cfg)
 
 
+def _plain_best_run(line: list[int], positions: list[int]) -> tuple[int, int]:
+    """The spec's strongest run of one line: a running run, replaced as best only by a strictly larger S0."""
+    best = cur = (0, 0)
+    for x, p in zip(line, positions):
+        cur = (cur[0] + x, cur[1] + x * p) if x > 0 else (0, 0)
+        if cur[0] > best[0]:
+            best = cur
+    return best
+
+
+@settings(max_examples=300, deadline=None)
+@given(h=st.integers(1, 12), w=st.integers(1, 12), seed=st.integers(0, 2**32 - 1),
+       density=st.floats(0.0, 1.0), top=st.sampled_from([1, 2, 255]))
+def test_strongest_segment_sums_is_the_plain_rule(h: int, w: int, seed: int, density: float, top: int) -> None:
+    """Every line of random weights, both axes: empty lines (S1 0 too), lit lines end to end, and ties (weights
+    from 1..2 make equal runs common: the first one wins)."""
+    rng = np.random.default_rng(seed)
+    m = (rng.integers(1, top + 1, (h, w)) * (rng.random((h, w)) < density)).astype(np.uint8)
+    for axis in (0, 1):
+        s0, s1 = model.strongest_segment_sums(m, axis)
+        lines = m.T if axis == 0 else m
+        exp = [_plain_best_run(line, list(range(len(line)))) for line in lines.tolist()]
+        assert list(zip(s0.tolist(), s1.tolist())) == exp
+
+
+@settings(max_examples=300, deadline=None)
+@given(nx=st.integers(1, 14), height=st.integers(1, 20), x0=st.integers(0, 6), seed=st.integers(0, 2**32 - 1),
+       density=st.floats(0.0, 1.0), top=st.sampled_from([1, 2, 255]))
+def test_strongest_window_sums_over_row_groups(nx: int, height: int, x0: int, seed: int, density: float,
+                                               top: int) -> None:
+    """The one-buffer pass over a window's weights and their transpose against the plain rule on the frame they
+    stand for: rows held in groups with frame rows missing between them (the last row of each group but the
+    last one dark, as the weights come), ties, lines lit up to both window edges, a last group lit to its end."""
+    rng = np.random.default_rng(seed)
+    wrows = np.flatnonzero(rng.random(height) < 0.7).astype(np.int32)
+    w = (rng.integers(1, top + 1, (nx, len(wrows))) * (rng.random((nx, len(wrows))) < density)).astype(np.uint8)
+    gap_before = np.flatnonzero(np.diff(wrows) != 1)  # each group's last row but the last group's
+    w[:, gap_before] = 0
+    s0, s1 = model._strongest_window_sums(w, wrows, x0)
+    frame = np.zeros((height, nx), dtype=np.int64)  # the window's pixels at their frame rows
+    frame[wrows] = w.T
+    cols = [_plain_best_run(frame[:, c].tolist(), list(range(height))) for c in range(nx)]
+    rows = [_plain_best_run(frame[r].tolist(), list(range(x0, x0 + nx))) for r in wrows.tolist()]
+    assert list(zip(s0.tolist(), s1.tolist())) == cols + rows
+
+
+@settings(max_examples=150, deadline=None)
+@given(frame=sparse_frames(), other=sparse_frames(), sigma=st.floats(0.3, 3), taps=st.sampled_from([3, 5, 7, 9]),
+       threshold=st.integers(0, 120), channel=st.integers(0, 3), segment=st.sampled_from(list(spec.SegmentMode)))
+def test_band_from_the_frame_channel_equals_plain_spec(frame: np.ndarray, other: np.ndarray, sigma: float,
+                                                       taps: int, threshold: int, channel: int,
+                                                       segment: spec.SegmentMode) -> None:
+    """A single-channel intensity takes its band straight from the frame, found from any byte above the
+    threshold: the other channels carry strokes of their own (rows the band takes in needlessly, never loses)."""
+    h, w = min(len(frame), len(other)), min(frame.shape[1], other.shape[1])
+    f = other[:h, :w].copy()
+    weights = [0, 0, 0]
+    if channel < 3:
+        f[:, :, channel] = frame[:h, :w, 0]
+        weights[channel] = 1 << spec.INTENSITY_SHIFT
+    else:
+        weights = list(spec.LUMA_CHANNEL_WEIGHTS)
+    cfg = model.Config.from_sigma(sigma, taps, threshold=threshold, min_weight=1, segment_mode=segment,
+                                  channel_weights=tuple(weights))
+    assert model.process(f, cfg) == model.process_reference(f, cfg)
+
+
 @pytest.mark.parametrize("shape", [(1, 1), (1, 5), (5, 1), (2, 2), (3, 3), (4, 7), (7, 4), (8, 1), (1, 8)])
 @pytest.mark.parametrize("segment", list(spec.SegmentMode))
 @pytest.mark.parametrize("weight_mode", list(spec.WeightMode))

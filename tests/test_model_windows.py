@@ -80,6 +80,20 @@ def test_strongest_segment_is_per_window() -> None:
     assert np.allclose(whole.row_columns()[2:-2], 61.0, atol=0.05)
 
 
+@pytest.mark.parametrize("segment", list(spec.SegmentMode))
+@pytest.mark.parametrize("win", [Window(5, 0, 25, 11), Window(5, 11, 25, 30), Window(0, 9, 30, 12),
+                                 Window(7, 0, 8, 30), Window(5, 0, 25, 30, WindowAxis.ROWS)])
+def test_windows_through_lit_rows_equal_plain_spec(segment: spec.SegmentMode, win: Window) -> None:
+    """Full-width strokes, so a window's first and last columns are lit in the same rows, and windows whose
+    top or bottom edge cuts a group of lit rows (its last row then lit): each against the plain spec."""
+    f = np.zeros((30, 30, 3), np.uint8)
+    f[9:12, :, 0] = 200  # a stroke across the frame
+    f[14, :, 0] = 120  # a weaker one close below: its own group of lit rows, and a second run per column
+    f[20:23, 3:27, 0] = [[200], [90], [200]]  # two equal runs per column, a dark-ish row between them
+    cfg = model.Config.from_sigma(1.0, 3, threshold=40, min_weight=1, segment_mode=segment)
+    assert model.process_windows(f, cfg, [win]) == model.process_windows_reference(f, cfg, [win])
+
+
 @pytest.mark.parametrize("size, frac", [((640, 480), 6), ((1024, 1024), 6), ((1280, 720), 5), ((960, 1280), 5),
                                         ((2048, 16), 5), ((2049, 16), 4), ((4096, 4096), 4), ((16, 4096), 4)])
 def test_position_format_follows_the_largest_dimension(size: tuple, frac: int) -> None:
