@@ -141,7 +141,8 @@ class BackgroundMode(hdl_enum.IntEnum, shape=2):
 
 
 #: The largest frame (pixels) a background store holds: 640x480 intensities are 2.4 Mbit, 150 of the
-#: LFE5U-85F's 208 block RAMs; anything larger needs external memory.
+#: LFE5U-85F's 208 block RAMs by size (the store built from 16384x1 banks takes 152); anything larger needs
+#: external memory.
 BACKGROUND_MAX_PIXELS = 640 * 480
 
 # --------------------------------------------------------------------------------------------------------------
