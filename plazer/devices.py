@@ -236,8 +236,9 @@ def _run_model(ref: DeviceRef, frame: np.ndarray, config: Config,
     return result
 
 
-def _open_serial(arg: str, **options: object) -> object:
-    from .transports.serial import DEFAULT_BAUD, SerialTransport
+def serial_address(arg: str) -> tuple[str, int]:
+    """``PORT[@BAUD]`` (what follows ``serial:``) as (port, baud); ``ConfigError`` when malformed."""
+    from .transports.serial import DEFAULT_BAUD
 
     port, at, baud = arg.rpartition("@") if "@" in arg else (arg, "", "")
     try:
@@ -246,6 +247,13 @@ def _open_serial(arg: str, **options: object) -> object:
         raise ConfigError(f"serial baud rate must be an integer, got {baud!r} in 'serial:{arg}'") from None
     if rate <= 0 or not port:
         raise ConfigError(f"bad serial device 'serial:{arg}': expected serial:PORT[@BAUD]")
+    return port, rate
+
+
+def _open_serial(arg: str, **options: object) -> object:
+    from .transports.serial import SerialTransport
+
+    port, rate = serial_address(arg)
     return SerialTransport(port, baud=rate, **options)
 
 

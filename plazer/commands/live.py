@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import calibrate, imageio, livesinks, model, packets, scene, sensors, spec
+from .. import calibrate, devices, imageio, livesinks, model, packets, scene, sensors, spec
 from ..errors import ConfigError, InputFileError
 from ..pixelformat import dvp_pixels, sensor_bytes
 from . import options
@@ -35,7 +35,6 @@ from .demo import DEMO_DEFAULTS, RigPlan, _combined
 
 CLOCK_HZ = 150e6  # the pipeline clock of the board builds
 UART_BAUD = 3e6  # the ULX3S build's link, for the link's share of a frame
-UART_BAUD_DEFAULT = 3_000_000
 BOARD_CLOCK_MHZ = 100.0  # the ULX3S build's default pipeline clock (plazer build --freq)
 SILENCE_S = 5.0  # a board that sends no packet for this long is not streaming
 UART_BITS_PER_BYTE = 10  # 8N1
@@ -133,7 +132,7 @@ PIPELINE_OPTIONS = ("taps", "sigma", "threshold", "min_weight", "channel", "weig
 def _check_board(args: argparse.Namespace, sensor: sensors.Sensor) -> sensors.SensorMode:
     """What a board built with ``--camera`` takes from this command: its serial port, a calibration, the
     outputs.  Its mode, pipeline settings, windows and laser are fixed when it is built (plazer build)."""
-    serial_port(args.device)
+    devices.serial_address(args.device.removeprefix("serial:"))
     mode = sensor.default_mode
     fixed = [f"--{name.replace('_', '-')}" for name in PIPELINE_OPTIONS if getattr(args, name, None) is not None]
     fixed += ["--window"] * bool(options.windows_of(args)) + ["--laser"] * (args.laser != "on")
@@ -145,15 +144,6 @@ def _check_board(args: argparse.Namespace, sensor: sensors.Sensor) -> sensors.Se
     if args.calibration is None:
         raise ConfigError("a board's ranges need its rig's --calibration (plazer calibrate camera and laser)")
     return mode
-
-
-def serial_port(device: str) -> tuple[str, int]:
-    """``serial:PORT[@BAUD]`` as (port, baud)."""
-    arg = device.removeprefix("serial:")
-    port, at, baud = arg.rpartition("@") if "@" in arg else (arg, "", "")
-    if not port or (at and not baud.isdigit()) or (at and int(baud) <= 0):
-        raise ConfigError(f"bad serial device {device!r}: expected serial:PORT[@BAUD]")
-    return port, int(baud) if at else UART_BAUD_DEFAULT
 
 
 class SceneFiles:
@@ -451,7 +441,7 @@ def _run_board(args: argparse.Namespace, mode: sensors.SensorMode) -> int:
     """
     import serial
 
-    port_name, baud = serial_port(args.device)
+    port_name, baud = devices.serial_address(args.device.removeprefix("serial:"))
     fw, fh = mode.frame
     plan = RigPlan(args, "horizontal", (fw, fh), None)
     windows = (spec.Window.full(fw, fh),)
