@@ -48,7 +48,9 @@ def capabilities(rm: RegisterMap) -> dict[Field, int]:
     """What CAPS and PIPE_CAPS read on a bitstream of the map's build."""
     b, g = rm.build, rm.build.geometry
     return {rm.caps.max_width: g.max_width, rm.caps.max_height: g.max_height, rm.pipe_caps.taps: b.taps,
-            rm.pipe_caps.windows: b.windows, rm.pipe_caps.pos_frac_bits: g.pos_frac_bits}
+            rm.pipe_caps.windows: b.windows, rm.pipe_caps.pos_frac_bits: g.pos_frac_bits,
+            rm.pipe_caps.camera: int(b.camera), rm.pipe_caps.background: int(b.background),
+            rm.pipe_caps.packets: int(b.packets)}
 
 
 def field_signature(f: Field) -> wiring.Signature | None:

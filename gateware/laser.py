@@ -16,16 +16,11 @@ from __future__ import annotations
 
 from amaranth.hdl import Module, Signal
 from amaranth.lib import cdc, data, wiring
-from amaranth.lib import enum as hdl_enum
 from amaranth.lib.wiring import In, Out
 
+from plazer.spec import LaserMode
+
 __all__ = ["LaserMode", "LaserStateLayout", "LaserStrobe"]
-
-
-class LaserMode(hdl_enum.IntEnum, shape=2):
-    OFF = 0
-    ON = 1
-    ALTERNATE = 2
 
 
 #: What the laser did during a frame: ``lit``, and ``alternate`` (ALTERNATE mode: lit and unlit frames take

@@ -17,25 +17,24 @@ threshold without the laser is where glare and lamps would fool a frame without 
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, DomainRenamer, Module, Mux, Signal
-from amaranth.lib import data, stream, wiring
+from amaranth.hdl import Cat, Module
+from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import packets, spec
-from plazer.pixelformat import PixelFormat
 
-from .dvp import DVPInput, DVPPads
-from .laser import LaserMode, LaserStrobe
+from .camera import CameraFront, CameraSettingsLayout, ResultsStream, forward_pads
+from .dvp import DVPPads
 from .layouts import ConfigLayout
-from .packetizer import PacketByteLayout, ResultsPacketizer
+from .packetizer import PacketByteLayout
 from .pipeline import LaserLinePipeline
 
 __all__ = ["LiveChain", "LiveCameraLayout"]
 
 _DEFAULT = spec.DEFAULT_GEOMETRY
 
-#: The chain's camera settings: the input on, the sensor's pixel format and byte order, the laser's mode.
-LiveCameraLayout = data.StructLayout({"enable": 1, "format": PixelFormat, "swap": 1, "laser": LaserMode})
+#: The chain's camera settings (:data:`~plazer.gateware.camera.CameraSettingsLayout`).
+LiveCameraLayout = CameraSettingsLayout
 
 
 class LiveChain(wiring.Component):
@@ -50,10 +49,12 @@ class LiveChain(wiring.Component):
         if not 1 <= windows <= packets.MAX_PACKET_WINDOWS:
             raise ValueError(f"a live chain has 1..{packets.MAX_PACKET_WINDOWS} windows, not {windows}")
         self.windows, self.background = windows, background
-        self.dvp = DVPInput(max_width=max_width, max_height=max_height, fifo_depth=fifo_depth)
+        self.front = CameraFront(max_width=max_width, max_height=max_height, fifo_depth=fifo_depth,
+                                 background=background)
+        self.dvp = self.front.dvp
         self.pipeline = LaserLinePipeline(taps=taps, max_width=max_width, max_height=max_height, windows=windows,
                                           background=background)
-        self.frac_bits = spec.Geometry(max_width, max_height).pos_frac_bits
+        self.results = ResultsStream(max_width=max_width, max_height=max_height, windows=windows)
         super().__init__({
             "pads": In(DVPPads),
             "config": In(ConfigLayout(taps, max_width, max_height, windows)),
@@ -68,65 +69,29 @@ class LiveChain(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        m.submodules.dvp = dvp = self.dvp
+        m.submodules.front = front = self.front
         m.submodules.pipeline = pipe = self.pipeline
-        m.submodules.packetizer = pk = ResultsPacketizer()
+        m.submodules.results = res = self.results
+        forward_pads(m, self.pads, front.pads)
         m.d.comb += [
-            dvp.pads.vsync.eq(self.pads.vsync), dvp.pads.href.eq(self.pads.href), dvp.pads.data.eq(self.pads.data),
-            dvp.config.enable.eq(self.camera.enable), dvp.config.format.eq(self.camera.format),
-            dvp.config.swap.eq(self.camera.swap),
-            dvp.config.width.eq(self.config.width), dvp.config.height.eq(self.config.height),
-            dvp.accept.eq(1),  # the pipeline's own backpressure decides; a frame it cannot take overflows
+            front.settings.eq(self.camera),
+            front.width.eq(self.config.width), front.height.eq(self.config.height),
+            front.accept.eq(1),  # the pipeline's own backpressure decides; a frame it cannot take overflows
             pipe.config.eq(self.config),
-            dvp.clear_errors.eq(self.clear_errors), pipe.clear_errors.eq(self.clear_errors),
+            front.clear_errors.eq(self.clear_errors), pipe.clear_errors.eq(self.clear_errors),
+            self.laser.eq(front.laser),
         ]
-        wiring.connect(m, dvp.o, pipe.i)
-        flags = self._laser(m, dvp, pipe)
-        m.d.comb += [
-            pk.i.valid.eq(pipe.o.valid), pipe.o.ready.eq(pk.i.ready),
-            pk.i.payload.pos.eq(pipe.o.payload.pos), pk.i.payload.last.eq(pipe.o.payload.last),
-        ]
-        wiring.connect(m, pk.o, wiring.flipped(self.o))
-
-        clocks = Signal(64)
-        m.d.sync += clocks.eq(clocks + 1)
-        # The packet's frame number is the sensor frame's index (taken and dropped frames alike count), latched
-        # when the frame's first pixel enters the pipeline.  The packetizer reads it at the frame's first
-        # result, which comes out within the vertical blanking, before the next frame's first pixel.
-        frame_index = Signal(32)
-        with m.If(dvp.o.valid & dvp.o.ready & dvp.o.payload.first):
-            m.d.sync += frame_index.eq(dvp.frames + dvp.dropped - 1)
-        # The header announces the configured windows; the pipeline emits exactly their results in this order.
-        for hw, cw in zip(pk.header.windows, self.config.windows):
-            m.d.comb += [hw.axis.eq(cw.axis), hw.x0.eq(cw.x0), hw.y0.eq(cw.y0), hw.x1.eq(cw.x1), hw.y1.eq(cw.y1)]
-        m.d.comb += [
-            pk.header.frame.eq(frame_index), pk.header.timestamp.eq(clocks),
-            pk.header.errors.eq(self.errors), pk.header.frac_bits.eq(self.frac_bits), pk.header.flags.eq(flags),
-            self.errors.eq(Cat(pipe.errors.as_value(), dvp.errors.as_value())),
-            self.dropped.eq(dvp.dropped),
-        ]
-        with m.If(pk.o.valid & pk.o.ready & pk.o.payload.last):
-            m.d.sync += self.packets.eq(self.packets + 1)
-        return m
-
-    def _laser(self, m: Module, dvp: DVPInput, pipe: LaserLinePipeline) -> Signal:
-        """The strobe, and what the background store does with each frame; the frame's packet flags."""
-        m.submodules.laser = strobe = DomainRenamer({"sync": "pclk"})(LaserStrobe())
-        m.d.comb += [strobe.vsync.eq(self.pads.vsync), strobe.mode.eq(self.camera.laser),
-                     dvp.laser.eq(strobe.state), self.laser.eq(strobe.laser)]
-        state = dvp.frame_laser
-        mode = Signal(spec.BackgroundMode)
+        wiring.connect(m, front.o, pipe.i)
         if self.background:
-            stored = Signal()  # an unlit frame of this alternating run is in the store
-            m.d.comb += mode.eq(Mux(~state.alternate, spec.BackgroundMode.OFF,
-                                    Mux(~state.lit, spec.BackgroundMode.STORE,
-                                        Mux(stored, spec.BackgroundMode.SUBTRACT, spec.BackgroundMode.OFF))))
-            m.d.comb += pipe.background.eq(mode)
-            with m.If(dvp.o.valid & dvp.o.ready & dvp.o.payload.first):
-                m.d.sync += stored.eq(state.alternate & (stored | ~state.lit))
-        # Latched with the frame's first pixel, read by the packetizer at its first result (as the frame number).
-        flags = Signal(8)
-        with m.If(dvp.o.valid & dvp.o.ready & dvp.o.payload.first):
-            m.d.sync += flags.eq(Mux(state.lit, packets.FLAG_LASER_LIT, 0)
-                                 | Mux(mode == spec.BackgroundMode.SUBTRACT, packets.FLAG_BACKGROUND_SUBTRACTED, 0))
-        return flags
+            m.d.comb += pipe.background.eq(front.background)
+        m.d.comb += [
+            res.i.valid.eq(pipe.o.valid), pipe.o.ready.eq(res.i.ready),
+            res.i.payload.pos.eq(pipe.o.payload.pos), res.i.payload.last.eq(pipe.o.payload.last),
+            res.start.eq(pipe.i.valid & pipe.i.ready & pipe.i.payload.first),
+            res.windows.eq(self.config.windows), res.frame.eq(front.frame), res.flags.eq(front.flags),
+            res.errors.eq(self.errors),
+            self.errors.eq(Cat(pipe.errors.as_value(), front.errors.as_value())),
+            self.dropped.eq(front.status.dropped), self.packets.eq(res.packets),
+        ]
+        wiring.connect(m, res.o, wiring.flipped(self.o))
+        return m

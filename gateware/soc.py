@@ -30,10 +30,14 @@ from plazer import regmap, spec
 
 from .bus import Decoder
 from .bus import Signature as BusSignature
+from .camera import CameraFront, ResultsStream, SCCBPort, SourceSelect, forward_pads
 from .csr import CSR_ADDR_WIDTH, CSRBank
 from .dsp import LATENCY as MULTIPLY_LATENCY
 from .dsp import registered_multiply
+from .dvp import DVPPads
 from .layouts import PixelLayout
+from .packetizer import PacketByteLayout, PacketPositionLayout
+from .sccb import SCCBPads
 from .stream import BlockQueue, SkidBuffer
 
 __all__ = [
@@ -56,6 +60,8 @@ RGBLayout = data.StructLayout({"r": spec.PIXEL_BITS, "g": spec.PIXEL_BITS, "b": 
 ErrorsLayout = data.StructLayout({f.attr: f.width for f in sorted(regmap.REGMAP.errors.fields, key=lambda f: f.lsb)})
 
 _SIZE_BITS = regmap.FRAME_SIZE_BITS  # FRAME_WIDTH/HEIGHT as the bank holds them
+SCCB_HZ = 100e3  # the SCCB's standard rate (OmniVision SCCB specification)
+_LEVEL_EVENTS = ("framing", "camera")  # ERRORS fields set by the rising edge of a level (see ErrorBlock)
 
 
 class PixelUnpacker(wiring.Component):
@@ -201,6 +207,7 @@ class FrameControl(wiring.Component):
         self.max_words = regmap.pixel_words(max_width, max_height)
         super().__init__({
             "start": In(1), "abort": In(1),  # CTRL.START / CTRL.ABORT strobes
+            "camera": In(1),  # the camera is the frame source: START is refused as if BUSY
             "width": In(_SIZE_BITS), "height": In(_SIZE_BITS),
             "done": In(1),  # the results buffer finished the frame
             "accept": In(1), "overflow": In(1),  # the pixel port took a word / found the FIFO full
@@ -213,9 +220,9 @@ class FrameControl(wiring.Component):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         frame = self.frame
-        start, abort, size_ok = Signal(), Signal(), Signal()
+        start, abort, size_ok, camera = Signal(), Signal(), Signal(), Signal()
         m.d.sync += [
-            start.eq(self.start), abort.eq(self.abort),
+            start.eq(self.start), abort.eq(self.abort), camera.eq(self.camera),
             size_ok.eq((self.width >= 1) & (self.width <= self.max_width)
                        & (self.height >= 1) & (self.height <= self.max_height)),
         ]
@@ -225,13 +232,13 @@ class FrameControl(wiring.Component):
         take = Signal()
         flush = Signal()  # the frame is dropped in this clock: ABORT or a FIFO overflow
         m.d.comb += [
-            take.eq(start & ~frame.busy & size_ok),
+            take.eq(start & ~frame.busy & ~camera & size_ok),
             frame.cancel.eq(abort),
             flush.eq(abort | self.overflow),
             self.armed.eq(take),
-            self.lock.eq(frame.busy | (start & size_ok)),
-            self.start_busy.eq(start & frame.busy),
-            self.bad_config.eq(start & ~frame.busy & ~size_ok),
+            self.lock.eq(frame.busy | (start & ~camera & size_ok)),
+            self.start_busy.eq(start & (frame.busy | camera)),
+            self.bad_config.eq(start & ~frame.busy & ~camera & ~size_ok),
         ]
         m.d.sync += [frame.start.eq(take), frame.abort.eq(flush), frame.restart.eq(take | flush)]
         with m.If(take):
@@ -417,8 +424,9 @@ class Counters(wiring.Component):
 class ErrorBlock(wiring.Component):
     """The ERRORS register's hardware side: one event per field in, the sticky fields' set inputs out.
 
-    Every event is a one-clock pulse except ``framing``, which is the pipeline's "any framing flag is set"
-    level: its rising edge sets ERRORS.FRAMING (the flags themselves stay in PIPE_ERRORS).
+    Every event is a one-clock pulse except ``framing`` and ``camera``, the pipeline's and the camera input's
+    "any sticky flag is set" levels: a rising edge sets ERRORS.FRAMING / ERRORS.CAMERA (the flags themselves
+    stay in PIPE_ERRORS / CAMERA_STATUS until that bit is cleared).
     """
 
     def __init__(self) -> None:
@@ -426,10 +434,12 @@ class ErrorBlock(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        framing_q = Signal()
-        m.d.sync += framing_q.eq(self.events.framing)
         for name, _ in ErrorsLayout:
-            edge = ~framing_q if name == "framing" else 1
+            edge = 1
+            if name in _LEVEL_EVENTS:
+                was = Signal(name=f"{name}_q")
+                m.d.sync += was.eq(self.events[name])
+                edge = ~was
             m.d.comb += self.set[name].eq(self.events[name] & edge)
         return m
 
@@ -449,13 +459,15 @@ class Interrupt(wiring.Component):
 class _Core(wiring.Component):
     """Everything the soft reset resets (all of the SoC but the reset strobe itself)."""
 
-    def __init__(self, *, rm: regmap.RegisterMap, fifo_depth: int) -> None:
+    def __init__(self, *, rm: regmap.RegisterMap, fifo_depth: int, sccb_divider: int) -> None:
         self.rm = rm
         self.fifo_depth = fifo_depth
+        self.sccb_divider = sccb_divider
         super().__init__({
             "bus": In(BusSignature(addr_width(rm))),
             "irq": Out(1),
             "soft_reset": Out(1),
+            **camera_members(rm.build),
         })
 
     def elaborate(self, platform: object) -> Module:
@@ -479,9 +491,10 @@ class _Core(wiring.Component):
         wiring.connect(m, dec.csr, bank.bus)
 
         m.submodules.pipeline = pipe = LaserLinePipeline(taps=build.taps, max_width=w, max_height=h,
-                                                         windows=build.windows)
+                                                         windows=build.windows, background=build.background)
         m.submodules.results = res = ResultsBuffer(w, h, build.windows)
-        wiring.connect(m, pipe.o, res.i)
+        if not build.packets:
+            wiring.connect(m, pipe.o, res.i)
         m.submodules.results_window = rwin = ResultsWindow(space, max(len(res.col_addr), len(res.row_addr)),
                                                            res.READ_LATENCY)
         wiring.connect(m, dec.results, rwin.bus)
@@ -496,7 +509,11 @@ class _Core(wiring.Component):
         m.submodules.counters = cnt = Counters(w, h)
         wiring.connect(m, ctl.frame, port.frame, fr.frame, cnt.frame)
         wiring.connect(m, port.o, fr.i)
-        wiring.connect(m, fr.o, pipe.i)
+        if build.camera:
+            switched, camera_events = self._camera(m, bank, pipe, fr, res, ctl)
+        else:
+            wiring.connect(m, fr.o, pipe.i)
+            switched, camera_events = 0, 0
         m.d.comb += [
             ctl.start.eq(bank.ctrl.start.strobe), ctl.abort.eq(bank.ctrl.abort.strobe),
             ctl.width.eq(bank.frame_width.data), ctl.height.eq(bank.frame_height.data),
@@ -504,7 +521,7 @@ class _Core(wiring.Component):
             port.we.eq(bank.pixel.strobe), port.data.eq(bank.pixel.data),
             fr.width.eq(bank.frame_width.data),
             cnt.pending.eq(fr.pending), cnt.taken.eq(fr.taken),
-            pipe.abort.eq(ctl.frame.abort),
+            pipe.abort.eq(ctl.frame.abort | switched),
             bank.busy.eq(ctl.lock),
             bank.status.busy.data.eq(ctl.frame.busy),
             bank.status.done.set.eq(res.done),
@@ -527,6 +544,7 @@ class _Core(wiring.Component):
             err.events.pixel_idle.eq(port.idle_write),
             err.events.fifo_overflow.eq(port.overflow),
             err.events.framing.eq(pipe.errors.as_value().any()),
+            err.events.camera.eq(camera_events),
             pipe.clear_errors.eq(errors.framing.cleared),
         ]
         for name, _ in ErrorsLayout:
@@ -538,6 +556,97 @@ class _Core(wiring.Component):
             bank.status.error.data.eq(errors.any), bank.status.irq.data.eq(irq.irq), self.irq.eq(irq.irq),
         ]
         return m
+
+
+    def _camera(self, m: Module, bank: CSRBank, pipe: object, fr: PixelFraming, res: object,
+                ctl: FrameControl) -> tuple[Signal, Signal]:
+        """The camera input beside the host's pixels: registers, the source select, the SCCB master, and
+        (with a packet output) each camera frame's results as a packet.  Returns the source switch pulse
+        (the pipeline drops its open frame) and the camera's "any error" level for ERRORS.CAMERA."""
+        build = self.rm.build
+        w, h = build.geometry.max_width, build.geometry.max_height
+        m.submodules.camera = front = CameraFront(max_width=w, max_height=h, background=build.background)
+        m.submodules.source = sel = SourceSelect()
+        wiring.connect(m, fr.o, sel.host)
+        wiring.connect(m, front.o, sel.camera)
+        wiring.connect(m, sel.o, pipe.i)
+        forward_pads(m, self.dvp, front.pads)
+        camera_on = sel.active == spec.FrameSource.CAMERA
+        ctrl = bank.camera_ctrl
+        m.d.comb += [
+            sel.select.eq(ctrl.source.data),
+            ctl.camera.eq(camera_on),
+            front.settings.enable.eq(camera_on), front.settings.format.eq(ctrl.format.data),
+            front.settings.swap.eq(ctrl.swap.data), front.settings.laser.eq(ctrl.laser.data),
+            front.width.eq(pipe.config.width), front.height.eq(pipe.config.height),
+            front.accept.eq(1),  # the pipeline's backpressure decides: a frame it cannot take overflows
+            front.clear_errors.eq(bank.errors.camera.cleared),
+            self.laser.eq(front.laser),
+            bank.camera_status.size_mismatch.data.eq(front.errors.size_mismatch),
+            bank.camera_status.overflow.data.eq(front.errors.overflow),
+            bank.camera_size.width.data.eq(front.status.width), bank.camera_size.height.data.eq(front.status.height),
+            bank.camera_period.data.eq(front.status.period),
+            bank.camera_frames.data.eq(front.status.frames), bank.camera_dropped.data.eq(front.status.dropped),
+        ]
+        if build.background:
+            m.d.comb += pipe.background.eq(front.background)
+
+        m.submodules.sccb = sccb = SCCBPort(self.sccb_divider)
+        wiring.connect(m, sccb.pads, wiring.flipped(self.sccb))
+        cmd, dev = bank.sccb_cmd, bank.sccb_device
+        m.d.comb += [
+            sccb.go.eq(cmd.go.strobe),
+            sccb.cmd.read.eq(cmd.op.data == spec.SCCBOp.READ),
+            sccb.cmd.reg.eq(cmd.reg.data), sccb.cmd.data.eq(cmd.data.data),
+            sccb.cmd.device.eq(dev.address.data), sccb.cmd.wide.eq(dev.wide.data),
+            bank.sccb_status.busy.data.eq(sccb.busy), bank.sccb_status.nack.data.eq(sccb.nack),
+            bank.sccb_status.data.data.eq(sccb.data),
+        ]
+        if build.packets:
+            self._packets(m, pipe, res, front, camera_on & ctrl.stream.data)
+        return sel.switched, front.errors.as_value().any()
+
+    def _packets(self, m: Module, pipe: object, res: object, front: CameraFront, wanted: object) -> None:
+        """The pipeline's results into the results buffer and, for each frame that starts while ``wanted``,
+        into a packet as well, decided at the frame's first result so a packet is always a whole frame.
+
+        Between the pipeline and the packetizer sits a queue that holds a whole frame's results (every window,
+        both axes), and a frame is streamed only when the queue is empty at its first result: the pipeline
+        then never waits for the serial link, so a link slower than the camera loses packets (gaps in the
+        frame numbers) but never cuts a frame, and the windows and the IRQ still get every frame."""
+        build = self.rm.build
+        w, h = build.geometry.max_width, build.geometry.max_height
+        m.submodules.packets = rs = ResultsStream(max_width=w, max_height=h, windows=build.windows)
+        depth = 1 << (build.windows * (w + h) - 1).bit_length()
+        m.submodules.packet_queue = queue = BlockQueue(PacketPositionLayout, depth)
+        wiring.connect(m, queue.o, rs.i)
+        between = Signal(init=1)  # the next result is a frame's first
+        streaming = Signal()  # the frame being read out goes into a packet
+        on = Mux(between, wanted & (queue.level == 0), streaming)
+        beat = pipe.o.valid & pipe.o.ready
+        m.d.comb += [
+            res.i.payload.eq(pipe.o.payload), res.i.valid.eq(beat),
+            queue.i.payload.pos.eq(pipe.o.payload.pos), queue.i.payload.last.eq(pipe.o.payload.last),
+            queue.i.valid.eq(pipe.o.valid & on), pipe.o.ready.eq(1),  # the queue has room for the whole frame
+            rs.start.eq(pipe.i.valid & pipe.i.ready & pipe.i.payload.first),
+            rs.windows.eq(pipe.config.windows), rs.frame.eq(front.frame), rs.flags.eq(front.flags),
+            rs.errors.eq(Cat(pipe.errors.as_value(), front.errors.as_value())),
+        ]
+        with m.If(beat):
+            m.d.sync += [between.eq(pipe.o.payload.last), streaming.eq(on)]
+        wiring.connect(m, rs.o, wiring.flipped(self.packets))
+
+
+def camera_members(build: regmap.BuildParams) -> dict:
+    """The ports a camera build adds: ``dvp`` (the sensor's pins, ``pclk`` domain), ``sccb`` (its
+    configuration bus), ``laser`` (the MOSFET gate, ``pclk`` domain), and with a packet output ``packets``
+    (:data:`~plazer.gateware.packetizer.PacketByteLayout` bytes for the serial link)."""
+    members = {}
+    if build.camera:
+        members |= {"dvp": In(DVPPads), "sccb": Out(SCCBPads), "laser": Out(1)}
+    if build.packets:
+        members["packets"] = Out(stream.Signature(PacketByteLayout))
+    return members
 
 
 def _read_results(m: Module, rwin: ResultsWindow, res: object) -> None:
@@ -602,9 +711,12 @@ class PlazerSoC(wiring.Component):
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.max_width,
                  max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS,
-                 fifo_depth: int = regmap.FIFO_DEPTH, soft_reset_port: bool = False) -> None:
+                 fifo_depth: int = regmap.FIFO_DEPTH, soft_reset_port: bool = False, camera: bool = False,
+                 background: bool = False, packets: bool = False, clk_hz: float = 100e6) -> None:
         geometry = spec.Geometry(max_width, max_height)  # ValueError naming the limit
-        self.regmap = regmap.for_build(geometry, taps, windows)  # ValueError for taps or windows
+        # ValueError for taps, windows, or a background store / packet output without a camera
+        self.regmap = regmap.for_build(geometry, taps, windows, camera=camera, background=background,
+                                       packets=packets)
         self.taps = taps
         self.max_width = max_width
         self.max_height = max_height
@@ -613,14 +725,17 @@ class PlazerSoC(wiring.Component):
         self.fifo_depth = fifo_depth
         self.soft_reset_port = soft_reset_port
         self.addr_width = addr_width(self.regmap)
-        members = {"bus": In(BusSignature(self.addr_width)), "irq": Out(1)}
+        self.build = self.regmap.build  # what the bitstream has: camera, background store, packet output
+        # SCL at the SCCB's standard 100 kHz (four quarter periods a bit, plazer.gateware.sccb)
+        self.sccb_divider = max(1, round(clk_hz / (4 * SCCB_HZ)))
+        members = {"bus": In(BusSignature(self.addr_width)), "irq": Out(1), **camera_members(self.regmap.build)}
         if soft_reset_port:
             members["soft_reset"] = Out(1)
         super().__init__(members)
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        core = _Core(rm=self.regmap, fifo_depth=self.fifo_depth)
+        core = _Core(rm=self.regmap, fifo_depth=self.fifo_depth, sccb_divider=self.sccb_divider)
         if self.soft_reset_port:
             srst = ResetSignal("sync")  # the board's reset flip-flop, high a clock after the strobe
             m.d.comb += self.soft_reset.eq(core.soft_reset)
@@ -642,4 +757,10 @@ class PlazerSoC(wiring.Component):
             bus.err.eq(core.bus.err & ~srst),
             self.irq.eq(core.irq),
         ]
+        if self.build.camera:
+            forward_pads(m, self.dvp, core.dvp)
+            wiring.connect(m, core.sccb, wiring.flipped(self.sccb))
+            m.d.comb += self.laser.eq(core.laser)
+        if self.build.packets:
+            wiring.connect(m, core.packets, wiring.flipped(self.packets))
         return m

@@ -33,8 +33,10 @@ import numpy as np
 from . import spec
 from .errors import ConfigError, FrameError, PlazerError
 from .model import Config, Positions, check_frame, kernel_from_sigma
+from .pixelformat import PixelFormat
 from .regmap import ADDR_BYTES, COEFS, ID_MAGIC, REGMAP, RegisterMap, for_build, pack_pixels, pixel_words
 from .regs import Registers
+from .sensors import SCCBNoAnswer
 
 __all__ = ["Transport", "Device", "DeviceInfo", "DeviceStatus", "DeviceError", "BusError", "register_name",
            "fifo_timeout"]
@@ -191,6 +193,9 @@ class DeviceInfo:
     fifo_depth: int
     windows: int = spec.DEFAULT_WINDOWS
     pos_frac_bits: int = spec.DEFAULT_GEOMETRY.pos_frac_bits
+    camera: bool = False  # a camera input (CAMERA_*, SCCB_* registers)
+    background: bool = False  # a background store for ALTERNATE laser frames
+    packets: bool = False  # a results-packet output (CAMERA_CTRL.STREAM)
 
     @property
     def geometry(self) -> spec.Geometry:
@@ -248,7 +253,8 @@ class Device:
         caps, pipe = regs.caps.read(), regs.pipe_caps.read()
         try:
             geometry = spec.Geometry(int(caps.max_width), int(caps.max_height))
-            rm = for_build(geometry, int(pipe.taps), int(pipe.windows))
+            rm = for_build(geometry, int(pipe.taps), int(pipe.windows), camera=bool(pipe.camera),
+                           background=bool(pipe.background), packets=bool(pipe.packets))
         except ValueError as e:
             raise DeviceError(f"device reports an impossible build (CAPS {int(caps):#010x}, PIPE_CAPS "
                               f"{int(pipe):#010x}): {e}") from None
@@ -266,6 +272,9 @@ class Device:
             fifo_depth=self.regs.fifo_depth.read(),
             windows=rm.build.windows,
             pos_frac_bits=geometry.pos_frac_bits,
+            camera=rm.build.camera,
+            background=rm.build.background,
+            packets=rm.build.packets,
         )
         return self.info
 
@@ -488,6 +497,62 @@ class Device:
         self.config = None
         self.windows = None
 
+    # ---- camera -------------------------------------------------------------------------------------------
+    def sccb(self) -> RegisterSCCB:
+        """The sensor's configuration bus through SCCB_DEVICE / SCCB_CMD / SCCB_STATUS (a
+        :class:`plazer.sensors.SCCBBus`, for :func:`plazer.sensors.configure`)."""
+        self._need_camera("reach a sensor")
+        return RegisterSCCB(self.regs)
+
+    def start_camera(self, width: int, height: int, fmt: PixelFormat, *, swap: bool = False,
+                     laser: spec.LaserMode = spec.LaserMode.ON,
+                     windows: Sequence[spec.Window] | None = None, stream: bool = True) -> None:
+        """Make the camera the frame source: every frame the sensor sends (``width`` x ``height`` pixels, as
+        the pipeline sees them) is measured with the configuration and ``windows``, its results committed
+        to the windows (STATUS.DONE, the IRQ) and, with ``stream`` on a build with a packet output, sent as a
+        packet.  The configuration must have been programmed (:meth:`configure`)."""
+        info = self._need_camera("start the camera")
+        if self.config is None:
+            self.configure()
+        if not (1 <= width <= info.max_width and 1 <= height <= info.max_height):
+            raise ConfigError(f"camera frame {width}x{height} does not fit this device "
+                              f"({info.max_width}x{info.max_height})")
+        if stream and not info.packets:
+            raise ConfigError("this device has no packet output: read the results from the windows instead")
+        if laser == spec.LaserMode.ALTERNATE and not info.background:
+            raise ConfigError("this device has no background store for alternate laser frames")
+        windows = (spec.Window.full(width, height),) if windows is None else tuple(windows)
+        self.stop_camera()
+        self.set_windows(windows, width, height)
+        regs = self.regs
+        regs.frame_width.write(width)
+        regs.frame_height.write(height)
+        self.clear_errors()
+        regs.camera_ctrl.write(source=spec.FrameSource.CAMERA, format=fmt, swap=int(swap), laser=laser,
+                               stream=int(stream))
+        self._shape = (width, height)
+
+    def stop_camera(self) -> None:
+        """Back to host-fed frames (the frame in the pipeline is dropped); the laser is left as it was."""
+        self._need_camera("stop the camera")
+        ctrl = self.regs.camera_ctrl
+        ctrl.write(**{**ctrl.read().as_dict(), "source": spec.FrameSource.HOST, "stream": 0})
+
+    def camera_status(self) -> dict:
+        """What the camera input measured and counted, and its sticky errors."""
+        self._need_camera("read the camera")
+        regs = self.regs
+        size = regs.camera_size.read()
+        return {"width": size.width, "height": size.height, "period_clocks": regs.camera_period.read(),
+                "frames": regs.camera_frames.read(), "dropped": regs.camera_dropped.read(),
+                "errors": regs.camera_status.read().flags()}
+
+    def _need_camera(self, what: str) -> DeviceInfo:
+        info = self._need_info()
+        if not info.camera:
+            raise DeviceError(f"cannot {what}: this device has no camera input (PIPE_CAPS.CAMERA is 0)")
+        return info
+
     def _need_info(self) -> DeviceInfo:
         if self.info is None:
             self.probe()
@@ -496,6 +561,46 @@ class Device:
     def _check_idle(self, what: str) -> None:
         if self.regs.status.busy.read():
             raise DeviceError(f"cannot {what}: the device is busy with a frame (abort() or soft_reset())")
+
+
+class RegisterSCCB:
+    """:class:`plazer.sensors.SCCBBus` through a camera build's SCCB registers: one SCCB_CMD write per access,
+    then SCCB_STATUS polled until the access is done.
+
+    The poll gives up after :attr:`timeout_s` of wall time *and* :attr:`min_polls` reads, so a slow
+    simulated device (whose clocks pass only while it is polled) is not given up on too early.
+    """
+
+    timeout_s = 1.0
+    min_polls = 4096
+
+    def __init__(self, regs: Registers) -> None:
+        self.regs = regs
+        self._device: tuple[int, bool] | None = None
+
+    def _access(self, device: int, reg: int, value: int, op: spec.SCCBOp, wide: bool) -> int:
+        if self._device != (device, wide):
+            self.regs.sccb_device.write(address=device, wide=int(wide))
+            self._device = (device, wide)
+        self.regs.sccb_cmd.write(reg=reg, data=value, op=op, go=1)
+        start, polls = time.monotonic(), 0
+        while True:
+            st = self.regs.sccb_status.read()
+            polls += 1
+            if not st.busy:
+                break
+            if polls >= self.min_polls and time.monotonic() - start > self.timeout_s:
+                raise DeviceError(f"SCCB access to register 0x{reg:04X} did not finish: SCCB_STATUS reads "
+                                  f"{int(st):#010x}")
+        if st.nack:
+            raise SCCBNoAnswer(f"SCCB device 0x{device:02X} did not answer")
+        return int(st.data)
+
+    def write(self, device: int, reg: int, value: int, *, wide: bool) -> None:
+        self._access(device, reg, value, spec.SCCBOp.WRITE, wide)
+
+    def read(self, device: int, reg: int, *, wide: bool) -> int:
+        return self._access(device, reg, 0, spec.SCCBOp.READ, wide)
 
 
 _EMPTY = np.zeros(0, dtype=np.uint16)

@@ -40,6 +40,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from . import spec
+from .pixelformat import PixelFormat
 
 __all__ = [
     "Access",
@@ -300,12 +301,20 @@ class BuildParams:
     geometry: spec.Geometry = spec.DEFAULT_GEOMETRY
     taps: int = spec.MAX_TAPS
     windows: int = spec.DEFAULT_WINDOWS
+    camera: bool = False  # a camera input (DVP, SCCB master, laser strobe) beside the PIXEL port
+    background: bool = False  # the pipeline's background store (camera builds up to spec.BACKGROUND_MAX_PIXELS)
+    packets: bool = False  # a results-packet output (the ULX3S's serial link)
 
     def __post_init__(self) -> None:
         if not (spec.MIN_TAPS <= self.taps <= spec.MAX_TAPS and self.taps % 2):
             raise ValueError(f"taps must be odd in {spec.MIN_TAPS}..{spec.MAX_TAPS}, got {self.taps!r}")
         if not 1 <= self.windows <= spec.MAX_WINDOWS:
             raise ValueError(f"windows must be 1..{spec.MAX_WINDOWS}, got {self.windows!r}")
+        if (self.background or self.packets) and not self.camera:
+            raise ValueError("a background store and a packet output come with a camera input")
+        if self.background and self.geometry.max_width * self.geometry.max_height > spec.BACKGROUND_MAX_PIXELS:
+            raise ValueError(f"a background store holds frames up to {spec.BACKGROUND_MAX_PIXELS} pixels, not "
+                             f"{self.geometry}")
 
 
 def _pow2(n: int) -> int:
@@ -607,6 +616,7 @@ class Errors(Register, offset=0x018):
     framing = Field(W1C, 1, "The pipeline flagged a framing error (details in PIPE_ERRORS).")
     bad_value = Field(W1C, 1, "A write did not fit its register's fields (too wide, above a limit, no such mode):"
                               " refused, nothing changed.")
+    camera = Field(W1C, 1, "The camera input flagged an error (details in CAMERA_STATUS).")
 
 
 def _pipe_errors() -> type:
@@ -726,6 +736,9 @@ class PipeCaps(Register, offset=0x070):
     taps = Field(RO, _TAPS, "Kernel taps K (odd); COEF0..COEF(K/2) are used.")
     windows = Field(RO, spec.MAX_WINDOWS.bit_length(), "Measurement windows N: WIN0..WIN(N-1) exist.", at=8)
     pos_frac_bits = Field(RO, 4, "Fraction bits of every position (6: Q10.6, 5: Q11.5, 4: Q12.4).", at=16)
+    camera = Field(RO, 1, "A camera input: the CAMERA_* and SCCB_* registers exist.", at=24)
+    background = Field(RO, 1, "A background store: CAMERA_CTRL.LASER = ALTERNATE subtracts each unlit frame.")
+    packets = Field(RO, 1, "A results-packet output: CAMERA_CTRL.STREAM sends every camera frame's results.")
 
 
 class Pixel(Register, offset=0x080):
@@ -788,6 +801,83 @@ def _window_registers(n: int, geometry: spec.Geometry, present: bool) -> tuple[R
     )
 
 
+CAMERA_BASE = 0x090  # CAMERA_CTRL; the camera input's and the SCCB master's registers follow it
+
+
+def _camera_registers(build: BuildParams) -> tuple[Register, ...]:
+    """The camera input's registers: storage and hardware values in a camera build, else registers that
+    read 0 and refuse every write (as a window the build lacks), so a host asking a camera-less bitstream
+    for a camera hears of it."""
+    present = build.camera
+    absent = "" if present else " This build has no camera input: reads 0, every write is refused."
+
+    def field(access: Access, shape: int | type, doc: str, **kw: object) -> Field:
+        if present:
+            return Field(access, shape, doc, **kw)
+        width = shape if isinstance(shape, int) else shape.as_shape().width
+        return Field(RO, width, doc, reset=0, at=kw.get("at"))
+
+    def register(name: str, offset: int, doc: str, fields: dict[str, Field]) -> Register:
+        def body(ns: dict) -> None:
+            ns["__doc__"] = doc + absent
+            ns.update(fields)
+
+        cls = "".join(w.capitalize() for w in name.split("_"))
+        return types.new_class(cls, (Register,), {"offset": offset, "name": name, "refuses": not present,
+                                                   "per_build": True}, body)()
+
+    return (
+        register("CAMERA_CTRL", CAMERA_BASE, "Camera input: frame source, sensor pixel format, laser, streaming.", {
+            "source": field(RW, spec.FrameSource, "Where the pipeline's frames come from (spec.FrameSource); "
+                            "refused while a host frame is BUSY; a change drops the frame in the pipeline.",
+                            locked=True),
+            "format": field(RW, PixelFormat, "The sensor's pixel format (plazer.pixelformat.PixelFormat), taken at "
+                            "each frame's first pixel.", at=4),
+            "swap": field(RW, 1, "The sensor sends each pixel's bytes in the other order."),
+            "laser": field(RW, spec.LaserMode, "Laser strobe (spec.LaserMode), switched at the next VSYNC.", at=8,
+                           reset=spec.LaserMode.ON),
+            "stream": field(RW, 1, "Send every camera frame's results as a packet (plazer.packets) on the "
+                            "packet output; builds without one (PIPE_CAPS.PACKETS = 0) refuse 1.", at=12,
+                            limit=1 if build.packets else 0),
+        }),
+        register("CAMERA_STATUS", CAMERA_BASE + 0x04, "Camera input's sticky errors (cleared with ERRORS.CAMERA).", {
+            "size_mismatch": field(RO, 1, "A sensor frame was not FRAME_WIDTH x FRAME_HEIGHT (its results are "
+                                   "flagged; capture resynchronises at the next VSYNC)."),
+            "overflow": field(RO, 1, "The camera FIFO overflowed (the pipeline stalled): frames were dropped."),
+        }),
+        register("CAMERA_SIZE", CAMERA_BASE + 0x08, "The sensor's latest complete frame as measured.", {
+            "width": field(RO, 16, "Pixels in its first line."),
+            "height": field(RO, 16, "Lines.", at=16),
+        }),
+        register("CAMERA_PERIOD", CAMERA_BASE + 0x0C, "Pipeline clocks between the sensor's last two VSYNCs.", {
+            "value": field(RO, 32, "Clocks (frames/s = clock / this)."),
+        }),
+        register("CAMERA_FRAMES", CAMERA_BASE + 0x10, "Camera frames the pipeline took since reset.", {
+            "value": field(RO, 32, "Count (wraps)."),
+        }),
+        register("CAMERA_DROPPED", CAMERA_BASE + 0x14, "Camera frames lost since reset (source HOST, pipeline "
+                 "or link busy, FIFO overflow).", {
+            "value": field(RO, 32, "Count (wraps)."),
+        }),
+        register("SCCB_DEVICE", CAMERA_BASE + 0x18, "The sensor on the SCCB (its configuration bus).", {
+            "address": field(RW, 7, "7-bit device address (OV7670 0x21, OV5640 0x3C)."),
+            "wide": field(RW, 1, "16-bit register addresses (OV5640), sent high byte first.", at=8),
+        }),
+        register("SCCB_CMD", CAMERA_BASE + 0x1C, "One sensor register access: write REG, DATA, OP and GO in one "
+                 "word; SCCB_STATUS.BUSY until it is done (a GO while BUSY is ignored).", {
+            "reg": field(RW, 16, "Register address."),
+            "data": field(RW, 8, "Value to write (ignored by a read).", at=16),
+            "op": field(RW, spec.SCCBOp, "Write DATA to the register, or read it (spec.SCCBOp).", at=24),
+            "go": field(PULSE, 1, "Start the access.", at=31),
+        }),
+        register("SCCB_STATUS", CAMERA_BASE + 0x20, "The last SCCB access.", {
+            "busy": field(RO, 1, "An access is under way."),
+            "nack": field(RO, 1, "Nobody answered it (no sensor, no power or XCLK, wrong address)."),
+            "data": field(RO, 8, "The value it read.", at=8),
+        }),
+    )
+
+
 def _areas(space: ResultsSpace) -> tuple[ResultsArea, ...]:
     areas = []
     for n in range(space.windows):
@@ -802,18 +892,19 @@ def _areas(space: ResultsSpace) -> tuple[ResultsArea, ...]:
 
 @functools.lru_cache(maxsize=32)
 def for_build(geometry: spec.Geometry = spec.DEFAULT_GEOMETRY, taps: int = spec.MAX_TAPS,
-              windows: int = spec.DEFAULT_WINDOWS) -> RegisterMap:
+              windows: int = spec.DEFAULT_WINDOWS, *, camera: bool = False, background: bool = False,
+              packets: bool = False) -> RegisterMap:
     """The register map of a bitstream elaborated for ``geometry``, ``taps`` and ``windows``.
 
     The registers are the same for every build but the per-window ones (which windows exist, their limits
     and reset values); the results space is sized from the build.  What a bitstream was built for is in
     CAPS and PIPE_CAPS, so a host reads those and asks for the same map (:meth:`plazer.device.Device.probe`).
     """
-    build = BuildParams(geometry, taps, windows)
+    build = BuildParams(geometry, taps, windows, camera, background, packets)
     space = ResultsSpace(geometry.max_width, geometry.max_height, windows)
     win_regs = tuple(r for n in range(spec.MAX_WINDOWS) for r in _window_registers(n, geometry, n < windows))
     static = (_min_weight_register(geometry) if isinstance(r, MinWeight) else r for r in _STATIC_REGISTERS.values())
-    registers = tuple(sorted((*static, *win_regs), key=lambda r: r.offset))
+    registers = tuple(sorted((*static, *win_regs, *_camera_registers(build)), key=lambda r: r.offset))
     rm = RegisterMap(
         registers=registers,
         areas=_areas(space),

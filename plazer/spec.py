@@ -140,6 +140,28 @@ class BackgroundMode(hdl_enum.IntEnum, shape=2):
     SUBTRACT = 2  # max(0, intensity - background), the background kept from the last STORE frame
 
 
+class LaserMode(hdl_enum.IntEnum, shape=2):
+    """What the laser strobe does, switched only at VSYNC (so every frame is lit the same throughout)."""
+
+    OFF = 0
+    ON = 1
+    ALTERNATE = 2  # lit on one frame, off on the next: each unlit frame is the background of the lit one after
+
+
+class SCCBOp(hdl_enum.IntEnum, shape=1):
+    """What one access on the sensor's configuration bus (SCCB) does."""
+
+    WRITE = 0
+    READ = 1
+
+
+class FrameSource(hdl_enum.IntEnum, shape=1):
+    """Where the SoC's pipeline takes its frames from."""
+
+    HOST = 0  # frames the host pushes into the PIXEL port (START, pixel words, DONE)
+    CAMERA = 1  # every frame the camera input delivers, without START
+
+
 #: The largest frame (pixels) a background store holds: 640x480 intensities are 2.4 Mbit, 150 of the
 #: LFE5U-85F's 208 block RAMs by size (the store built from 16384x1 banks takes 152); anything larger needs
 #: external memory.

@@ -19,6 +19,7 @@ from plazer.device import Transport, fifo_timeout
 from plazer.regmap import FIFO_DEPTH
 
 from . import busmaster as wb
+from .camera import PclkTop, SimulatedCamera
 
 __all__ = ["AmaranthTransport", "CLOCK_HZ"]
 
@@ -49,21 +50,30 @@ class AmaranthTransport(Transport):
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.max_width,
                  max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS,
                  fifo_depth: int = FIFO_DEPTH, vcd: str | None = None,
-                 progress: Callable[[int], None] | None = None) -> None:
+                 progress: Callable[[int], None] | None = None, camera: SimulatedCamera | None = None,
+                 background: bool = False, clk_hz: float = CLOCK_HZ) -> None:
+        """``camera``: build the SoC with a camera input and a packet output (``background``: and a
+        background store), with that sensor on its pins; ``clk_hz`` sets the SCCB's rate divider (a slower
+        clock than the real one makes the simulated SCCB take fewer clocks)."""
         from plazer.gateware.soc import PlazerSoC
 
         from plazer.regmap import pixel_words
 
         from .pusher import PixelPusher, SharedBus
 
+        has_camera = camera is not None
         self.soc = PlazerSoC(taps=taps, max_width=max_width, max_height=max_height, windows=windows,
-                             fifo_depth=fifo_depth)
+                             fifo_depth=fifo_depth, camera=has_camera, packets=has_camera, background=background,
+                             clk_hz=clk_hz)
         self.window_bytes = self.soc.regmap.addr_bytes  # the build's address space, known before any probe
         # the pixel push runs as RTL beside the testbench: see push_fifo
         self.pusher = PixelPusher(self.soc.addr_width, pixel_words(max_width, max_height))
         self.top = SharedBus(self.soc, self.pusher)
-        self.sim = Simulator(self.top)
+        self.sim = Simulator(PclkTop(self.top) if has_camera else self.top)
         self.sim.add_clock(1 / CLOCK_HZ)
+        self.camera = camera
+        if camera is not None:
+            camera.attach(self.sim, self.soc)
         self.sim.add_process(self._server)  # a process: no settle after each set
         self.cycles = 0
         self.polls = 0

@@ -11,31 +11,34 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from amaranth import Module
+from amaranth import ClockDomain, Module
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
 from plazer.gateware.bridges.txn import TxnMemory, TxnSignature
 from plazer.gateware.bridges.uart import UARTBridge
 
+from .camera import SimulatedCamera
+
 __all__ = ["SimulatedSerialPort", "SoCTarget"]
 
 
 class SoCTarget(wiring.Component):
     """The PLazeR SoC behind the bridge's Wishbone adapter and the bus register slice, as on the ULX3S (minus
-    PLL and pins)."""
+    PLL and pins).  ``soc`` is the SoC (its camera ports, in a camera build, are the sensor's side)."""
 
     def __init__(self, **soc_kwargs: object) -> None:
-        self.soc_kwargs = soc_kwargs
+        from plazer.gateware.soc import PlazerSoC
+
+        self.soc = PlazerSoC(**soc_kwargs)
         super().__init__({"bus": In(TxnSignature()), "irq": Out(1)})
 
     def elaborate(self, platform: object) -> Module:
         from plazer.gateware.bridges.adapters import TxnToWishbone
         from plazer.gateware.bus import RegisterSlice
-        from plazer.gateware.soc import PlazerSoC
 
         m = Module()
-        m.submodules.soc = soc = PlazerSoC(**self.soc_kwargs)
+        m.submodules.soc = soc = self.soc
         m.submodules.adapter = adapter = TxnToWishbone(soc.addr_width)
         m.submodules.bus_slice = bus_slice = RegisterSlice(soc.addr_width)
         wiring.connect(m, wiring.flipped(self.bus), adapter.txn)
@@ -56,18 +59,24 @@ class SimulatedSerialPort:
 
     def __init__(self, target: wiring.Component | None = None, *, divisor: int = 8, baud: int = 1_000_000,
                  bridge_timeout_cycles: int = 400, timeout: float = 0.05,
-                 extra: Callable[[Simulator], None] | None = None) -> None:
+                 extra: Callable[[Simulator], None] | None = None, camera: SimulatedCamera | None = None) -> None:
+        """``camera``: ``target`` is a :class:`SoCTarget` of a camera build; that sensor is on its pins and its
+        results packets share the line with the bridge's replies (as on the ULX3S)."""
         self.divisor = divisor
         self.baud = baud
         self.clk_freq = divisor * baud
         self.period = 1 / self.clk_freq
         self.timeout = timeout
-        self.bridge = UARTBridge(clk_freq=self.clk_freq, baud=baud, timeout_cycles=bridge_timeout_cycles)
+        self.bridge = UARTBridge(clk_freq=self.clk_freq, baud=baud, timeout_cycles=bridge_timeout_cycles,
+                                 packets=camera is not None)
         self.target = target if target is not None else TxnMemory(256)
         m = Module()
         m.submodules.bridge = self.bridge
         m.submodules.target = self.target
         wiring.connect(m, self.bridge.bus, self.target.bus)
+        if camera is not None:
+            m.domains.pclk = ClockDomain("pclk")
+            wiring.connect(m, self.target.soc.packets, self.bridge.packets)
         self._to_device: deque[int] = deque()
         self._from_device = bytearray()
         self.framing_errors = 0
@@ -78,6 +87,8 @@ class SimulatedSerialPort:
         self.sim.add_testbench(self._sample_tx, background=True)
         if extra is not None:
             extra(self.sim)
+        if camera is not None:
+            camera.attach(self.sim, self.target.soc, packets=False)
         self._now = 0.0
         self.is_open = True
 

@@ -17,6 +17,7 @@ from plazer.sim import live as simlive
 
 from plazer import cli, model, packets, spec
 from plazer import livesinks as L
+from plazer.commands import live as live_command
 from plazer.pixelformat import dvp_pixels
 
 CLOCK_HZ = 150e6
@@ -332,7 +333,8 @@ def _board_packets(frame: np.ndarray, numbers: list[int]) -> list[bytes]:
 def test_a_board_on_a_serial_port_is_read_and_ranged(tmp_path: object, capsys: pytest.CaptureFixture,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """A pseudo-terminal stands in for the board's USB serial port: noise, a register reply and a cut packet
-    among the results packets; the intact ones are ranged with the calibration, the lost one counted."""
+    among the results packets; the intact ones are ranged with the calibration, the lost one counted.  (The
+    board's configuration over the same line is replaced here: it needs a board that answers.)"""
     import os
     import threading
     import tty
@@ -359,6 +361,13 @@ def test_a_board_on_a_serial_port_is_read_and_ranged(tmp_path: object, capsys: p
             opened.set()
 
     monkeypatch.setattr(serial, "Serial", Port)
+
+    class Board:  # the register side is tested end to end in tests/test_live_board.py; here, the stream
+        def stop_camera(self) -> None:
+            pass
+
+    monkeypatch.setattr(live_command, "configure_board",
+                        lambda port, sensor, mode, config, *a, **k: (Board(), config, 0))
     writer = threading.Thread(target=lambda: opened.wait(30) and os.write(master, wire), daemon=True)
     writer.start()
     try:
@@ -378,13 +387,13 @@ def test_a_board_on_a_serial_port_is_read_and_ranged(tmp_path: object, capsys: p
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--threshold", "40"], "--threshold: a board built with --camera"),
-    (["--mode", "640x480@30-yuv422"], "--mode: a board"),
-    (["--laser", "alternate"], "--laser: a board"),
+    (["--scene", "x.png", "--calibration", "c.yml"], "--scene: a board's camera sees the world"),
+    (["--mode", "640x480@60", "--calibration", "c.yml"], "has no mode '640x480@60'"),
+    (["--window", "0,0,700,10:cols", "--calibration", "c.yml"], "--window"),
     ([], "need its rig's --calibration"),
 ])
-def test_a_board_takes_only_what_it_was_not_built_with(extra: list, message: str,
-                                                       capsys: pytest.CaptureFixture) -> None:
+def test_a_board_is_refused_what_no_board_can_do_before_its_port_is_opened(extra: list, message: str,
+                                                                          capsys: pytest.CaptureFixture) -> None:
     code = cli.main(["live", "--device", "serial:/dev/null", "--camera", "ov7670", *extra])
     err = capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -143,8 +143,8 @@
 /* ERRORS (W1C): Sticky error flags; write 1 to clear. Every bad bus input lands here. */
 #define PLAZER_ERRORS_ADDR 0x0018u
 #define PLAZER_ERRORS_RESET 0x00000000u
-#define PLAZER_ERRORS_FIELDS_MASK 0x000000ffu
-#define PLAZER_ERRORS_W1C_MASK 0x000000ffu
+#define PLAZER_ERRORS_FIELDS_MASK 0x000001ffu
+#define PLAZER_ERRORS_W1C_MASK 0x000001ffu
 #define PLAZER_ERRORS_UNMAPPED_OFFSET 0u
 #define PLAZER_ERRORS_UNMAPPED_SIZE 1u
 #define PLAZER_ERRORS_UNMAPPED_MASK 0x00000001u
@@ -185,6 +185,11 @@
 #define PLAZER_ERRORS_BAD_VALUE_MASK 0x00000080u
 #define PLAZER_ERRORS_BAD_VALUE_RESET 0u
 #define PLAZER_ERRORS_BAD_VALUE_LIMIT 1u
+#define PLAZER_ERRORS_CAMERA_OFFSET 8u
+#define PLAZER_ERRORS_CAMERA_SIZE 1u
+#define PLAZER_ERRORS_CAMERA_MASK 0x00000100u
+#define PLAZER_ERRORS_CAMERA_RESET 0u
+#define PLAZER_ERRORS_CAMERA_LIMIT 1u
 
 /* PIPE_ERRORS (RO): The pipeline's own sticky framing flags (cleared with ERRORS.FRAMING). */
 #define PLAZER_PIPE_ERRORS_ADDR 0x001cu
@@ -408,7 +413,7 @@
 /* PIPE_CAPS (RO): The rest of what this bitstream was elaborated for: kernel taps, measurement windows, position format. */
 #define PLAZER_PIPE_CAPS_ADDR 0x0070u
 #define PLAZER_PIPE_CAPS_RESET 0x00000000u
-#define PLAZER_PIPE_CAPS_FIELDS_MASK 0x000f070fu
+#define PLAZER_PIPE_CAPS_FIELDS_MASK 0x070f070fu
 #define PLAZER_PIPE_CAPS_TAPS_OFFSET 0u
 #define PLAZER_PIPE_CAPS_TAPS_SIZE 4u
 #define PLAZER_PIPE_CAPS_TAPS_MASK 0x0000000fu
@@ -418,6 +423,15 @@
 #define PLAZER_PIPE_CAPS_POS_FRAC_BITS_OFFSET 16u
 #define PLAZER_PIPE_CAPS_POS_FRAC_BITS_SIZE 4u
 #define PLAZER_PIPE_CAPS_POS_FRAC_BITS_MASK 0x000f0000u
+#define PLAZER_PIPE_CAPS_CAMERA_OFFSET 24u
+#define PLAZER_PIPE_CAPS_CAMERA_SIZE 1u
+#define PLAZER_PIPE_CAPS_CAMERA_MASK 0x01000000u
+#define PLAZER_PIPE_CAPS_BACKGROUND_OFFSET 25u
+#define PLAZER_PIPE_CAPS_BACKGROUND_SIZE 1u
+#define PLAZER_PIPE_CAPS_BACKGROUND_MASK 0x02000000u
+#define PLAZER_PIPE_CAPS_PACKETS_OFFSET 26u
+#define PLAZER_PIPE_CAPS_PACKETS_SIZE 1u
+#define PLAZER_PIPE_CAPS_PACKETS_MASK 0x04000000u
 
 /* PIXEL (WO): Pixel input port: RGB888 byte stream packed 4 bytes per word, little-endian. */
 #define PLAZER_PIXEL_ADDR 0x0080u
@@ -428,6 +442,144 @@
 #define PLAZER_PIXEL_DATA_MASK 0xffffffffu
 #define PLAZER_PIXEL_DATA_RESET 0u
 #define PLAZER_PIXEL_DATA_LIMIT 0xffffffffu
+
+/* CAMERA_CTRL (RO): Camera input: frame source, sensor pixel format, laser, streaming. This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_CTRL_ADDR 0x0090u
+#define PLAZER_CAMERA_CTRL_RESET 0x00000000u
+#define PLAZER_CAMERA_CTRL_FIELDS_MASK 0x00001371u
+#define PLAZER_CAMERA_CTRL_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_CTRL_SOURCE_OFFSET 0u
+#define PLAZER_CAMERA_CTRL_SOURCE_SIZE 1u
+#define PLAZER_CAMERA_CTRL_SOURCE_MASK 0x00000001u
+#define PLAZER_CAMERA_CTRL_SOURCE_RESET 0u
+#define PLAZER_CAMERA_CTRL_FORMAT_OFFSET 4u
+#define PLAZER_CAMERA_CTRL_FORMAT_SIZE 2u
+#define PLAZER_CAMERA_CTRL_FORMAT_MASK 0x00000030u
+#define PLAZER_CAMERA_CTRL_FORMAT_RESET 0u
+#define PLAZER_CAMERA_CTRL_SWAP_OFFSET 6u
+#define PLAZER_CAMERA_CTRL_SWAP_SIZE 1u
+#define PLAZER_CAMERA_CTRL_SWAP_MASK 0x00000040u
+#define PLAZER_CAMERA_CTRL_SWAP_RESET 0u
+#define PLAZER_CAMERA_CTRL_LASER_OFFSET 8u
+#define PLAZER_CAMERA_CTRL_LASER_SIZE 2u
+#define PLAZER_CAMERA_CTRL_LASER_MASK 0x00000300u
+#define PLAZER_CAMERA_CTRL_LASER_RESET 0u
+#define PLAZER_CAMERA_CTRL_STREAM_OFFSET 12u
+#define PLAZER_CAMERA_CTRL_STREAM_SIZE 1u
+#define PLAZER_CAMERA_CTRL_STREAM_MASK 0x00001000u
+#define PLAZER_CAMERA_CTRL_STREAM_RESET 0u
+
+/* CAMERA_STATUS (RO): Camera input's sticky errors (cleared with ERRORS.CAMERA). This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_STATUS_ADDR 0x0094u
+#define PLAZER_CAMERA_STATUS_RESET 0x00000000u
+#define PLAZER_CAMERA_STATUS_FIELDS_MASK 0x00000003u
+#define PLAZER_CAMERA_STATUS_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_STATUS_SIZE_MISMATCH_OFFSET 0u
+#define PLAZER_CAMERA_STATUS_SIZE_MISMATCH_SIZE 1u
+#define PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK 0x00000001u
+#define PLAZER_CAMERA_STATUS_SIZE_MISMATCH_RESET 0u
+#define PLAZER_CAMERA_STATUS_OVERFLOW_OFFSET 1u
+#define PLAZER_CAMERA_STATUS_OVERFLOW_SIZE 1u
+#define PLAZER_CAMERA_STATUS_OVERFLOW_MASK 0x00000002u
+#define PLAZER_CAMERA_STATUS_OVERFLOW_RESET 0u
+
+/* CAMERA_SIZE (RO): The sensor's latest complete frame as measured. This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_SIZE_ADDR 0x0098u
+#define PLAZER_CAMERA_SIZE_RESET 0x00000000u
+#define PLAZER_CAMERA_SIZE_FIELDS_MASK 0xffffffffu
+#define PLAZER_CAMERA_SIZE_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_SIZE_WIDTH_OFFSET 0u
+#define PLAZER_CAMERA_SIZE_WIDTH_SIZE 16u
+#define PLAZER_CAMERA_SIZE_WIDTH_MASK 0x0000ffffu
+#define PLAZER_CAMERA_SIZE_WIDTH_RESET 0u
+#define PLAZER_CAMERA_SIZE_HEIGHT_OFFSET 16u
+#define PLAZER_CAMERA_SIZE_HEIGHT_SIZE 16u
+#define PLAZER_CAMERA_SIZE_HEIGHT_MASK 0xffff0000u
+#define PLAZER_CAMERA_SIZE_HEIGHT_RESET 0u
+
+/* CAMERA_PERIOD (RO): Pipeline clocks between the sensor's last two VSYNCs. This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_PERIOD_ADDR 0x009cu
+#define PLAZER_CAMERA_PERIOD_RESET 0x00000000u
+#define PLAZER_CAMERA_PERIOD_FIELDS_MASK 0xffffffffu
+#define PLAZER_CAMERA_PERIOD_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_PERIOD_VALUE_OFFSET 0u
+#define PLAZER_CAMERA_PERIOD_VALUE_SIZE 32u
+#define PLAZER_CAMERA_PERIOD_VALUE_MASK 0xffffffffu
+#define PLAZER_CAMERA_PERIOD_VALUE_RESET 0u
+
+/* CAMERA_FRAMES (RO): Camera frames the pipeline took since reset. This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_FRAMES_ADDR 0x00a0u
+#define PLAZER_CAMERA_FRAMES_RESET 0x00000000u
+#define PLAZER_CAMERA_FRAMES_FIELDS_MASK 0xffffffffu
+#define PLAZER_CAMERA_FRAMES_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_FRAMES_VALUE_OFFSET 0u
+#define PLAZER_CAMERA_FRAMES_VALUE_SIZE 32u
+#define PLAZER_CAMERA_FRAMES_VALUE_MASK 0xffffffffu
+#define PLAZER_CAMERA_FRAMES_VALUE_RESET 0u
+
+/* CAMERA_DROPPED (RO): Camera frames lost since reset (source HOST, pipeline or link busy, FIFO overflow). This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_CAMERA_DROPPED_ADDR 0x00a4u
+#define PLAZER_CAMERA_DROPPED_RESET 0x00000000u
+#define PLAZER_CAMERA_DROPPED_FIELDS_MASK 0xffffffffu
+#define PLAZER_CAMERA_DROPPED_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_CAMERA_DROPPED_VALUE_OFFSET 0u
+#define PLAZER_CAMERA_DROPPED_VALUE_SIZE 32u
+#define PLAZER_CAMERA_DROPPED_VALUE_MASK 0xffffffffu
+#define PLAZER_CAMERA_DROPPED_VALUE_RESET 0u
+
+/* SCCB_DEVICE (RO): The sensor on the SCCB (its configuration bus). This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_SCCB_DEVICE_ADDR 0x00a8u
+#define PLAZER_SCCB_DEVICE_RESET 0x00000000u
+#define PLAZER_SCCB_DEVICE_FIELDS_MASK 0x0000017fu
+#define PLAZER_SCCB_DEVICE_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_SCCB_DEVICE_ADDRESS_OFFSET 0u
+#define PLAZER_SCCB_DEVICE_ADDRESS_SIZE 7u
+#define PLAZER_SCCB_DEVICE_ADDRESS_MASK 0x0000007fu
+#define PLAZER_SCCB_DEVICE_ADDRESS_RESET 0u
+#define PLAZER_SCCB_DEVICE_WIDE_OFFSET 8u
+#define PLAZER_SCCB_DEVICE_WIDE_SIZE 1u
+#define PLAZER_SCCB_DEVICE_WIDE_MASK 0x00000100u
+#define PLAZER_SCCB_DEVICE_WIDE_RESET 0u
+
+/* SCCB_CMD (RO): One sensor register access: write REG, DATA, OP and GO in one word; SCCB_STATUS.BUSY until it is done (a GO while BUSY is ignored). This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_SCCB_CMD_ADDR 0x00acu
+#define PLAZER_SCCB_CMD_RESET 0x00000000u
+#define PLAZER_SCCB_CMD_FIELDS_MASK 0x81ffffffu
+#define PLAZER_SCCB_CMD_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_SCCB_CMD_REG_OFFSET 0u
+#define PLAZER_SCCB_CMD_REG_SIZE 16u
+#define PLAZER_SCCB_CMD_REG_MASK 0x0000ffffu
+#define PLAZER_SCCB_CMD_REG_RESET 0u
+#define PLAZER_SCCB_CMD_DATA_OFFSET 16u
+#define PLAZER_SCCB_CMD_DATA_SIZE 8u
+#define PLAZER_SCCB_CMD_DATA_MASK 0x00ff0000u
+#define PLAZER_SCCB_CMD_DATA_RESET 0u
+#define PLAZER_SCCB_CMD_OP_OFFSET 24u
+#define PLAZER_SCCB_CMD_OP_SIZE 1u
+#define PLAZER_SCCB_CMD_OP_MASK 0x01000000u
+#define PLAZER_SCCB_CMD_OP_RESET 0u
+#define PLAZER_SCCB_CMD_GO_OFFSET 31u
+#define PLAZER_SCCB_CMD_GO_SIZE 1u
+#define PLAZER_SCCB_CMD_GO_MASK 0x80000000u
+#define PLAZER_SCCB_CMD_GO_RESET 0u
+
+/* SCCB_STATUS (RO): The last SCCB access. This build has no camera input: reads 0, every write is refused. */
+#define PLAZER_SCCB_STATUS_ADDR 0x00b0u
+#define PLAZER_SCCB_STATUS_RESET 0x00000000u
+#define PLAZER_SCCB_STATUS_FIELDS_MASK 0x0000ff03u
+#define PLAZER_SCCB_STATUS_CHECKED 1 /* a write that does not fit is refused: ERRORS.BAD_VALUE */
+#define PLAZER_SCCB_STATUS_BUSY_OFFSET 0u
+#define PLAZER_SCCB_STATUS_BUSY_SIZE 1u
+#define PLAZER_SCCB_STATUS_BUSY_MASK 0x00000001u
+#define PLAZER_SCCB_STATUS_BUSY_RESET 0u
+#define PLAZER_SCCB_STATUS_NACK_OFFSET 1u
+#define PLAZER_SCCB_STATUS_NACK_SIZE 1u
+#define PLAZER_SCCB_STATUS_NACK_MASK 0x00000002u
+#define PLAZER_SCCB_STATUS_NACK_RESET 0u
+#define PLAZER_SCCB_STATUS_DATA_OFFSET 8u
+#define PLAZER_SCCB_STATUS_DATA_SIZE 8u
+#define PLAZER_SCCB_STATUS_DATA_MASK 0x0000ff00u
+#define PLAZER_SCCB_STATUS_DATA_RESET 0u
 
 /* WIN0_X (RW): Window 0: columns x0..x1-1 of the frame (half-open, x1 <= FRAME_WIDTH). */
 #define PLAZER_WIN0_X_ADDR 0x0100u
@@ -860,6 +1012,14 @@ static inline uint32_t plazer_errors_bad_value_replace(uint32_t reg, uint32_t va
 {
 	return (reg & ~PLAZER_ERRORS_BAD_VALUE_MASK) | ((value << PLAZER_ERRORS_BAD_VALUE_OFFSET) & PLAZER_ERRORS_BAD_VALUE_MASK);
 }
+static inline uint32_t plazer_errors_camera_extract(uint32_t reg)
+{
+	return (reg & PLAZER_ERRORS_CAMERA_MASK) >> PLAZER_ERRORS_CAMERA_OFFSET;
+}
+static inline uint32_t plazer_errors_camera_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_ERRORS_CAMERA_MASK) | ((value << PLAZER_ERRORS_CAMERA_OFFSET) & PLAZER_ERRORS_CAMERA_MASK);
+}
 static inline uint32_t plazer_pipe_errors_short_line_extract(uint32_t reg)
 {
 	return (reg & PLAZER_PIPE_ERRORS_SHORT_LINE_MASK) >> PLAZER_PIPE_ERRORS_SHORT_LINE_OFFSET;
@@ -1067,6 +1227,174 @@ static inline uint32_t plazer_pipe_caps_pos_frac_bits_extract(uint32_t reg)
 static inline uint32_t plazer_pipe_caps_pos_frac_bits_replace(uint32_t reg, uint32_t value)
 {
 	return (reg & ~PLAZER_PIPE_CAPS_POS_FRAC_BITS_MASK) | ((value << PLAZER_PIPE_CAPS_POS_FRAC_BITS_OFFSET) & PLAZER_PIPE_CAPS_POS_FRAC_BITS_MASK);
+}
+static inline uint32_t plazer_pipe_caps_camera_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_CAPS_CAMERA_MASK) >> PLAZER_PIPE_CAPS_CAMERA_OFFSET;
+}
+static inline uint32_t plazer_pipe_caps_camera_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_CAPS_CAMERA_MASK) | ((value << PLAZER_PIPE_CAPS_CAMERA_OFFSET) & PLAZER_PIPE_CAPS_CAMERA_MASK);
+}
+static inline uint32_t plazer_pipe_caps_background_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_CAPS_BACKGROUND_MASK) >> PLAZER_PIPE_CAPS_BACKGROUND_OFFSET;
+}
+static inline uint32_t plazer_pipe_caps_background_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_CAPS_BACKGROUND_MASK) | ((value << PLAZER_PIPE_CAPS_BACKGROUND_OFFSET) & PLAZER_PIPE_CAPS_BACKGROUND_MASK);
+}
+static inline uint32_t plazer_pipe_caps_packets_extract(uint32_t reg)
+{
+	return (reg & PLAZER_PIPE_CAPS_PACKETS_MASK) >> PLAZER_PIPE_CAPS_PACKETS_OFFSET;
+}
+static inline uint32_t plazer_pipe_caps_packets_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_PIPE_CAPS_PACKETS_MASK) | ((value << PLAZER_PIPE_CAPS_PACKETS_OFFSET) & PLAZER_PIPE_CAPS_PACKETS_MASK);
+}
+static inline uint32_t plazer_camera_ctrl_source_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_CTRL_SOURCE_MASK) >> PLAZER_CAMERA_CTRL_SOURCE_OFFSET;
+}
+static inline uint32_t plazer_camera_ctrl_source_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_CTRL_SOURCE_MASK) | ((value << PLAZER_CAMERA_CTRL_SOURCE_OFFSET) & PLAZER_CAMERA_CTRL_SOURCE_MASK);
+}
+static inline uint32_t plazer_camera_ctrl_format_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_CTRL_FORMAT_MASK) >> PLAZER_CAMERA_CTRL_FORMAT_OFFSET;
+}
+static inline uint32_t plazer_camera_ctrl_format_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_CTRL_FORMAT_MASK) | ((value << PLAZER_CAMERA_CTRL_FORMAT_OFFSET) & PLAZER_CAMERA_CTRL_FORMAT_MASK);
+}
+static inline uint32_t plazer_camera_ctrl_swap_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_CTRL_SWAP_MASK) >> PLAZER_CAMERA_CTRL_SWAP_OFFSET;
+}
+static inline uint32_t plazer_camera_ctrl_swap_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_CTRL_SWAP_MASK) | ((value << PLAZER_CAMERA_CTRL_SWAP_OFFSET) & PLAZER_CAMERA_CTRL_SWAP_MASK);
+}
+static inline uint32_t plazer_camera_ctrl_laser_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_CTRL_LASER_MASK) >> PLAZER_CAMERA_CTRL_LASER_OFFSET;
+}
+static inline uint32_t plazer_camera_ctrl_laser_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_CTRL_LASER_MASK) | ((value << PLAZER_CAMERA_CTRL_LASER_OFFSET) & PLAZER_CAMERA_CTRL_LASER_MASK);
+}
+static inline uint32_t plazer_camera_ctrl_stream_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_CTRL_STREAM_MASK) >> PLAZER_CAMERA_CTRL_STREAM_OFFSET;
+}
+static inline uint32_t plazer_camera_ctrl_stream_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_CTRL_STREAM_MASK) | ((value << PLAZER_CAMERA_CTRL_STREAM_OFFSET) & PLAZER_CAMERA_CTRL_STREAM_MASK);
+}
+static inline uint32_t plazer_camera_status_size_mismatch_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK) >> PLAZER_CAMERA_STATUS_SIZE_MISMATCH_OFFSET;
+}
+static inline uint32_t plazer_camera_status_size_mismatch_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK) | ((value << PLAZER_CAMERA_STATUS_SIZE_MISMATCH_OFFSET) & PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK);
+}
+static inline uint32_t plazer_camera_status_overflow_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_STATUS_OVERFLOW_MASK) >> PLAZER_CAMERA_STATUS_OVERFLOW_OFFSET;
+}
+static inline uint32_t plazer_camera_status_overflow_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_STATUS_OVERFLOW_MASK) | ((value << PLAZER_CAMERA_STATUS_OVERFLOW_OFFSET) & PLAZER_CAMERA_STATUS_OVERFLOW_MASK);
+}
+static inline uint32_t plazer_camera_size_width_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_SIZE_WIDTH_MASK) >> PLAZER_CAMERA_SIZE_WIDTH_OFFSET;
+}
+static inline uint32_t plazer_camera_size_width_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_SIZE_WIDTH_MASK) | ((value << PLAZER_CAMERA_SIZE_WIDTH_OFFSET) & PLAZER_CAMERA_SIZE_WIDTH_MASK);
+}
+static inline uint32_t plazer_camera_size_height_extract(uint32_t reg)
+{
+	return (reg & PLAZER_CAMERA_SIZE_HEIGHT_MASK) >> PLAZER_CAMERA_SIZE_HEIGHT_OFFSET;
+}
+static inline uint32_t plazer_camera_size_height_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_CAMERA_SIZE_HEIGHT_MASK) | ((value << PLAZER_CAMERA_SIZE_HEIGHT_OFFSET) & PLAZER_CAMERA_SIZE_HEIGHT_MASK);
+}
+static inline uint32_t plazer_sccb_device_address_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_DEVICE_ADDRESS_MASK) >> PLAZER_SCCB_DEVICE_ADDRESS_OFFSET;
+}
+static inline uint32_t plazer_sccb_device_address_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_DEVICE_ADDRESS_MASK) | ((value << PLAZER_SCCB_DEVICE_ADDRESS_OFFSET) & PLAZER_SCCB_DEVICE_ADDRESS_MASK);
+}
+static inline uint32_t plazer_sccb_device_wide_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_DEVICE_WIDE_MASK) >> PLAZER_SCCB_DEVICE_WIDE_OFFSET;
+}
+static inline uint32_t plazer_sccb_device_wide_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_DEVICE_WIDE_MASK) | ((value << PLAZER_SCCB_DEVICE_WIDE_OFFSET) & PLAZER_SCCB_DEVICE_WIDE_MASK);
+}
+static inline uint32_t plazer_sccb_cmd_reg_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_CMD_REG_MASK) >> PLAZER_SCCB_CMD_REG_OFFSET;
+}
+static inline uint32_t plazer_sccb_cmd_reg_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_CMD_REG_MASK) | ((value << PLAZER_SCCB_CMD_REG_OFFSET) & PLAZER_SCCB_CMD_REG_MASK);
+}
+static inline uint32_t plazer_sccb_cmd_data_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_CMD_DATA_MASK) >> PLAZER_SCCB_CMD_DATA_OFFSET;
+}
+static inline uint32_t plazer_sccb_cmd_data_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_CMD_DATA_MASK) | ((value << PLAZER_SCCB_CMD_DATA_OFFSET) & PLAZER_SCCB_CMD_DATA_MASK);
+}
+static inline uint32_t plazer_sccb_cmd_op_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_CMD_OP_MASK) >> PLAZER_SCCB_CMD_OP_OFFSET;
+}
+static inline uint32_t plazer_sccb_cmd_op_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_CMD_OP_MASK) | ((value << PLAZER_SCCB_CMD_OP_OFFSET) & PLAZER_SCCB_CMD_OP_MASK);
+}
+static inline uint32_t plazer_sccb_cmd_go_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_CMD_GO_MASK) >> PLAZER_SCCB_CMD_GO_OFFSET;
+}
+static inline uint32_t plazer_sccb_cmd_go_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_CMD_GO_MASK) | ((value << PLAZER_SCCB_CMD_GO_OFFSET) & PLAZER_SCCB_CMD_GO_MASK);
+}
+static inline uint32_t plazer_sccb_status_busy_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_STATUS_BUSY_MASK) >> PLAZER_SCCB_STATUS_BUSY_OFFSET;
+}
+static inline uint32_t plazer_sccb_status_busy_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_STATUS_BUSY_MASK) | ((value << PLAZER_SCCB_STATUS_BUSY_OFFSET) & PLAZER_SCCB_STATUS_BUSY_MASK);
+}
+static inline uint32_t plazer_sccb_status_nack_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_STATUS_NACK_MASK) >> PLAZER_SCCB_STATUS_NACK_OFFSET;
+}
+static inline uint32_t plazer_sccb_status_nack_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_STATUS_NACK_MASK) | ((value << PLAZER_SCCB_STATUS_NACK_OFFSET) & PLAZER_SCCB_STATUS_NACK_MASK);
+}
+static inline uint32_t plazer_sccb_status_data_extract(uint32_t reg)
+{
+	return (reg & PLAZER_SCCB_STATUS_DATA_MASK) >> PLAZER_SCCB_STATUS_DATA_OFFSET;
+}
+static inline uint32_t plazer_sccb_status_data_replace(uint32_t reg, uint32_t value)
+{
+	return (reg & ~PLAZER_SCCB_STATUS_DATA_MASK) | ((value << PLAZER_SCCB_STATUS_DATA_OFFSET) & PLAZER_SCCB_STATUS_DATA_MASK);
 }
 static inline uint32_t plazer_win0_x_x0_extract(uint32_t reg)
 {
@@ -1296,6 +1624,51 @@ static inline int plazer_coef7_accepts(uint32_t value)
 {
 	return (value & ~PLAZER_COEF7_FIELDS_MASK) == 0u;
 }
+static inline int plazer_camera_ctrl_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_camera_status_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_camera_size_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_camera_period_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_camera_frames_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_camera_dropped_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_sccb_device_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_sccb_cmd_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
+static inline int plazer_sccb_status_accepts(uint32_t value)
+{
+	(void)value; /* a register the build lacks refuses every write */
+	return 0;
+}
 static inline int plazer_win0_x_accepts(uint32_t value)
 {
 	return (value & ~PLAZER_WIN0_X_FIELDS_MASK) == 0u &&
@@ -1391,6 +1764,24 @@ static inline int plazer_write_accepted(uint32_t addr, uint32_t value)
 		return plazer_coef6_accepts(value);
 	case PLAZER_COEF7_ADDR:
 		return plazer_coef7_accepts(value);
+	case PLAZER_CAMERA_CTRL_ADDR:
+		return plazer_camera_ctrl_accepts(value);
+	case PLAZER_CAMERA_STATUS_ADDR:
+		return plazer_camera_status_accepts(value);
+	case PLAZER_CAMERA_SIZE_ADDR:
+		return plazer_camera_size_accepts(value);
+	case PLAZER_CAMERA_PERIOD_ADDR:
+		return plazer_camera_period_accepts(value);
+	case PLAZER_CAMERA_FRAMES_ADDR:
+		return plazer_camera_frames_accepts(value);
+	case PLAZER_CAMERA_DROPPED_ADDR:
+		return plazer_camera_dropped_accepts(value);
+	case PLAZER_SCCB_DEVICE_ADDR:
+		return plazer_sccb_device_accepts(value);
+	case PLAZER_SCCB_CMD_ADDR:
+		return plazer_sccb_cmd_accepts(value);
+	case PLAZER_SCCB_STATUS_ADDR:
+		return plazer_sccb_status_accepts(value);
 	case PLAZER_WIN0_X_ADDR:
 		return plazer_win0_x_accepts(value);
 	case PLAZER_WIN0_Y_ADDR:
@@ -1608,6 +1999,42 @@ static inline uint32_t plazer_pipe_caps_read(const volatile void *base)
 static inline void plazer_pixel_write(volatile void *base, uint32_t value)
 {
 	plazer_mmio_write(base, PLAZER_PIXEL_ADDR, value);
+}
+static inline uint32_t plazer_camera_ctrl_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_CTRL_ADDR);
+}
+static inline uint32_t plazer_camera_status_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_STATUS_ADDR);
+}
+static inline uint32_t plazer_camera_size_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_SIZE_ADDR);
+}
+static inline uint32_t plazer_camera_period_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_PERIOD_ADDR);
+}
+static inline uint32_t plazer_camera_frames_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_FRAMES_ADDR);
+}
+static inline uint32_t plazer_camera_dropped_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_CAMERA_DROPPED_ADDR);
+}
+static inline uint32_t plazer_sccb_device_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_SCCB_DEVICE_ADDR);
+}
+static inline uint32_t plazer_sccb_cmd_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_SCCB_CMD_ADDR);
+}
+static inline uint32_t plazer_sccb_status_read(const volatile void *base)
+{
+	return plazer_mmio_read(base, PLAZER_SCCB_STATUS_ADDR);
 }
 static inline uint32_t plazer_win0_x_read(const volatile void *base)
 {

@@ -13,8 +13,6 @@ the project is emitted
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 from amaranth import Cat, ClockDomain, ClockSignal, Const, Elaboratable, Instance, Module, Signal
 from amaranth.build import Attrs, Pins, Resource
 from amaranth.lib import wiring
@@ -24,7 +22,7 @@ from ..bridges.adapters import TxnToWishbone
 from ..bridges.axi3 import AXI3ToTxn
 from ..bridges.uart import UARTTx, divisor_for
 from ..soc import PlazerSoC
-from .camera import CameraBlock, camera_resource
+from .camera import CameraPins, add_pclk_domain, camera_resource, camera_soc_options
 
 __all__ = ["DE1SoCTop", "LW_BRIDGE_BASE", "IRQ_SPI", "DEVICE", "CLOCK_MHZ", "LW_PORTS", "HPS_PARTITION_ENTITY",
            "CAMERA_PINS", "CAMERA_TX_PIN", "CAMERA_BAUD", "CAMERA_XCLK_MHZ"]
@@ -60,15 +58,12 @@ LW_PORTS = [
 
 class DE1SoCTop(Elaboratable):
     def __init__(self, *, taps: int = 15, slverr: bool = False, max_width: int | None = None,
-                 max_height: int | None = None, camera: str | None = None,
-                 camera_config: Mapping[str, object] | None = None) -> None:
-        if camera is not None and camera_config is None:
-            raise ValueError("a camera build needs camera_config (plazer.build.camera.camera_config makes it)")
+                 max_height: int | None = None, camera: str | None = None) -> None:
         self.taps = taps
         self.camera = camera
-        self.camera_config = camera_config
         self.slverr = slverr
-        self.soc_kw = {k: v for k, v in (("max_width", max_width), ("max_height", max_height)) if v is not None}
+        self.soc_kw = {"clk_hz": CLOCK_MHZ * 1e6, **(camera_soc_options(camera) if camera else {})}
+        self.soc_kw |= {k: v for k, v in (("max_width", max_width), ("max_height", max_height)) if v is not None}
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
@@ -109,7 +104,7 @@ class DE1SoCTop(Elaboratable):
         platform.add_file(f"{HPS_PARTITION_ENTITY}.v", f"module {HPS_PARTITION_ENTITY}(); endmodule\n")
 
         if self.camera is not None:
-            self._camera(m, platform)
+            self._camera(m, platform, soc)
 
         # LEDR0 heartbeat, LEDR1 IRQ, LEDR2 bus access (stretched), LEDR9 out of reset
         leds = [platform.request("led", i) for i in (0, 1, 2, 9)]
@@ -125,11 +120,12 @@ class DE1SoCTop(Elaboratable):
         ]
         return m
 
-    def _camera(self, m: Module, platform: object) -> None:
+    def _camera(self, m: Module, platform: object, soc: PlazerSoC) -> None:
         """The camera on GPIO 0 (:data:`CAMERA_PINS`), XCLK the 50 MHz clock halved, packets on a serial TX pin.
 
-        The FPGA has no other link of its own to a host here, so the live chain's packets leave on a header pin
-        at :data:`CAMERA_BAUD` (a 3.3 V USB-serial adapter reads them with the same host reader as the ULX3S).
+        The HPS reads each camera frame's results from the windows on the IRQ (the kernel module's ``read()``);
+        the packets also leave on a header pin at :data:`CAMERA_BAUD`, so a 3.3 V USB-serial adapter can read
+        them with the same host reader as the ULX3S.
         """
         platform.add_resources([
             camera_resource(CAMERA_PINS, ("gpio", 0), Attrs(io_standard="3.3-V LVTTL")),
@@ -137,12 +133,12 @@ class DE1SoCTop(Elaboratable):
         ])
         xclk = Signal()
         m.d.sync += xclk.eq(~xclk)
-        m.submodules.camera = cam = CameraBlock(self.camera, taps=self.taps, clk_hz=CLOCK_MHZ * 1e6,
-                                                config=self.camera_config, xclk_hz=CAMERA_XCLK_MHZ * 1e6)
+        add_pclk_domain(m)
+        m.submodules.camera = cam = CameraPins(self.camera, soc, xclk_hz=CAMERA_XCLK_MHZ * 1e6)
         m.submodules.camera_tx = tx = UARTTx(divisor_for(CLOCK_MHZ * 1e6, CAMERA_BAUD))
         m.d.comb += [
             cam.xclk.eq(xclk),
-            tx.i.payload.eq(cam.packets.payload.data), tx.i.valid.eq(cam.packets.valid),
-            cam.packets.ready.eq(tx.i.ready),
+            tx.i.payload.eq(soc.packets.payload.data), tx.i.valid.eq(soc.packets.valid),
+            soc.packets.ready.eq(tx.i.ready),
             platform.request("camera_tx", 0).o.eq(tx.tx),
         ]

@@ -3,13 +3,13 @@ the FTDI serial port; status LEDs.
 
 LEDs (left to right on the board, ``led`` 0..7): 0 heartbeat (the pipeline clock runs), 1 PLL locked,
 2 IRQ line, 3 a good UART frame was executed, 4 a UART frame was rejected, 5 a bus access is in progress.
-Activity LEDs are stretched to ~30 ms so single frames are visible.  With a camera: 6 the sensor's register
-table was sent, 7 a write of it went unanswered (no sensor, no XCLK, wiring).
+Activity LEDs are stretched to ~30 ms so single frames are visible.  With a camera: 6 the laser's gate, 7 a
+results packet is being sent.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 
 from amaranth import ClockDomain, DomainRenamer, Elaboratable, Instance, Module, ResetSignal, Signal
 from amaranth.build import Attrs
@@ -22,7 +22,7 @@ from ..bridges.adapters import TxnToWishbone
 from ..bridges.uart import UARTBridge
 from ..bus import RegisterSlice
 from ..soc import PlazerSoC
-from .camera import CameraBlock, camera_resource
+from .camera import CameraPins, add_pclk_domain, camera_resource, camera_soc_options
 
 __all__ = ["ULX3STop", "ecp5_pll_params", "ecp5_pll_with_xclk", "DEFAULT_FREQ_MHZ", "DEFAULT_BAUD", "CAMERA_PINS"]
 
@@ -105,18 +105,14 @@ class ULX3STop(Elaboratable):
 
     def __init__(self, *, taps: int = 15, freq_mhz: float = DEFAULT_FREQ_MHZ, baud: int = DEFAULT_BAUD,
                  uart_timeout_s: float = 5e-3, max_width: int | None = None,
-                 max_height: int | None = None, camera: str | None = None,
-                 camera_config: Mapping[str, object] | None = None) -> None:
-        if camera is not None and camera_config is None:
-            raise ValueError("a camera build needs camera_config (plazer.build.camera.camera_config makes it)")
+                 max_height: int | None = None, camera: str | None = None) -> None:
         self.taps = taps
         self.camera = camera
-        self.camera_config = camera_config
         self._xclk = Signal()
         self.freq_mhz = freq_mhz
         self.baud = baud
         self.uart_timeout_s = uart_timeout_s
-        soc_kw = {}
+        soc_kw = {"clk_hz": freq_mhz * 1e6, **(camera_soc_options(camera) if camera else {})}
         if max_width is not None:
             soc_kw["max_width"] = max_width
         if max_height is not None:
@@ -197,11 +193,10 @@ class ULX3STop(Elaboratable):
                                                   timeout_s=self.uart_timeout_s, packets=self.camera is not None)
         if self.camera is not None:
             platform.add_resources([camera_resource(CAMERA_PINS, ("gpio", 0), Attrs(IO_TYPE="LVCMOS33"))])
-            m.submodules.camera = cam = CameraBlock(self.camera, taps=self.taps, clk_hz=pll["fout_mhz"] * 1e6,
-                                                  config=self.camera_config)
-            leds_cam = [platform.request("led", i) for i in (6, 7)]
-            m.d.comb += [cam.xclk.eq(self._xclk), leds_cam[0].o.eq(cam.init_done), leds_cam[1].o.eq(cam.init_failed)]
-            wiring.connect(m, cam.packets, bridge.packets)
+            add_pclk_domain(m)
+            m.submodules.camera = cam = CameraPins(self.camera, soc, domain="soc")
+            m.d.comb += cam.xclk.eq(self._xclk)
+            wiring.connect(m, soc.packets, bridge.packets)
         m.submodules.adapter = adapter = TxnToWishbone(soc.addr_width)
         wiring.connect(m, bridge.bus, adapter.txn)
         # flip-flops between the adapter and the SoC's decode: the placer may put them far apart (a camera
@@ -217,7 +212,10 @@ class ULX3STop(Elaboratable):
         beat = Signal(27)
         m.d.sync += beat.eq(beat + 1)
         stretch = {}
-        for name, src in (("ok", bridge.frame_ok), ("bad", bridge.frame_bad), ("bus", adapter.bus.cyc)):
+        activity = [("ok", bridge.frame_ok), ("bad", bridge.frame_bad), ("bus", adapter.bus.cyc)]
+        if self.camera is not None:
+            activity.append(("packets", soc.packets.valid))
+        for name, src in activity:
             s = stretch[name] = _Stretch()
             m.submodules[f"stretch_{name}"] = s
             m.d.comb += s.i.eq(src)
@@ -229,4 +227,7 @@ class ULX3STop(Elaboratable):
             leds[4].o.eq(stretch["bad"].o),
             leds[5].o.eq(stretch["bus"].o),
         ]
+        if self.camera is not None:
+            leds_cam = [platform.request("led", i) for i in (6, 7)]
+            m.d.comb += [leds_cam[0].o.eq(soc.laser), leds_cam[1].o.eq(stretch["packets"].o)]
         return m

@@ -16,7 +16,6 @@ from plazer.gateware.boards.de1soc import (
 )
 from plazer.regmap import REGMAP
 
-from .camera import camera_config
 
 __all__ = ["emit", "lint", "DT_FRAGMENT", "ATOM_STUBS_V", "DEVICE"]
 
@@ -120,8 +119,7 @@ def emit(*, taps: int = 15, build_dir: str = "build/de1-soc", name: str = "plaze
         # instantiated without Platform Designer; the empty module exists only for that.
         f"set_instance_assignment -name hps_partition on -entity {HPS_PARTITION_ENTITY}\n"
     )
-    top = DE1SoCTop(taps=taps, max_width=max_width, max_height=max_height, camera=camera,
-                    camera_config=camera and camera_config(camera, taps))
+    top = DE1SoCTop(taps=taps, max_width=max_width, max_height=max_height, camera=camera)
     # The camera's PCLK and the board clock are unrelated: only the synchronisers and FIFOs cross between them.
     groups = ("set_clock_groups -asynchronous -group [get_clocks camera_0__pclk__i] "
               "-group [get_clocks clk50_0__io]\n") if camera is not None else ""

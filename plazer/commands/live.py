@@ -58,13 +58,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "standalone live chain (camera input, pipeline, packetizer; not the "
                                    "register-bank SoC of plazer sim) on two clocks with a sensor model on the "
                                    "camera pins, configured over SCCB; every frame is checked bit for bit "
-                                   "against the model. A serial device is a board built with --camera, read "
-                                   "as it streams.")
+                                   "against the model. A serial device is a board built with --camera: its "
+                                   "sensor and pipeline are configured over the register bridge, then its "
+                                   "results packets are read as it streams.")
     p.add_argument("--device", default="verilator", metavar="DEVICE",
                    help="verilator: the standalone live chain (not the register-bank SoC) simulated with a "
                         "sensor model (default); serial:PORT[@BAUD]: a board built with plazer build --camera, "
-                        "which streams from power-up with the mode, settings and window it was built with "
-                        "(needs --calibration)")
+                        "configured with the mode, settings, windows and laser given here (needs "
+                        "--calibration)")
     p.add_argument("--clock-mhz", type=options.number(1, 1000, unit="MHz"), default=BOARD_CLOCK_MHZ, metavar="MHZ",
                    help=f"a board's pipeline clock, which its packets' timestamps count (default {BOARD_CLOCK_MHZ:g}, "
                         "the ULX3S build's; plazer build --freq)")
@@ -126,23 +127,19 @@ def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode
     return sensor, mode
 
 
-PIPELINE_OPTIONS = ("taps", "sigma", "threshold", "min_weight", "channel", "weight_mode", "segment_mode")
-
-
 def _check_board(args: argparse.Namespace, sensor: sensors.Sensor) -> sensors.SensorMode:
-    """What a board built with ``--camera`` takes from this command: its serial port, a calibration, the
-    outputs.  Its mode, pipeline settings, windows and laser are fixed when it is built (plazer build)."""
+    """What a board built with ``--camera`` needs from this command before its port is opened: a serial
+    address, a sensor mode, a calibration for its ranges, and no --scene (the board sees the world).  What
+    the board's build must also have (the frame size, the windows, a background store for alternate frames)
+    is checked once it has said what it is (:meth:`plazer.device.Device.probe`)."""
     devices.serial_address(args.device.removeprefix("serial:"))
-    mode = sensor.default_mode
-    fixed = [f"--{name.replace('_', '-')}" for name in PIPELINE_OPTIONS if getattr(args, name, None) is not None]
-    fixed += ["--window"] * bool(options.windows_of(args)) + ["--laser"] * (args.laser != "on")
-    fixed += ["--mode"] * (args.mode not in (None, mode.name)) + ["--scene"] * (args.scene != ["demo"])
-    if fixed:
-        raise ConfigError(f"{fixed[0]}: a board built with --camera runs the {mode.name} mode with the default "
-                          "pipeline settings, window 0 over the whole frame and the laser on, all fixed when it "
-                          "is built; --device verilator takes them")
+    mode = sensor.mode(args.mode)
+    if args.scene != ["demo"]:
+        raise ConfigError("--scene: a board's camera sees the world; --device verilator plays scenes")
     if args.calibration is None:
         raise ConfigError("a board's ranges need its rig's --calibration (plazer calibrate camera and laser)")
+    width, height = mode.frame
+    options.check_windows(options.windows_of(args), width, height, spec.MAX_WINDOWS)
     return mode
 
 
@@ -254,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
 
     sensor, mode = _check(args)
     if args.device.startswith("serial:"):
-        return _run_board(args, mode)
+        return _run_board(args, sensor, mode)
     config = options.pipeline_config(args, DEMO_DEFAULTS)
     # the chain is built for the most taps and runs a shorter kernel zero-padded, border band included
     config = config.padded(spec.MAX_TAPS) if config.taps < spec.MAX_TAPS else config
@@ -432,31 +429,73 @@ class _Frame:
                      for w in p.windows)
 
 
-def _run_board(args: argparse.Namespace, mode: sensors.SensorMode) -> int:
-    """Read a camera board's results packets from its serial port and range them, until --frames or Ctrl-C.
-
-    The board streams from power-up (its sensor configured by the bitstream itself); the packets share the
-    line with the register bridge's replies, which the reader skips by their first byte.  Nothing here can
-    check the positions against the model (the frames never reach the host), so ``bit_exact`` is null.
-    """
+def _run_board(args: argparse.Namespace, sensor: sensors.Sensor, mode: sensors.SensorMode) -> int:
+    """Configure a camera board over its serial port and range the results packets it streams, until
+    --frames or Ctrl-C (see :func:`stream_board`)."""
     import serial
 
     port_name, baud = devices.serial_address(args.device.removeprefix("serial:"))
-    fw, fh = mode.frame
-    plan = RigPlan(args, "horizontal", (fw, fh), None)
-    windows = (spec.Window.full(fw, fh),)
-    frame_s = mode.timing.frame_pclks / mode.pclk_hz
-    sinks = livesinks.LiveOutputs(json_lines=args.json_lines, csv_path=args.csv, mcap_path=args.mcap,
-                                  plot_path=args.plot, udp=args.udp, camera=plan.camera, frame_period_s=frame_s)
     try:
         port = serial.Serial(port_name, baud, timeout=0.1)
     except (serial.SerialException, ValueError) as e:
         raise ConfigError(f"cannot open serial port {port_name!r}: {e}") from e
-    print(f"plazer live: reading {port_name} at {baud} baud: {mode.name}, {args.frames} frames", file=sys.stderr)
+    try:
+        return stream_board(port, args, sensor, mode, name=port_name)
+    finally:
+        port.close()
+
+
+def configure_board(port: object, sensor: sensors.Sensor, mode: sensors.SensorMode, config: model.Config,
+                    windows: tuple[spec.Window, ...], laser: spec.LaserMode, args: argparse.Namespace, *,
+                    name: str, sleep: object) -> tuple[object, model.Config, int]:
+    """Probe the board, check its build can do what was asked, configure its sensor over SCCB and its
+    pipeline, and start its camera with streaming on.  Returns the device, the configuration it runs and
+    the number of sensor registers written."""
+    from ..device import Device
+    from ..transports.serial import SerialTransport
+
+    fw, fh = mode.frame
+    dev = Device(SerialTransport(port))
+    info = dev.probe()
+    if not info.camera or not info.packets:
+        raise ConfigError(f"{name}: this board was built without a camera (plazer build --camera)")
+    if fw > info.max_width or fh > info.max_height:
+        raise ConfigError(f"--mode {mode.name}: its {fw}x{fh} frames do not fit this board's build "
+                          f"({info.max_width}x{info.max_height})")
+    if laser == spec.LaserMode.ALTERNATE and not info.background:
+        raise ConfigError("--laser alternate: this board's build has no background store")
+    options.check_windows(options.windows_of(args), fw, fh, info.windows)
+    writes = sensors.configure(dev.sccb(), sensor, mode, sleep=sleep)
+    config = dev.configure(config)
+    dev.start_camera(fw, fh, mode.fmt, swap=mode.swap, laser=laser, windows=windows)
+    return dev, config, writes
+
+
+def stream_board(port: object, args: argparse.Namespace, sensor: sensors.Sensor, mode: sensors.SensorMode, *,
+                 name: str = "the board", sleep: object = time.sleep, silence_s: float = SILENCE_S) -> int:
+    """The board on ``port`` (pyserial-like): probed, its sensor's ID checked and its register table run over
+    SCCB, the pipeline configured and the camera made the frame source with streaming on; then its results
+    packets are read (they share the line with the register bridge's replies, which never interleave inside
+    a packet), ranged with the calibration and sent to the outputs.  On the way out the board is switched
+    back to host frames, so it goes quiet.  Nothing here sees the frames, so ``bit_exact`` is null.
+    """
+    from ..device import DeviceError
+
+    fw, fh = mode.frame
+    config = options.pipeline_config(args, DEMO_DEFAULTS)
+    plan = RigPlan(args, "horizontal", (fw, fh), options.windows_of(args))
+    windows = plan.device_windows or (spec.Window.full(fw, fh),)
+    laser = spec.LaserMode[args.laser.upper()]
+    dev, config, writes = configure_board(port, sensor, mode, config, windows, laser, args, name=name, sleep=sleep)
+    frame_s = mode.timing.frame_pclks / mode.pclk_hz
+    sinks = livesinks.LiveOutputs(json_lines=args.json_lines, csv_path=args.csv, mcap_path=args.mcap,
+                                  plot_path=args.plot, udp=args.udp, camera=plan.camera, frame_period_s=frame_s)
+    print(f"plazer live: {name}: {sensor.name} {mode.name} ({writes} registers over SCCB), {args.frames} frames, "
+          f"{len(windows)} window(s), laser {args.laser}", file=sys.stderr)
     reader = packets.PacketReader()
     summary = {"frames": 0, "ranging_s": 0.0, "decode_s": 0.0, "bytes": 0}
     status = Status()
-    frame = _Frame(plan, None, model.Config(), windows, mode, sinks, summary, status,
+    frame = _Frame(plan, None, config, windows, mode, sinks, summary, status,
                    clock_hz=args.clock_mhz * 1e6, clock_name="board clock")
     interrupted = silent = False
     try:
@@ -464,20 +503,27 @@ def _run_board(args: argparse.Namespace, mode: sensors.SensorMode) -> int:
             try:
                 heard = time.monotonic()
                 while summary["frames"] < args.frames:
-                    got = _decode(reader, port.read(4096), summary)
+                    got = _decode(reader, port.read(port.in_waiting or 1), summary)
                     heard = time.monotonic() if got else heard
-                    for p in got[: args.frames - summary["frames"]]:
+                    for p in got:
+                        if summary["frames"] == args.frames:
+                            break
+                        if laser == spec.LaserMode.ALTERNATE and not p.flags & packets.FLAG_LASER_LIT:
+                            continue  # an unlit frame: the background of the next, nothing to range
                         summary["frames"] += 1
                         if frame._layout_ok(p):
                             frame.publish(p, frame._positions(p), None, reader.dropped)
-                    if time.monotonic() - heard > SILENCE_S:
+                    if time.monotonic() - heard > silence_s:
                         silent = True
                         break
             except KeyboardInterrupt:
                 interrupted = True
             sinks.commit(laser_origins=plan.origins())
     finally:
-        port.close()
+        try:
+            dev.stop_camera()
+        except DeviceError as e:  # the link is gone: nothing more to stop
+            print(f"plazer live: could not switch {name} back to host frames: {e}", file=sys.stderr)
     status.finish()
     n = max(1, summary["frames"])
     print(f"plazer live: {summary['frames']} frames, {reader.dropped} dropped, {reader.corrupt} corrupt packets; "
@@ -486,7 +532,7 @@ def _run_board(args: argparse.Namespace, mode: sensors.SensorMode) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     if silent:
-        print(f"plazer live: no results packet from {port_name} for {SILENCE_S:g} s: is the board built with "
-              "--camera, the sensor wired and the baud rate the build's?", file=sys.stderr)
+        print(f"plazer live: no results packet from {name} for {silence_s:g} s: is the sensor wired, its XCLK "
+              "running and the baud rate the build's?", file=sys.stderr)
         return 1
     return 0

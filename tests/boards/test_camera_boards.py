@@ -1,5 +1,5 @@
 """Board tops with a camera: pins, clocks and constraints of the generated build files, the XCLK PLL, the
-shared transmit line (replies and packets never interleaved inside a message), the power-up SCCB init.
+shared transmit line (replies and packets never interleaved inside a message).
 
 The place and route of the camera builds is long: it is the slow test here and the nox session
 ``camera_bitstream``.
@@ -15,14 +15,12 @@ from pathlib import Path
 
 import pytest
 from amaranth.sim import Simulator
-from plazer.gateware.boards import camera as cam
 from plazer.gateware.boards import de1soc as de1_top
 from plazer.gateware.boards.ulx3s import CAMERA_PINS, ULX3STop, ecp5_pll_with_xclk
 from plazer.gateware.bridges.txmux import TxMerge
 
 from plazer import sensors
 from plazer.build import de1soc
-from plazer.build.camera import camera_config
 from plazer.cli import main
 
 GPIO0 = {  # amaranth-boards' ULX3S gpio connector 0: header pin -> FPGA ball
@@ -48,8 +46,7 @@ def _ulx3s_files(tmp_path: Path, camera: str | None) -> tuple[str, str]:
     from plazer.build.ulx3s import ulx3s_platform
 
     os.environ.setdefault("OPENFPGALOADER", "true")
-    plan = ulx3s_platform().build(ULX3STop(taps=3, max_width=32, max_height=16, camera=camera,
-                                           camera_config=camera and camera_config(camera, 3)), name="t",
+    plan = ulx3s_platform().build(ULX3STop(taps=3, max_width=32, max_height=16, camera=camera), name="t",
                                   build_dir=str(tmp_path), do_build=False, do_program=False)
     plan.extract(str(tmp_path))
     return (tmp_path / "t.lpf").read_text(), (tmp_path / "t.il").read_text()
@@ -143,32 +140,6 @@ def test_tx_merge_sends_replies_and_packets_whole_under_stalls() -> None:
             got_p.append(out[i:i + n])
         i += n
     assert got_r == replies and got_p == packets
-
-
-@pytest.mark.parametrize("answer", [True, False])
-def test_sccb_init_player_sends_the_table_with_its_pauses(answer: bool) -> None:
-    table = ((0x12, 0x80), sensors.DELAY, (0x11, 0x40), (0x6B, 0x0A))
-    clk_hz = 40_000  # one millisecond = 40 clocks, SCL divider 1
-    dut = cam.SCCBInitPlayer(sensors.OV7670, table, clk_hz)
-    sent: list[tuple[int, int, int]] = []
-    done_at: list[int] = []
-
-    async def bench(ctx: object) -> None:
-        ctx.set(dut.sccb.pads.sda_i, 0 if answer else 1)  # a sensor pulls the ninth bit low; none leaves it high
-        for t in range(20_000):
-            _, _, go, cmd, done = await ctx.tick().sample(dut.sccb.cmd.valid & dut.sccb.cmd.ready,
-                                                          dut.sccb.cmd.payload, dut.done)
-            if go:
-                sent.append((t, cmd.device, cmd.reg, cmd.data))
-            if done:
-                done_at.append(t)
-                break
-        assert ctx.get(dut.failed) == (not answer)
-
-    _run(dut, bench)
-    assert [s[1:] for s in sent] == [(0x21, 0x12, 0x80), (0x21, 0x11, 0x40), (0x21, 0x6B, 0x0A)]
-    assert sent[1][0] - sent[0][0] >= 10 * 40  # the 10 ms pause after the software reset
-    assert done_at
 
 
 def test_build_cli_refuses_an_unknown_camera(capsys: pytest.CaptureFixture) -> None:

@@ -302,7 +302,10 @@ class SoCModel:
             return f.reset
         hw = {("CAPS", "MAX_WIDTH"): self.max_width, ("CAPS", "MAX_HEIGHT"): self.max_height,
               ("PIPE_CAPS", "TAPS"): self.taps, ("PIPE_CAPS", "WINDOWS"): self.n_windows,
-              ("PIPE_CAPS", "POS_FRAC_BITS"): self.geometry.pos_frac_bits, ("FIFO_DEPTH", "VALUE"): self.fifo_depth}
+              ("PIPE_CAPS", "POS_FRAC_BITS"): self.geometry.pos_frac_bits, ("FIFO_DEPTH", "VALUE"): self.fifo_depth,
+              ("PIPE_CAPS", "CAMERA"): int(self.rm.build.camera),
+              ("PIPE_CAPS", "BACKGROUND"): int(self.rm.build.background),
+              ("PIPE_CAPS", "PACKETS"): int(self.rm.build.packets)}
         if (r.name, f.name) not in hw:
             raise KeyError(f"the register model does not know {r.name}.{f.name}")
         return hw[(r.name, f.name)]

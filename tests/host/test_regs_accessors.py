@@ -90,7 +90,8 @@ def test_decoded_values_name_their_fields() -> None:
     assert regs.caps.read().as_dict() == {"MAX_WIDTH": 640, "MAX_HEIGHT": 480}
     pipe = REGMAP.pipe_caps
     bus.mem[pipe.offset] = 15 << pipe.taps.lsb | 2 << pipe.windows.lsb | 6 << pipe.pos_frac_bits.lsb
-    assert regs.pipe_caps.read().as_dict() == {"TAPS": 15, "WINDOWS": 2, "POS_FRAC_BITS": 6}
+    assert regs.pipe_caps.read().as_dict() == {"TAPS": 15, "WINDOWS": 2, "POS_FRAC_BITS": 6, "CAMERA": 0,
+                                               "BACKGROUND": 0, "PACKETS": 0}
 
 
 def test_lookup_by_name_windows_and_dump() -> None:

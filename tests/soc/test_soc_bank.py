@@ -69,11 +69,13 @@ def test_rw_fields_store_their_largest_values_and_ro_ignore_writes() -> None:
     run(bank, bench)
 
 
-def test_windows_the_build_lacks_read_zero_and_refuse_every_write() -> None:
+def test_windows_and_camera_registers_the_build_lacks_read_zero_and_refuse_every_write() -> None:
     bank = CSRBank()
     absent = [r for r in REGMAP.registers if r.refuses]
-    assert [r.name for r in absent] == [f"WIN{n}_{k}" for n in range(spec.DEFAULT_WINDOWS, spec.MAX_WINDOWS)
-                                        for k in ("X", "Y", "AXIS")]
+    camera = ["CAMERA_CTRL", "CAMERA_STATUS", "CAMERA_SIZE", "CAMERA_PERIOD", "CAMERA_FRAMES", "CAMERA_DROPPED",
+              "SCCB_DEVICE", "SCCB_CMD", "SCCB_STATUS"]
+    assert [r.name for r in absent] == camera + [f"WIN{n}_{k}" for n in range(spec.DEFAULT_WINDOWS, spec.MAX_WINDOWS)
+                                                 for k in ("X", "Y", "AXIS")]
 
     async def bench(ctx: object) -> None:
         for r in absent:
