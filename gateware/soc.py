@@ -8,6 +8,13 @@
                   └─ unmapped -> err + ERRORS.UNMAPPED
 ```
 
+A camera build (``camera=True``, docs/camera.md "The camera in the SoC") adds the camera input beside the PIXEL
+port: ``CameraFront`` (DVP, laser strobe) and the framing both feed a ``SourceSelect`` before the pipeline
+(CAMERA_CTRL.SOURCE), an ``SCCBPort`` behind SCCB_CMD/SCCB_STATUS configures the sensor, and with
+``packets=True`` every camera frame's results also leave as a packet (``ResultsStream``, behind a queue that
+holds a whole frame, so the pipeline never waits for the link).  Camera frames commit to the windows and set
+STATUS.DONE like host frames.
+
 How a frame goes (what the firmware does, docs/architecture.md): program FRAME_WIDTH/HEIGHT and the
 configuration, write CTRL.START, push ``pixel_words(W, H)`` words into PIXEL (never more than the FIFO's free
 space), wait for STATUS.DONE or the IRQ, read the windows.  The SoC makes the stream's framing itself (first

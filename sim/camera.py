@@ -51,6 +51,7 @@ class SimulatedCamera:
         self.stream = stream
         self.queue: deque[np.ndarray] = deque()
         self.packets = bytearray()
+        self.link_ready = True  # the packet output's ready (False: a link that takes nothing)
         self.played = 0  # frames whose last PCLK has been sent
         self.laser_lit: list[bool] = []  # the laser pin at each played frame's first pixel
 
@@ -115,10 +116,11 @@ class SimulatedCamera:
         out = soc.packets
 
         async def packets(ctx: object) -> None:
-            ctx.set(out.ready, 1)
             while True:
+                ready = self.link_ready
+                ctx.set(out.ready, ready)
                 _, _, valid, payload = await ctx.tick().sample(out.valid, out.payload)
-                if valid:
+                if valid and ready:
                     self.packets.append(payload.data)
 
         return packets

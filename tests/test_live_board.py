@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from plazer.sim.serial import SimulatedSerialPort, SoCTarget
 
 from plazer import cli, imageio, model, sensors, spec
 from plazer.commands import live
+from plazer.commands.demo import RigPlan
 from plazer.device import Device
 from plazer.pixelformat import dvp_pixels, sensor_bytes
 from plazer.sensors import SensorTiming
@@ -44,7 +46,7 @@ def test_live_configures_a_camera_board_over_its_link_and_ranges_its_packets(
     base = sensors.OV7670.default_mode
     mode = dataclasses.replace(base, name=f"{W}x{H}@30", timing=TIMING, table=base.table[:6])
     data = sensor_bytes(frame, mode.fmt, mode.swap)
-    camera = SimulatedCamera(SCCBSlave(sensors.OV7670), TIMING, pclk_ns=500, stream=itertools.repeat(data))
+    camera = SimulatedCamera(SCCBSlave(sensors.OV7670), TIMING, pclk_ns=1500, stream=itertools.repeat(data))
     # 4 clocks a bit at 1 Mbaud; the SoC's SCCB divider from a 0.8 MHz "clock" (2 clocks a quarter bit)
     target = SoCTarget(taps=3, max_width=W, max_height=H, camera=True, packets=True, clk_hz=0.8e6)
     port = SimulatedSerialPort(target, divisor=4, timeout=0.002, camera=camera)
@@ -60,8 +62,10 @@ def test_live_configures_a_camera_board_over_its_link_and_ranges_its_packets(
 
     cfg = model.Config.from_sigma(0.8, taps=3, threshold=40, min_weight=4)
     exp = model.process(dvp_pixels(data, mode.fmt, mode.swap), cfg)
-    returned = int(np.count_nonzero(exp.columns != spec.POS_NO_RETURN))
-    assert returned > 8 and all(x["returned"] == returned for x in lines)  # every column the model found
+    assert np.count_nonzero(exp.columns != spec.POS_NO_RETURN) > 8
+    scan = RigPlan(args, "horizontal", (W, H), None).range((exp,))  # the model's positions, ranged the same way
+    want = [None if not math.isfinite(r) else round(float(r), 6) for r in scan.range_camera]
+    assert all(x["ranges_m"] == want for x in lines)  # every frame the board measured is the model's
 
     dev = Device(SerialTransport(port))
     dev.probe()

@@ -50,9 +50,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="build directory (default build/<board>)")
     p.add_argument("--no-lint", action="store_true", help="DE1-SoC: skip the Verilator lint")
     p.add_argument("--camera", choices=CAMERAS, default=None,
-                   help="add a DVP camera on the GPIO header (docs/boards.md, \"Camera\"): configured at power-up, "
-                        "its results packets streamed on the serial link; the PCLK domain's timing is reported "
-                        "as pclk_fmax_mhz")
+                   help="add a DVP camera on the GPIO header (docs/boards.md, \"Camera\"): the SoC built with "
+                        "its camera input (configured by the host over the registers: plazer live --device "
+                        "serial:PORT) and its results packets on the serial link; the PCLK domain's timing is "
+                        "reported as pclk_fmax_mhz")
     p.add_argument("--json", action="store_true", help="print one JSON object with the results")
     options.add_size_option(p, "--max-size", "the largest frame the SoC is built for (default 640x480, up to "
                                              f"{spec.MAX_FRAME}x{spec.MAX_FRAME}); the host reads it from CAPS")

@@ -121,6 +121,39 @@ def test_a_camera_frame_of_the_wrong_size_sets_errors_camera_and_the_next_frame_
     assert dev.camera_status()["errors"] == set() and not dev.errors()
 
 
+def test_a_link_that_stalls_loses_packets_whole_but_no_frame() -> None:
+    dev, cam = camera_device()
+    cfg = dev.configure(CONFIG)
+    fmt = PixelFormat.RGB565
+    data = [sensor_bytes(lined(k), fmt, False) for k in range(4)]
+    dev.start_camera(20, 12, fmt)
+    cam.link_ready = False  # frame 0's packet waits in the queue; frames 1 and 2 find it not empty
+    for d in data[:3]:
+        cam.show(d)
+    done = []
+    for k in range(4):
+        while not dev.regs.status.done.read():
+            dev.t.tick(200)
+        dev.regs.status.done.clear()
+        done.append(dev.results()[0])
+        if k == 2:
+            cam.link_ready = True
+            dev.t.tick(3000)  # frame 0's packet drains
+            cam.show(data[3])
+    dev.t.tick(3000)
+    reader = K.PacketReader()
+    got = reader.feed(bytes(cam.packets))
+    assert [p.frame for p in got] == [0, 3] and reader.corrupt == 0
+    for pos, d in zip(done, data):  # every frame measured whole, none cut by the stalled link
+        exp = model.process(dvp_pixels(d, fmt, False), cfg)
+        assert np.array_equal(pos.columns, exp.columns) and np.array_equal(pos.rows, exp.rows)
+    for p in got:
+        exp = model.process(dvp_pixels(data[p.frame], fmt, False), cfg)
+        assert np.array_equal(p.windows[0].columns, exp.columns) and p.errors == 0
+    st = dev.camera_status()
+    assert (st["frames"], st["dropped"], st["errors"]) == (4, 0, set())
+
+
 def test_a_build_without_a_camera_says_so() -> None:
     dev = Device(AmaranthTransport(taps=3, max_width=24, max_height=16))
     dev.probe()
