@@ -46,9 +46,6 @@ __all__ = ["LaserLinePipeline", "pipeline_timing"]
 
 #: clocks from the framer's token to its first stage (the framer's output register is counted in ``latency``)
 _FRAMER_REGISTERS = 2
-#: clocks from the read-out's ``commit`` to the first result leaving ``o``: the start flag, the 2-clock block
-#: RAM read, the FIFO
-_READOUT_START = 1 + 2 + 1
 
 
 def pipeline_timing(taps: int) -> dict:
@@ -130,7 +127,7 @@ class LaserLinePipeline(wiring.Component):
         """
         front = sum(stage.latency for stage in self.front)
         commit = front + self.units[0].latency + self.taps // 2 + 2
-        return {"front": front, "commit": commit, "latency": _FRAMER_REGISTERS + commit + _READOUT_START}
+        return {"front": front, "commit": commit, "latency": _FRAMER_REGISTERS + commit + Readout.START_LATENCY}
 
     def elaborate(self, platform: object) -> Module:
         m = Module()

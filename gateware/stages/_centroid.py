@@ -13,7 +13,7 @@ from amaranth.lib.wiring import In, Out
 from plazer import spec
 
 from ..layouts import Axis, TokenLayout, height_bits, width_bits
-from ._common import Latch, adder_tree, delay_line, lut_product_terms
+from ._common import Latch, adder_tree, delay_line, fanout, lut_product_terms
 from .divider import DivisionLayout, den_bits, num_bits
 from .stage import Stage
 
@@ -97,13 +97,14 @@ def pick(state: Value) -> tuple[Value, Value]:
 
 
 def pick_registered(m: Module, state: Value, interior: Value, min_weight: Value,
-                    name: str) -> tuple[Signal, Signal, Signal]:
+                    name: str, take_now: Value | None = None) -> tuple[Signal, Signal, Signal]:
     """:func:`pick` over two register stages (compare, then select), zero when not ``interior``.
 
     Returns (S0, S1, light) registers valid two clocks after ``state``; ``light`` says S0 is below
     ``max(1, min_weight)`` (no return).  The 18-bit compare and the 44-bit select with its fanout do not fit
     one 150 MHz cycle together, nor does a minimum-weight compare behind the select: both runs are compared
-    with ``min_weight`` beside ``take`` and the select picks the answer.
+    with ``min_weight`` beside ``take`` and the select picks the answer.  ``take_now``: the compare
+    ``cur_s0 > best_s0`` of ``state`` when the caller keeps it already (the row stage's gap sign).
     """
     take = Signal(name=f"{name}_take")
     snap = Signal(state.shape(), name=f"{name}_snap")
@@ -111,7 +112,7 @@ def pick_registered(m: Module, state: Value, interior: Value, min_weight: Value,
     cur_light = Signal(name=f"{name}_cur_light")
     best_light = Signal(name=f"{name}_best_light")
     m.d.sync += [
-        take.eq(state.cur_s0 > state.best_s0),
+        take.eq(state.cur_s0 > state.best_s0 if take_now is None else take_now),
         snap.eq(state),
         keep.eq(interior),
         cur_light.eq((state.cur_s0 < min_weight) | (state.cur_s0 == 0)),
@@ -143,6 +144,7 @@ def finals_output(
     eof_valid: Value,
     tag: Value,
     cfg: Value,
+    cfg_before: Value,
     taps: int,
     geometry: spec.Geometry,
     out: object,
@@ -152,12 +154,21 @@ def finals_output(
 
     The lines of the last ``taps // 2`` indices lie in the border band and never get a token at the right
     time (for columns, they would arrive after the frame's last pixel), so after the frame's last token this
-    emits them itself, one per clock: (0, 0) sums (no return), or the all-lit constant.
+    emits them itself, one per clock: (0, 0) sums (no return), or the all-lit constant.  ``cfg`` is the
+    config copy of this level, ``cfg_before`` the one a level earlier: what the finals need of the config
+    beyond its fields (compares, the tail's first line) is worked out from that one into registers, which
+    change in the same clock as ``cfg``, so none of that arithmetic sits in a final's path.
     """
     h, frac = taps // 2, geometry.pos_frac_bits
     layout = final_layout(geometry)
-    mw = cfg.min_weight
-    too_small_len = (cfg.span < mw) | (cfg.span == 0)
+    too_small_len = Signal(name=f"{name}_too_small")  # the window's extent weighs less than min_weight
+    few = Signal(name=f"{name}_few")  # no more lines than the tail
+    tail_first = Signal(geometry.index_bits, name=f"{name}_tail_first")
+    m.d.sync += [
+        too_small_len.eq((cfg_before.span < cfg_before.min_weight) | (cfg_before.span == 0)),
+        few.eq(cfg_before.lines <= h),
+        tail_first.eq(cfg_before.lines - h),
+    ]
     const_num = cfg.centre2 << (frac - 1)  # (lo + hi - 1) / 2 pixels, exact
     tok = Signal(layout, name=f"{name}_tok")
     m.d.comb += [
@@ -193,10 +204,9 @@ def finals_output(
     with m.If(tail_go):
         m.d.sync += [tail_left.eq(tail_left - 1), tail_line.eq(tail_line + 1)]
     with m.If(eof_valid):
-        few = cfg.lines <= h
         m.d.sync += [
             tail_left.eq(Mux(few, cfg.lines, h)),
-            tail_line.eq(Mux(few, 0, cfg.lines - h)),
+            tail_line.eq(Mux(few, 0, tail_first)),
             tail_tag.eq(tag),
             tail_val.num.eq(Mux(cfg.all_lit, const_num, 0)),
             tail_val.den.eq(Mux(cfg.all_lit, 1, 0)),
@@ -243,10 +253,11 @@ class Centroid(Stage):
         )
 
     def accumulate(self, m: Module, sample: list[data.View], valid: list[Value], wi: Value,
-                   strongest: Callable[[int], Value]) -> Value:
+                   strongest: Callable[[int], Value]) -> tuple[Value, Value | None]:
         """Update the running state of each interior sample's line with ``(weight, wi)``; return the line's
-        state after the sample at level :attr:`STATE_LEVEL`.  ``sample[k]`` / ``valid[k]`` are the sample at
-        level ``k``, ``wi`` its ``w * index`` at level 4, ``strongest(k)`` the segment mode at level ``k``."""
+        state after the sample at level :attr:`STATE_LEVEL`, and ``cur_s0 > best_s0`` of that state if the
+        stage keeps it (else None).  ``sample[k]`` / ``valid[k]`` are the sample at level ``k``, ``wi`` its
+        ``w * index`` at level 4, ``strongest(k)`` the segment mode at level ``k``."""
         raise NotImplementedError
 
     def _sample_of(self, m: Module) -> Signal:
@@ -277,22 +288,28 @@ class Centroid(Stage):
         valid = delay_line(m, self.i.valid, depth, f"{name}_valid")
         tok = delay_line(m, self._sample_of(m), depth, f"{name}_tok")  # tok[k] = the sample at level k
         latch = Latch(m, self.config, valid, [t.first for t in tok], name)
-        wi, tree = adder_tree(m, lut_product_terms(tok[1].index, tok[1].weight), f"{name}_wi", self.s1_bits)
+        # The products read their own copies of the level-1 weight and index: the column and row stages take
+        # the same tokens, and yosys merges identical flip-flops, so their shared token register would sit
+        # between the two stages, a long route from either product.
+        (mul_w,) = fanout(m, tok[0].weight, 1, f"{name}_mul_w")
+        (mul_i,) = fanout(m, tok[0].index, 1, f"{name}_mul_i")
+        wi, tree = adder_tree(m, lut_product_terms(mul_i, mul_w), f"{name}_wi", self.s1_bits)
         assert tree == 3
 
         def strongest(level: int) -> Value:
             return latch.at(level).segment_mode == spec.SegmentMode.STRONGEST
 
-        state = self.accumulate(m, tok, valid, wi, strongest)
+        state, take = self.accumulate(m, tok, valid, wi, strongest)
         # two more levels: compare, then select (pick_registered)
         f_s0, f_s1, f_light = pick_registered(m, state, tok[self.STATE_LEVEL].interior,
-                                              latch.at(self.STATE_LEVEL).min_weight, name)
+                                              latch.at(self.STATE_LEVEL).min_weight, name, take)
         t = tok[depth]
         f_valid = Signal(name=f"{name}_f_valid")
         f_eof = Signal(name=f"{name}_f_eof")
         m.d.comb += [f_valid.eq(valid[depth] & t.final), f_eof.eq(valid[depth] & t.eof)]
         finals_output(
             m, level_valid=f_valid, s0=f_s0, s1=f_s1, light=f_light, line=t.line, eof_valid=f_eof, tag=t.tag,
-            cfg=latch.at(depth), taps=self.taps, geometry=self.geometry, out=self.o, name=name,
+            cfg=latch.at(depth), cfg_before=latch.at(depth - 1), taps=self.taps, geometry=self.geometry,
+            out=self.o, name=name,
         )
         return m

@@ -38,11 +38,12 @@ def delay_line(m: Module, sig: Value, n: int, name: str) -> list[Value]:
 
 
 def fanout(m: Module, sig: Value, n: int, name: str) -> list[Signal]:
-    """``n`` registered copies of the 1-bit ``sig`` (one clock late), to share out a signal that enables
-    hundreds of flip-flops across the chip: from one flip-flop that net spends most of a 150 MHz clock on
-    routing alone.  The copies' names end in ``_fanout``, which the build recipe
-    (:data:`plazer.build.toolchain.KEEP_COPIES`) keeps yosys from merging back into one."""
-    copies = [Signal(name=f"{name}{k}_fanout") for k in range(n)]
+    """``n`` registered copies of ``sig`` (one clock late), to share out a signal that enables hundreds of
+    flip-flops across the chip: from one flip-flop that net spends most of a 150 MHz clock on routing alone;
+    or one copy of its own for logic that would otherwise share a register with logic far away.  The
+    copies' names end in ``_fanout``, which the build recipe (:data:`plazer.build.toolchain.KEEP_COPIES`)
+    keeps yosys from merging back into one."""
+    copies = [Signal(len(sig), name=f"{name}{k}_fanout") for k in range(n)]
     m.d.sync += [c.eq(sig) for c in copies]
     return copies
 

@@ -36,7 +36,7 @@ class ColumnCentroid(Centroid):
         super().__init__(taps, max_width, max_height, tag_shape)
 
     def accumulate(self, m: Module, sample: list[data.View], valid: list[Value], wi: Value,
-                   strongest: Callable[[int], Value]) -> Value:
+                   strongest: Callable[[int], Value]) -> tuple[Value, None]:
         wi5 = Signal.like(wi, name="cc_wi5")
         m.d.sync += wi5.eq(wi)
         # Each column's word holds its state and the run compare for it (``take``, see update()), worked out
@@ -53,9 +53,12 @@ class ColumnCentroid(Centroid):
         s5 = sample[5]
         nxt = update(old, s5.weight, wi5, restart_flag(m, sample[4], strongest(4), "cc"), s5.reset, take)
         new = Signal(self.state, name="cc_new")  # level 6
-        m.d.sync += [getattr(new, k).eq(v) for k, v in nxt.items()]
-        # level 7: a copy of the new state for the compare alone (``new`` also feeds the final pick, far
-        # away); level 8: the word written back, state and compare
+        # the same state again for the final pick, which sits apart from the write-back: a name yosys keeps
+        # (see fanout()) rather than one register routed to both
+        new_pick = Signal(self.state, name="cc_new_pick_fanout")
+        m.d.sync += [getattr(reg, k).eq(v) for k, v in nxt.items() for reg in (new, new_pick)]
+        # level 7: a copy of the new state for the compare alone; level 8: the word written back, state and
+        # compare
         state7 = Signal(self.state, name="cc_state7")
         stored = Signal(self.state, name="cc_stored")
         stored_take = Signal(name="cc_stored_take")
@@ -63,4 +66,4 @@ class ColumnCentroid(Centroid):
         s8 = sample[8]
         m.d.comb += [ram.waddr.eq(s8.line), ram.wdata.eq(Cat(stored, stored_take)),
                      ram.we.eq(valid[8] & s8.interior)]
-        return new
+        return new_pick, None

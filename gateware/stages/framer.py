@@ -3,7 +3,7 @@ and turns accepted pixels into the tokens the rest of the pipeline consumes."""
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, Mux, Signal
+from amaranth.hdl import Cat, Const, Module, Mux, Signal, Value
 from amaranth.lib import stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -94,6 +94,17 @@ class Framer(wiring.Component):
                        | (cin1.height == 0) | (cin1.height > self.max_height) | ~any_on
                        | Cat(win_on[n] & win_bad[n].any() for n in range(self.n_windows)).any()),
         ]
+        # What the start-of-frame pixel's decisions need of the size, worked out from cin1 in step with cin,
+        # so those decisions read flip-flops rather than compares and subtractors of the config
+        w_is1, w_is2, h_is1, h_is2, narrow_c = (Signal(name=f"cin_{n}") for n in ("w1", "w2", "h1", "h2", "narrow"))
+        wm1_c, wm2_c = Signal.like(cin.width, name="cin_wm1"), Signal.like(cin.width, name="cin_wm2")
+        hm2_c = Signal.like(cin.height, name="cin_hm2")
+        m.d.sync += [
+            w_is1.eq(cin1.width == 1), w_is2.eq(cin1.width == 2),
+            h_is1.eq(cin1.height == 1), h_is2.eq(cin1.height == 2),
+            narrow_c.eq(cin1.width < self.min_line),
+            wm1_c.eq(cin1.width - 1), wm2_c.eq(cin1.width - 2), hm2_c.eq(cin1.height - 2),
+        ]
         err = Signal(ErrorLayout)
         new_err = Signal(ErrorLayout)
         m.d.comb += self.errors.eq(err)
@@ -131,6 +142,16 @@ class Framer(wiring.Component):
         # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
         cur_row = Mux(px.first, 0, row)
         cur_col = Mux(px.first, 0, col)
+        # The marks' compares of row and column with h, 2h and 2h + 1 come from thermometer codes kept with
+        # the counters (bit t - 1: the counter is at least t), so no compare sits behind the start-of-frame
+        # select on the way into the token.
+        row_th = Signal(2 * h + 1, name="row_th")
+        col_th = Signal(2 * h + 1, name="col_th")
+        cur_row_th = Mux(px.first, 0, row_th)
+        cur_col_th = Mux(px.first, 0, col_th)
+
+        def at_least(th: Value, t: int) -> Value:
+            return th[t - 1]
         # width-1 / height-1 are latched with the frame (wm1, hm1): equality with a register, no subtractor
         # Registered "this pixel ends its line / is in the last row" flags, updated as the counters move
         # (compares against width-2 / height-2 of the frame), so the per-pixel decision is one mux deep.
@@ -139,17 +160,21 @@ class Framer(wiring.Component):
         hm2 = Signal.like(cfg.height)
         at_eol = Signal()
         at_last_row = Signal()
-        end_of_line = Mux(px.first, cin.width == 1, at_eol)
-        last_row = Mux(px.first, cin.height == 1, at_last_row)
+        end_of_line = Mux(px.first, w_is1, at_eol)
+        last_row = Mux(px.first, h_is1, at_last_row)
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
         line_ok = px.last == end_of_line
 
         # frame_config loads one clock after the accept, from registered enables: one per config field, as a
         # single enable of every config bit (several hundred with the windows) is the longest net of the build
+        # (and at most 16 bits each: a window's enable alone reached flip-flops all over the chip)
         load_cfg = Signal()
         fields = [name for name in layout.members if name != "windows"]
-        parts = [(cfg[f], cin_next[f]) for f in fields] + [
-            (cfg.windows[n], cin_next.windows[n]) for n in range(self.n_windows)]
+        parts = []
+        for dst, src in [(cfg[f], cin_next[f]) for f in fields] + [
+                (cfg.windows[n], cin_next.windows[n]) for n in range(self.n_windows)]:
+            dst, src = Value.cast(dst), Value.cast(src)
+            parts += [(dst[i : i + 16], src[i : i + 16]) for i in range(0, len(dst), 16)]
         for enable, (dst, src) in zip(fanout(m, load_cfg, len(parts), "load_cfg"), parts):
             with m.If(enable):
                 m.d.sync += dst.eq(src)
@@ -162,9 +187,10 @@ class Framer(wiring.Component):
         m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
         narrow = Signal()  # frame narrower than min_line: the stall after each line, latched with the frame
         stall_len = Signal.like(stall)
+        stall_c = Signal.like(stall, name="cin_stall")
+        m.d.sync += stall_c.eq(self.min_line - cin1.width)
         with m.If(accept & px.first):
-            m.d.sync += [narrow.eq(cin.width < self.min_line),
-                         stall_len.eq(self.min_line - cin.width)]
+            m.d.sync += [narrow.eq(narrow_c), stall_len.eq(stall_c)]
         m.d.sync += [
             tok_valid.eq(emit),
             tok.value.r.eq(px.r),
@@ -173,11 +199,11 @@ class Framer(wiring.Component):
             tok.first.eq(px.first),
             tok.col.eq(cur_col),
             tok.row.eq(cur_row),
-            tok.interior.eq((cur_row >= 2 * h) & (cur_col >= 2 * h)),
-            tok.first_row.eq(cur_row == 2 * h),
-            tok.first_col.eq(cur_col == 2 * h),
-            tok.col_final.eq(last_row & (cur_col >= h)),
-            tok.row_final.eq(end_of_line & (cur_row >= h)),
+            tok.interior.eq(at_least(cur_row_th, 2 * h) & at_least(cur_col_th, 2 * h)),
+            tok.first_row.eq(at_least(cur_row_th, 2 * h) & ~at_least(cur_row_th, 2 * h + 1)),
+            tok.first_col.eq(at_least(cur_col_th, 2 * h) & ~at_least(cur_col_th, 2 * h + 1)),
+            tok.col_final.eq(last_row & at_least(cur_col_th, h)),
+            tok.row_final.eq(end_of_line & at_least(cur_row_th, h)),
             tok.eof.eq(eof),
         ]
 
@@ -193,8 +219,7 @@ class Framer(wiring.Component):
                     m.d.sync += open_.eq(0)
                 with m.Else():
                     m.d.comb += load_cfg.eq(1)
-                    m.d.sync += [open_.eq(1), wm1.eq(cin.width - 1),
-                                 wm2.eq(cin.width - 2), hm2.eq(cin.height - 2)]
+                    m.d.sync += [open_.eq(1), wm1.eq(wm1_c), wm2.eq(wm2_c), hm2.eq(hm2_c)]
             with m.Elif(~in_frame):
                 m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
             with m.If(in_frame):
@@ -205,8 +230,10 @@ class Framer(wiring.Component):
                     m.d.sync += [
                         col.eq(0),
                         row.eq(cur_row + 1),
-                        at_eol.eq(Mux(px.first, cin.width == 1, wm1 == 0)),
-                        at_last_row.eq(Mux(px.first, cin.height == 2, row == hm2)),
+                        col_th.eq(0),
+                        row_th.eq(Cat(Const(1, 1), cur_row_th[:-1])),
+                        at_eol.eq(Mux(px.first, w_is1, wm1 == 0)),
+                        at_last_row.eq(Mux(px.first, h_is2, row == hm2)),
                     ]
                     with m.If(narrow):
                         m.d.sync += stall.eq(stall_len)
@@ -216,8 +243,10 @@ class Framer(wiring.Component):
                     m.d.sync += [
                         col.eq(cur_col + 1),
                         row.eq(cur_row),
-                        at_eol.eq(Mux(px.first, cin.width == 2, col == wm2)),
-                        at_last_row.eq(Mux(px.first, cin.height == 1, at_last_row)),
+                        col_th.eq(Cat(Const(1, 1), cur_col_th[:-1])),
+                        row_th.eq(cur_row_th),
+                        at_eol.eq(Mux(px.first, w_is2, col == wm2)),
+                        at_last_row.eq(Mux(px.first, h_is1, at_last_row)),
                     ]
 
         # One frame's results are stored at a time: a good frame holds the store until it is read out.

@@ -17,7 +17,7 @@ __all__ = ["Readout"]
 
 def _segment_layout(geometry: spec.Geometry, windows: int) -> data.StructLayout:
     """One run of results the read-out sends: a window's columns or its rows (``first`` .. ``first + rest``)."""
-    return data.StructLayout({"first": geometry.index_bits, "rest": geometry.index_bits,
+    return data.StructLayout({"first": geometry.index_bits, "rest": geometry.index_bits, "single": 1,
                               "axis": Axis, "window": range(windows)})
 
 
@@ -30,12 +30,20 @@ class Readout(wiring.Component):
     ``commit`` (with the frame's ``windows``) says every result of the frame is in; the read-out then sends,
     for each window that is on, its columns ``x0..x1-1`` (if its axis has COLS) and its rows ``y0..y1-1``
     (if ROWS): one *segment* each, ``last`` on the frame's final result.  The segments are worked out at
-    commit; a ``todo`` mask of the segments not yet started picks the next one by priority, so a one-result
-    segment is followed by the next without a bubble.  A 4-entry FIFO keeps the block RAM's read latency
-    from losing a beat under backpressure on ``o``, and ``release`` pulses once the last result has been read
-    (the framer holds the next frame's first pixel until then).  One frame is stored, not two: the double
+    commit; a ``todo`` mask of the segments not yet started picks the next one by priority a clock ahead,
+    so a one-result segment is followed by the next without a bubble.  A :attr:`FIFO_DEPTH`-entry FIFO keeps
+    the reads in flight (block RAM and store select) from losing a beat under backpressure on ``o``, and
+    ``release`` pulses once the last result has been read (the framer holds the next frame's first pixel
+    until then).  One frame is stored, not two: the double
     buffer a host reads from while the next frame runs is :class:`~plazer.gateware.results.ResultsBuffer`.
     """
+
+    #: clocks from ``commit`` to the first result at ``o``: the first segment's choice, the start flag, the
+    #: block RAM read, the store select's register, the FIFO
+    START_LATENCY = 1 + 1 + BlockRAM.READ_LATENCY + 1 + 1
+    #: one place per clock from a read's issue until its FIFO place is counted free again, so an always-ready
+    #: ``o`` takes a result every clock
+    FIFO_DEPTH = BlockRAM.READ_LATENCY + 4
 
     def __init__(self, max_width: int = spec.DEFAULT_GEOMETRY.max_width,
                  max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS):
@@ -79,77 +87,115 @@ class Readout(wiring.Component):
         todo = Signal(nseg)  # segments not yet started
         committed = Signal()  # a complete frame is stored and not yet read out
         release = Signal()
+        # Each segment's length is worked out from the windows every clock, not at commit: the windows hold
+        # the frame's values from its first pixel on, long before its commit, and the subtractor and its
+        # zero test then stay out of the commit's path.
+        rests = Signal(data.ArrayLayout(self.geometry.index_bits, nseg))
+        singles = Signal(nseg)
+        bounds = []
+        for n in range(self.n_windows):
+            w = self.windows[n]
+            bounds += [(Axis.COLUMN, w.x0, w.x1, Value.cast(w.axis)[0]), (Axis.ROW, w.y0, w.y1, Value.cast(w.axis)[1])]
+        for k, (_, lo, hi, _) in enumerate(bounds):
+            m.d.sync += [rests[k].eq(hi - lo - 1), singles[k].eq(rests[k] == 0)]
         with m.If(self.commit):
             m.d.sync += committed.eq(1)
-            for n in range(self.n_windows):
-                w = self.windows[n]
-                for k, (axis, lo, hi, on) in enumerate(((Axis.COLUMN, w.x0, w.x1, Value.cast(w.axis)[0]),
-                                                        (Axis.ROW, w.y0, w.y1, Value.cast(w.axis)[1]))):
-                    s = segs[2 * n + k]
-                    m.d.sync += [s.first.eq(lo), s.rest.eq(hi - lo - 1), s.axis.eq(axis), s.window.eq(n),
-                                 todo[2 * n + k].eq(on)]
+            for k, (axis, lo, _, on) in enumerate(bounds):
+                s = segs[k]
+                m.d.sync += [s.first.eq(lo), s.rest.eq(rests[k]), s.single.eq(singles[k]), s.axis.eq(axis),
+                             s.window.eq(k // 2), todo[k].eq(on)]
         with m.Elif(release):
             m.d.sync += committed.eq(0)
 
-        # The next segment: the lowest one still to do (a priority encoder over 2 x windows bits).
+        def lowest(bits: Value) -> tuple[Signal, Signal, Signal]:
+            """The lowest segment set in ``bits`` (a priority encoder over 2 x windows bits): the segment, its
+            one-hot bit and whether it is the last one set."""
+            seg, bit, alone = Signal(seg_layout), Signal(nseg), Signal()
+            m.d.comb += [seg.eq(segs[nseg - 1]), bit.eq(1 << (nseg - 1)), alone.eq(1)]
+            for k in reversed(range(nseg - 1)):
+                with m.If(bits[k]):
+                    m.d.comb += [seg.eq(segs[k]), bit.eq(1 << k), alone.eq(bits[k + 1 :] == 0)]
+            return seg, bit, alone
+
+        # The next segment is chosen a clock ahead: ``nxt`` (a register) is the lowest segment still to do,
+        # so starting a segment loads ``cur`` from flip-flops while the choice after it is worked out beside
+        # that, from ``todo`` without the segment being started.  The segment choice in series with the
+        # start decision and the read address was the largest builds' longest path.
         nxt = Signal(seg_layout)
-        nxt_bit = Signal(nseg)  # one-hot: the lowest bit set in todo
-        m.d.comb += [nxt.eq(segs[nseg - 1]), nxt_bit.eq(1 << (nseg - 1))]
-        for k in reversed(range(nseg - 1)):
-            with m.If(todo[k]):
-                m.d.comb += [nxt.eq(segs[k]), nxt_bit.eq(1 << k)]
+        nxt_bit = Signal(nseg)
+        nxt_alone = Signal()  # nxt is the frame's last segment
+        nxt_ok = Signal()  # nxt holds this frame's first segment
+        after_seg, after_bit, after_alone = lowest(todo & ~nxt_bit)
+        first_seg, first_bit, first_alone = lowest(todo)
 
         cur = Signal(seg_layout)  # the segment being read: index runs from first, remaining counts down
         idx = Signal(self.geometry.index_bits)
         remaining = Signal(self.geometry.index_bits)
+        at_end = Signal()  # remaining == 0, kept as a flag
+        final = Signal()  # cur is the frame's last segment
         started = Signal()  # `cur` holds this frame's first segment
 
-        m.submodules.out_fifo = ofifo = fifo.SyncFIFO(width=self.result_layout.size, depth=4)
-        lat = BlockRAM.READ_LATENCY
+        m.submodules.out_fifo = ofifo = fifo.SyncFIFO(width=self.result_layout.size, depth=self.FIFO_DEPTH)
+        lat = BlockRAM.READ_LATENCY + 1  # the block RAM read and the store select's register
         rd_valid = Signal(lat)  # reads in flight
         rd_meta = Signal(data.ArrayLayout(self.result_layout, lat))
         rd_seg = Signal(data.ArrayLayout(range(nseg), lat))
         for mem in stores:
             m.d.comb += mem.raddr.eq(idx[: len(mem.raddr)])
         issue = Signal()
-        end_of_segment = Signal()
-        # FIFO places not yet promised to a read in flight: a counter, so `issue` is two gates deep.
+        begin = Signal()
+        # FIFO places not yet promised to a read in flight: a counter, and whether one is left as a flag of
+        # its own, so `issue` is one gate deep.  A place comes back a clock after it is read (``popped``): the
+        # FIFO sits by the output pins, the counter by the stores.
         credits = Signal(range(ofifo.depth + 1), init=ofifo.depth)
-        m.d.sync += credits.eq(credits - issue + (ofifo.r_en & ofifo.r_rdy))
-        m.d.comb += [issue.eq(started & committed & (credits != 0)), end_of_segment.eq(remaining == 0)]
+        credit_ok = Signal(init=1)
+        popped = Signal()
+        m.d.sync += popped.eq(ofifo.r_en & ofifo.r_rdy)
+        # none left next clock: none now and none back, or the last one issued now and none back
+        m.d.sync += [credits.eq(credits - issue + popped),
+                     credit_ok.eq(~(~popped & ((credits == 0) | ((credits == 1) & issue))))]
+        m.d.comb += issue.eq(started & committed & credit_ok)
 
-        def begin(m: Module) -> list:
-            return [cur.eq(nxt), idx.eq(nxt.first), remaining.eq(nxt.rest), todo.eq(todo & ~nxt_bit)]
-
-        with m.If(~started & committed & ~self.commit):
-            m.d.sync += [started.eq(1), *begin(m)]
-        m.d.sync += [rd_valid.eq(rd_valid << 1 | issue), rd_meta[1].eq(rd_meta[0]), rd_seg[1].eq(rd_seg[0])]
+        with m.If(committed & ~started & ~nxt_ok & ~self.commit):
+            m.d.sync += [nxt.eq(first_seg), nxt_bit.eq(first_bit), nxt_alone.eq(first_alone), nxt_ok.eq(1)]
+        with m.If(begin):
+            m.d.sync += [cur.eq(nxt), idx.eq(nxt.first), remaining.eq(nxt.rest), at_end.eq(nxt.single),
+                         final.eq(nxt_alone), todo.eq(todo & ~nxt_bit),
+                         nxt.eq(after_seg), nxt_bit.eq(after_bit), nxt_alone.eq(after_alone)]
+        with m.If(~started & nxt_ok):
+            m.d.comb += begin.eq(1)
+            m.d.sync += [started.eq(1), nxt_ok.eq(0)]
+        m.d.sync += [rd_valid.eq(rd_valid << 1 | issue),
+                     *(rd_meta[k].eq(rd_meta[k - 1]) for k in range(1, lat)),
+                     *(rd_seg[k].eq(rd_seg[k - 1]) for k in range(1, lat))]
         with m.If(issue):
             m.d.sync += [
                 rd_meta[0].axis.eq(cur.axis),
                 rd_meta[0].window.eq(cur.window),
                 rd_meta[0].index.eq(idx),
-                rd_meta[0].last.eq(end_of_segment & (todo == 0)),
+                rd_meta[0].last.eq(at_end & final),
                 rd_seg[0].eq(cur.window * 2 + Value.cast(cur.axis)),
             ]
-            with m.If(end_of_segment):
-                with m.If(todo == 0):
+            with m.If(at_end):
+                with m.If(final):
                     m.d.comb += release.eq(1)
                     m.d.sync += started.eq(0)
                 with m.Else():
-                    m.d.sync += begin(m)
+                    m.d.comb += begin.eq(1)
             with m.Else():
-                m.d.sync += [idx.eq(idx + 1), remaining.eq(remaining - 1)]
+                m.d.sync += [idx.eq(idx + 1), remaining.eq(remaining - 1), at_end.eq(remaining == 1)]
         # registered: the framer's flow control must not wait on the read-out's decision
         m.d.sync += self.release.eq(release)
-        out_word = Signal(self.result_layout)
-        meta = rd_meta[lat - 1]
+        # the store select in a clock of its own: the block RAMs' outputs are spread over the chip
+        data_r = Signal(spec.POS_BITS)
         data_of = stores[0].rdata
         for k in range(1, nseg):
-            data_of = Mux(rd_seg[lat - 1] == k, stores[k].rdata, data_of)
+            data_of = Mux(rd_seg[lat - 2] == k, stores[k].rdata, data_of)
+        m.d.sync += data_r.eq(data_of)
+        out_word = Signal(self.result_layout)
         m.d.comb += [
-            out_word.eq(meta),
-            out_word.pos.eq(data_of),
+            out_word.eq(rd_meta[lat - 1]),
+            out_word.pos.eq(data_r),
             ofifo.w_en.eq(rd_valid[-1]),
             ofifo.w_data.eq(out_word),
             self.o.valid.eq(ofifo.r_rdy),

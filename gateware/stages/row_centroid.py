@@ -31,7 +31,7 @@ class RowCentroid(Centroid):
         super().__init__(taps, max_width, max_height, tag_shape)
 
     def accumulate(self, m: Module, sample: list[data.View], valid: list[Value], wi: Value,
-                   strongest: Callable[[int], Value]) -> Value:
+                   strongest: Callable[[int], Value]) -> tuple[Value, Value]:
         state = Signal(self.state, name="rc_state")  # after the level-4 sample: level 5
         # gap = best_s0 - cur_s0, kept beside the state so that update()'s run compare is its sign bit: the
         # row's pixels come one per clock, and a compare in series with the best-run select and its fanout
@@ -42,9 +42,12 @@ class RowCentroid(Centroid):
         w = s4.weight
         restart = restart_flag(m, sample[3], strongest(3), "rc")
         nxt = update(state, w, wi, restart, s4.reset, take)
-        # reset: best 0, cur w; restart: cur 0, best as update() picks it; else cur + w against that best
-        gap_next = Mux(s4.reset, -w, Mux(restart, Mux(take, state.cur_s0, state.best_s0),
-                                          Mux(take, -w, gap - w)))
+        # reset: best 0, cur w; restart: cur 0, best as update() picks it; else cur + w against that best.
+        # Only the last select waits for the subtractor: the other cases are worked out beside it.
+        grows = ~s4.reset & ~restart & ~take
+        other = Mux(~s4.reset & restart, Mux(take, state.cur_s0, state.best_s0), -w)
+        gap_next = Mux(grows, gap - w, other)
         with m.If(valid[4] & s4.interior):
             m.d.sync += [*(getattr(state, k).eq(v) for k, v in nxt.items()), gap.eq(gap_next)]
-        return state
+        # the final pick's compare is the gap's sign too
+        return state, take
