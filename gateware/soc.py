@@ -641,7 +641,11 @@ class _Core(wiring.Component):
         ]
         with m.If(beat):
             m.d.sync += [between.eq(pipe.o.payload.last), streaming.eq(on)]
-        wiring.connect(m, rs.o, wiring.flipped(self.packets))
+        # flip-flops between the packetizer's byte choice and the board's serial link (its transmit merge and
+        # shift register): without them that was the camera build's longest path
+        m.submodules.packet_skid = skid = SkidBuffer(PacketByteLayout)
+        wiring.connect(m, rs.o, skid.i)
+        wiring.connect(m, skid.o, wiring.flipped(self.packets))
 
 
 def camera_members(build: regmap.BuildParams) -> dict:
