@@ -388,9 +388,10 @@ def _strongest_runs(buf: np.ndarray, line_starts: np.ndarray, line_ends: np.ndar
     # a 1 x N image: every point is (index, 0), which read as one little-endian int64 is the index itself
     idx = pts.view(np.int64).ravel() if np.little_endian else pts[:, 0].astype(np.int64)
     value = buf.take(idx).astype(np.int64)
-    starts = (idx[1:] - idx[:-1] != 1).nonzero()[0]
-    starts += 1
-    starts = np.concatenate(((0,), starts))
+    first = np.empty(len(idx), dtype=bool)  # a run's first pixel: not the one after the pixel before
+    first[0] = True
+    np.not_equal(idx[1:] - idx[:-1], 1, out=first[1:])
+    starts = first.nonzero()[0]
     run_s0 = np.add.reduceat(value, starts)
     value *= idx
     run_m = np.add.reduceat(value, starts)
@@ -480,58 +481,129 @@ def _band_channel(config: Config) -> int | None:
     return _pass_through_channel(config.channel_weights) if _rows_only(config) else None
 
 
-def _no_rows(width: int) -> tuple[np.ndarray, np.ndarray]:
+# Rows further apart than this in a band of candidate rows are read from the frame separately: one more copy
+# call costs about what filtering this many rows does.
+_SEGMENT_GAP = 8
+
+
+def _candidate_segments(img: np.ndarray, kernel: tuple, shift: int, threshold: int) -> tuple[
+        np.ndarray, list[tuple[int, int]]]:
+    """``(candidate, segments)``: which frame rows the vertical pass can lift above ``threshold`` (bool per
+    row), and the row ranges ``[a, b)`` of ``img`` (2-D, a row of bytes per frame row) their windows read.
+
+    A coefficient is never negative, so a row's vertical pass is at most that of the rows' largest bytes:
+    ``(sum(k[i] * peak[r - h + i]) + round) >> shift`` bounds every pixel of row ``r``.  That reads the frame
+    once and leaves out the rows near texture that is only bright in single pixels, which a bound by the
+    largest byte within ``h`` rows would keep.  Candidate rows closer than :data:`_SEGMENT_GAP` rows share a
+    segment (the rows between are read and filtered, then left dark).
+    """
+    height = img.shape[0]
+    h = len(kernel) // 2
+    if height <= 2 * h:
+        return np.zeros(height, dtype=bool), []
+    peak = img.max(axis=1)
+    bound = np.convolve(peak, _kernel_array(kernel), mode="same")  # symmetric: the same as a correlation
+    candidate = bound >= ((threshold + 1) << shift) - ((1 << shift) >> 1)
+    candidate[:h] = False
+    candidate[height - h :] = False
+    rows = candidate.nonzero()[0]
+    if len(rows) == 0:
+        return candidate, []
+    breaks = ((rows[1:] - rows[:-1]) > _SEGMENT_GAP + 2 * h + 1).nonzero()[0].tolist()
+    rows = rows.tolist()
+    firsts = [rows[0]] + [rows[i + 1] for i in breaks]
+    lasts = [rows[i] for i in breaks] + [rows[-1]]
+    return candidate, [(a - h, b + h + 1) for a, b in zip(firsts, lasts)]
+
+
+@functools.lru_cache(maxsize=16)
+def _kernel_array(kernel: tuple) -> np.ndarray:
+    """The integer taps as an array (read only), for the row bound of :func:`_candidate_segments`."""
+    k = np.asarray(kernel, dtype=np.int64)
+    k.flags.writeable = False
+    return k
+
+
+def _no_rows(width: int) -> tuple[np.ndarray, np.ndarray, None]:
     """:func:`_lit_rows_weights` of a frame where nothing can be lit."""
-    return np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8)
+    return np.zeros(0, dtype=np.int32), np.zeros((width, 0), dtype=np.uint8), None
 
 
-def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows, wt)``: the frame rows that can be lit (and some that cannot) and their weights, transposed
+def _into(out: np.ndarray, dst: np.ndarray) -> None:
+    """Make sure an OpenCV result landed in ``dst``: OpenCV writes into an output of the right shape and type
+    and returns that same array, and would only allocate a new one (then copied here) for one that does not fit."""
+    if out is not dst:  # pragma: no cover - the shapes and types always match
+        np.copyto(dst, out)
+
+
+def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(rows, wt, lines)``: the frame rows that can be lit (and some that cannot) and their weights, transposed
     (``wt[c, i]`` is the weight of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0
-    everywhere.  With a ``channel`` (only when :func:`_rows_only`), ``img`` is the RGB888 frame whose intensity
-    is that channel unchanged, and only the band of rows the blur needs is taken out of it.
+    everywhere.  ``lines`` is ``None`` or the flat buffer ``wt`` is a view of, laid out for
+    :func:`_strongest_window_sums` (so the whole frame's weights are not copied into one).  With a ``channel``
+    (only when :func:`_rows_only`), ``img`` is the RGB888 frame whose intensity is that channel unchanged, and
+    only the rows the blur needs are taken out of it.
 
-    In sub-pixel mode with a kernel that sums to at most ``2**shift``, a pass never exceeds the largest input in
-    its window.  So the vertical pass can pass the threshold only within ``taps // 2`` rows of an intensity that
-    does, and it runs over that band alone; and only a row whose vertical pass passes the threshold can weigh
-    anything, so only those rows (the laser line, a reflection: a few per cent of a real frame) take the
-    horizontal pass.  That one runs as a vertical pass over the transposed rows (OpenCV's faster direction)
-    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``.  Each
-    group of consecutive lit rows comes with the row after it, which weighs 0, so wherever ``rows`` skips a
-    frame row the row before the gap is dark everywhere (what :func:`_strongest_window_sums` relies on).
+    In sub-pixel mode with a kernel that sums to at most ``2**shift``, a pass is at most the weighted mean of its
+    window (rounded), so the vertical pass can pass the threshold only in the rows :func:`_candidate_segments`
+    finds, and it runs over their segments alone, copied one after another (a row whose window reaches into the next
+    segment reads the wrong rows, and is never a candidate). Only a candidate row whose vertical pass passes the
+    threshold can weigh anything, so only those rows (the laser line, a reflection: a few per cent of a real frame)
+    take the horizontal pass. That one runs as a vertical pass over the transposed rows (OpenCV's faster direction)
+    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``, straight into
+    ``lines``. Each group of consecutive lit rows comes with the row after it, which weighs 0, so wherever ``rows``
+    skips a frame row the row before the gap is dark everywhere (what :func:`_strongest_window_sums` relies on).
     Other configurations compute the whole weight image (no gaps).
     """
     k, s, t = config.kernel, config.shift, config.threshold
     height, width = img.shape[:2]
     if not _rows_only(config):
         w = weight(blur(img, k, s), t, config.weight_mode)
-        return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T)
+        return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T), None
     h = len(k) // 2
-    # With a channel, a row where it passes t has some byte above t: one read of the frame (no copy) finds a
-    # superset of those rows, and only the band around them is taken out of the frame (the extra rows, if any,
-    # go dark in the vertical pass)
-    hot = _rows_above(img if channel is None else img.reshape(height, -1), t).nonzero()[0]
-    if len(hot) == 0:
+    # With a channel, a row's largest byte bounds that channel's: one read of the frame (no copy) bounds the
+    # rows, and only their segments are taken out of the frame
+    candidate, segments = _candidate_segments(img if channel is None else img.reshape(height, -1), k, s, t)
+    if not segments:
         return _no_rows(width)
-    first, last = max(int(hot[0]) - h, h), min(int(hot[-1]) + h, height - 1 - h)
-    if first > last:
-        return _no_rows(width)
+    if len(segments) == 1:
+        (a, b), = segments
+        src = img[a:b] if channel is None else cv2.extractChannel(img[a:b], channel)
+        frame_rows = np.arange(a, b)
+    else:
+        sizes = [b - a for a, b in segments]
+        src = np.empty((sum(sizes), width), dtype=np.uint8)
+        at = 0
+        for (a, b), n in zip(segments, sizes):
+            if channel is None:
+                src[at : at + n] = img[a:b]
+            else:
+                _into(cv2.extractChannel(img[a:b], channel, dst=src[at : at + n]), src[at : at + n])
+            at += n
+        frame_rows = np.concatenate([np.arange(a, b) for a, b in segments])
     one, kv = _pass_taps(k, s)
-    top = first - h  # the band's rows h..-h-1 are frame rows first..last with whole windows; the rest go dark
-    src = img[top : last + h + 1] if channel is None else cv2.extractChannel(img[top : last + h + 1], channel)
     band = cv2.sepFilter2D(src, cv2.CV_8U, one, kv, delta=0.25 / (1 << s), borderType=cv2.BORDER_CONSTANT)
-    lit = _rows_above(_zero_band(band, h, axis=0), t)
-    lit[1:] |= lit[:-1]  # the row after a lit one: never past the band, whose last h rows are dark
-    lit = lit.nonzero()[0]
-    if len(lit) == 0:
+    lit = _rows_above(band, t)
+    lit &= candidate.take(frame_rows)
+    taken = lit.copy()
+    taken[1:] |= lit[:-1]  # the row after a lit one: a row of the same segment, a candidate's window being in it
+    taken = taken.nonzero()[0]
+    n = len(taken)
+    if n == 0:
         return _no_rows(width)
+    rows = band.take(taken, axis=0)
+    rows[~lit.take(taken)] = 0  # the rows after: dark (a non-candidate reads the wrong rows, or passes nothing)
     # OpenCV's vertical filter runs 32 pixels at a time and the rest one by one: dark columns up to a multiple
-    # of 32 cost less than the tail they replace
-    n = len(lit)
-    src = np.zeros((width, -(-n // 32) * 32), dtype=np.uint8)
-    cv2.transpose(band.take(lit, axis=0), dst=src[:, :n])
-    wt = cv2.sepFilter2D(src, cv2.CV_8U, one, kv, delta=0.25 / (1 << s) - t, borderType=cv2.BORDER_CONSTANT)
-    return (lit + top).astype(np.int32), _zero_band(wt[:, :n], h, axis=0)
+    # of 32 cost less than the tail they replace, and at least one keeps each column's line apart from the next
+    stride = -(-(n + 1) // 32) * 32
+    src = np.zeros((width, stride), dtype=np.uint8)
+    cv2.transpose(rows, dst=src[:, :n])
+    lines = np.empty(width * stride + n * (width + 1) + 1, dtype=np.uint8)
+    cols = lines[: width * stride].reshape(width, stride)
+    _into(cv2.sepFilter2D(src, cv2.CV_8U, one, kv, dst=cols, delta=0.25 / (1 << s) - t,
+                          borderType=cv2.BORDER_CONSTANT), cols)
+    return frame_rows.take(taken).astype(np.int32), _zero_band(cols, h, axis=0)[:, :n], lines
 
 
 def _geometry(geometry: spec.Geometry | None, width: int, height: int, config: Config) -> spec.Geometry:
@@ -563,26 +635,36 @@ def _windows(windows: Sequence[spec.Window] | None, width: int, height: int) -> 
     return on
 
 
-def _strongest_window_sums(w: np.ndarray, wrows: np.ndarray, x0: int) -> tuple[np.ndarray, np.ndarray]:
+def _strongest_window_sums(w: np.ndarray, wrows: np.ndarray, x0: int,
+                           lines: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(S0, S1)`` of the strongest run of each window column (``w``'s rows, in order) and then of each frame
     row ``wrows`` holds (``w``'s columns), from one pass over the lit pixels of both axes (:func:`_strongest_runs`).
 
     One flat buffer holds ``w`` (the columns as lines) and its transpose (the rows as lines), each line
     followed by a dark pixel.  A column's neighbours in ``w`` are neighbours in the frame only within a group
     of consecutive ``wrows``; :func:`_lit_rows_weights` leaves the last row of every group but the last one
-    dark, and a window only ever drops rows from either end, so runs never join across a gap.
+    dark, and a window only ever drops rows from either end, so runs never join across a gap.  ``lines`` is
+    the buffer :func:`_lit_rows_weights` made ``w`` in (the whole frame): its columns are lines already, each
+    followed by dark pixels, and only the rows are written after them.
     """
     nx, n_rows = w.shape
     if n_rows == 0:
         zero = np.zeros(nx, dtype=np.int64)
         return zero, zero
-    starts, ends, size = _line_layout(nx, n_rows + 1, n_rows, nx + 1)
-    n1 = nx * (n_rows + 1)
-    buf = np.zeros(size, dtype=np.uint8)
-    np.copyto(buf[:n1].reshape(nx, n_rows + 1)[:, :n_rows], w)
-    cv2.transpose(w, dst=buf[n1 : size - 1].reshape(n_rows, nx + 1)[:, :nx])
-    buf[-1] = 1
-    start, s0, m, has = _strongest_runs(buf, starts, ends)
+    if lines is None:
+        stride = n_rows + 1
+        lines = np.empty(nx * stride + n_rows * (nx + 1) + 1, dtype=np.uint8)
+        cols = lines[: nx * stride].reshape(nx, stride)
+        np.copyto(cols[:, :n_rows], w)
+        cols[:, n_rows] = 0
+    else:
+        stride = w.strides[0]
+    starts, ends, size = _line_layout(nx, stride, n_rows, nx + 1)
+    by_row = lines[nx * stride : size - 1].reshape(n_rows, nx + 1)
+    cv2.transpose(w, dst=by_row[:, :nx])
+    by_row[:, nx] = 0
+    lines[-1] = 1
+    start, s0, m, has = _strongest_runs(lines, starts, ends)
     s0 *= has
     # the position of each best run's first pixel: a row's is its column, a column's the frame row it holds
     pos = start - starts
@@ -595,8 +677,8 @@ def _strongest_window_sums(w: np.ndarray, wrows: np.ndarray, x0: int) -> tuple[n
     return s0, m
 
 
-def _window_positions(rows: np.ndarray, wt: np.ndarray, height: int, win: spec.Window, config: Config,
-                      frac_bits: int) -> Positions:
+def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None, height: int, win: spec.Window,
+                      config: Config, frac_bits: int) -> Positions:
     """One window's positions from the frame's lit rows and their transposed weights (see
     :func:`_lit_rows_weights`): only the rows inside the window and its columns take part, which is exactly
     "a pixel outside the window weighs 0 for it"."""
@@ -604,13 +686,14 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, height: int, win: spec.W
     if x0 == 0 and x1 == wt.shape[0] and (rows.size == 0 or (rows[0] >= y0 and rows[-1] < y1)):
         wrows, w = rows, wt  # the whole frame (the default): no copy of the weights
     else:
+        lines = None
         inside = np.flatnonzero((rows >= y0) & (rows < y1))
         wrows = rows.take(inside)
         w = np.ascontiguousarray(wt[x0:x1].take(inside, axis=1))
     nx = x1 - x0
     # Sums per line: the window's columns first, then the rows wrows holds.
     if config.segment_mode is spec.SegmentMode.STRONGEST:
-        s0, s1 = _strongest_window_sums(w, wrows, x0)
+        s0, s1 = _strongest_window_sums(w, wrows, x0, lines)
     else:
         wf = w.astype(np.float32)
         c_s0, c_s1 = _sums(w, wf, 1, index=wrows)  # per window column: over the rows w holds
@@ -648,8 +731,8 @@ def process_windows(frame: np.ndarray, config: Config | None = None,
     height, width = img.shape[:2]
     frac_bits = _geometry(geometry, width, height, config).pos_frac_bits
     on = _windows(windows, width, height)
-    rows, wt = _lit_rows_weights(img, config, channel)
-    return tuple(_window_positions(rows, wt, height, win, config, frac_bits) for win in on)
+    rows, wt, lines = _lit_rows_weights(img, config, channel)
+    return tuple(_window_positions(rows, wt, lines, height, win, config, frac_bits) for win in on)
 
 
 def background_intensity(frame: np.ndarray, config: Config, background: np.ndarray | None) -> np.ndarray:

@@ -360,7 +360,7 @@ def test_lit_rows_in_separate_groups(height: int, width: int, taps: int, seed: i
         a = int(rng.integers(0, width // 2))
         img[r, a : a + int(rng.integers(width // 2, width + 1))] = rng.integers(120, 256)
     cfg = model.Config.from_sigma(1.0, taps, threshold=40, min_weight=1, segment_mode=segment)
-    rows, _ = model._lit_rows_weights(model.intensity(rgb(img), cfg.channel_weights), cfg)
+    rows, _, _ = model._lit_rows_weights(model.intensity(rgb(img), cfg.channel_weights), cfg)
     assert np.any(np.diff(rows) > 1)
     assert model.process(rgb(img), cfg) == model.process_reference(rgb(img), cfg)
 
