@@ -379,22 +379,31 @@ def _strongest_runs(buf: np.ndarray, line_starts: np.ndarray, line_ends: np.ndar
 
     ``cv2.findNonZero`` walks the buffer once and returns only the lit pixels (a few per cent of a real frame),
     so everything after it costs in proportion to the laser line, not to the image: a step other than one
-    between consecutive lit indices starts a run and ``reduceat`` adds each run up.  The gateware replaces
+    between consecutive lit indices starts a run and ``reduceat`` adds each run up (both sums in one int64,
+    ``S0`` above ``M``, whenever no run's sums can reach each other's bits).  The gateware replaces
     its best run only on a strictly larger sum, so the earliest run wins a tie: a run's score is ``S0``
     shifted up minus the run's index, and the largest score of a line is its first run with the largest
     ``S0``.
     """
-    pts = cv2.findNonZero(buf.reshape(1, -1)).reshape(-1, 2)
+    pts = cv2.findNonZero(buf.reshape(1, -1))
     # a 1 x N image: every point is (index, 0), which read as one little-endian int64 is the index itself
-    idx = pts.view(np.int64).ravel() if np.little_endian else pts[:, 0].astype(np.int64)
+    idx = pts.view(np.int64).ravel() if np.little_endian else pts.reshape(-1, 2)[:, 0].astype(np.int64)
     value = buf.take(idx).astype(np.int64)
     first = np.empty(len(idx), dtype=bool)  # a run's first pixel: not the one after the pixel before
     first[0] = True
     np.not_equal(idx[1:] - idx[:-1], 1, out=first[1:])
     starts = first.nonzero()[0]
-    run_s0 = np.add.reduceat(value, starts)
-    value *= idx
-    run_m = np.add.reduceat(value, starts)
+    s0_max = spec.INTENSITY_MAX * len(idx)  # no run weighs more than every lit pixel at full weight
+    low = (s0_max * len(buf)).bit_length()  # nor reaches a larger M
+    if low + s0_max.bit_length() < 63:
+        value *= idx + (1 << low)
+        both = np.add.reduceat(value, starts)
+        run_s0 = both >> low
+        run_m = both & ((1 << low) - 1)
+    else:  # pragma: no cover - a buffer of millions of lit pixels
+        run_s0 = np.add.reduceat(value, starts)
+        value *= idx
+        run_m = np.add.reduceat(value, starts)
     run_start = idx.take(starts)
     # The runs of line i are firsts[i]..firsts[i+1]-1 (the sentinel closes the last line); an empty line reads
     # the next line's first run, which starts past its end.
@@ -702,8 +711,7 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None
     pos = positions_from_sums(s0, s1, config.min_weight, frac_bits)
     rows_out = pos[:0]
     if win.has_rows:
-        out = np.empty(height, dtype=np.uint16)
-        out.fill(spec.POS_NO_RETURN)
+        out = np.full(height, spec.POS_NO_RETURN, dtype=np.uint16)
         out[wrows] = pos[nx:]
         rows_out = out[y0:y1]
     return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
