@@ -9,8 +9,8 @@ Two implementations live here on purpose:
 * the stage functions and :func:`process` are vectorised and use OpenCV where it stays exact (float32
   separable filtering of integers is exact while every partial sum stays below 2**24, which the spec's
   coefficient and pixel widths guarantee), so the model is fast enough to be the host fallback backend.
-  :func:`process` also leaves out what provably weighs 0 (rows that no value above the threshold can reach)
-  and analyses runs over the lit pixels only;
+  :func:`process` also leaves out what provably weighs 0 (rows whose vertical pass a bound from each row's
+  largest byte keeps at or below the threshold) and analyses runs over the lit pixels only;
 * :func:`process_reference` / :func:`process_windows_reference` are a plain integer transcription of the spec,
   slow and obvious, used by the tests to prove the fast path equals the spec.
 
@@ -490,8 +490,8 @@ def _band_channel(config: Config) -> int | None:
     return _pass_through_channel(config.channel_weights) if _rows_only(config) else None
 
 
-# Rows further apart than this in a band of candidate rows are read from the frame separately: one more copy
-# call costs about what filtering this many rows does.
+# Segments of candidate rows with more rows than this between them are read from the frame separately: one more
+# copy call costs about what filtering this many rows does.
 _SEGMENT_GAP = 8
 
 
@@ -503,8 +503,8 @@ def _candidate_segments(img: np.ndarray, kernel: tuple, shift: int, threshold: i
     A coefficient is never negative, so a row's vertical pass is at most that of the rows' largest bytes:
     ``(sum(k[i] * peak[r - h + i]) + round) >> shift`` bounds every pixel of row ``r``.  That reads the frame
     once and leaves out the rows near texture that is only bright in single pixels, which a bound by the
-    largest byte within ``h`` rows would keep.  Candidate rows closer than :data:`_SEGMENT_GAP` rows share a
-    segment (the rows between are read and filtered, then left dark).
+    largest byte within ``h`` rows would keep.  Segments at most :data:`_SEGMENT_GAP` rows apart are one (the
+    rows between are read and filtered, then left dark).
     """
     height = img.shape[0]
     h = len(kernel) // 2

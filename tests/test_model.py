@@ -365,6 +365,38 @@ def test_lit_rows_in_separate_groups(height: int, width: int, taps: int, seed: i
     assert model.process(rgb(img), cfg) == model.process_reference(rgb(img), cfg)
 
 
+@settings(max_examples=100, deadline=None)
+@given(
+    height=st.integers(40, 90), width=st.integers(8, 40), taps=st.sampled_from([3, 5, 7]),
+    seed=st.integers(0, 2**32 - 1), segment=st.sampled_from(list(spec.SegmentMode)),
+)
+def test_candidate_segments_bound_the_vertical_pass(height: int, width: int, taps: int, seed: int,
+                                                    segment: spec.SegmentMode) -> None:
+    """Strokes far apart over texture with single bright pixels, only in the red channel (the frame read in
+    place) or in all three: the row bound's segments hold every row whose vertical pass passes the threshold,
+    and the positions stay the plain transcription's."""
+    rng = np.random.default_rng(seed)
+    frame = np.zeros((height, width, 3), dtype=np.uint8)
+    red = rng.integers(0, 30, (height, width)).astype(np.uint8)
+    red[rng.random((height, width)) < 0.005] = 200  # bright alone: too little for a blurred row to pass
+    for r in (int(rng.integers(taps, height // 3)), int(rng.integers(2 * height // 3, height - taps))):
+        red[r : r + int(rng.integers(1, 4))] = rng.integers(120, 256)
+    frame[:, :, 0] = red
+    frame[:, :, 1] = rng.integers(0, 256, (height, width))  # other channels bright: a looser bound, same rows
+    cfg = model.Config.from_sigma(1.0, taps, threshold=60, min_weight=1, segment_mode=segment)
+    k, s, t = cfg.kernel, cfg.shift, cfg.threshold
+    for img in (frame, rgb(red)):
+        candidate, segments = model._candidate_segments(img.reshape(height, -1), k, s, t)
+        v = model.blur_vertical(red, k, s)
+        passing = np.flatnonzero(v.max(axis=1) > t)
+        assert candidate[passing].all()
+        inside = np.zeros(height, dtype=bool)
+        for a, b in segments:
+            inside[a:b] = True
+        assert all(inside[max(r - taps // 2, 0) : r + taps // 2 + 1].all() for r in np.flatnonzero(candidate))
+        assert model.process(img, cfg) == model.process_reference(img, cfg)
+
+
 def _plain_best_run(line: list[int], positions: list[int]) -> tuple[int, int]:
     """The spec's strongest run of one line: a running run, replaced as best only by a strictly larger S0."""
     best = cur = (0, 0)
