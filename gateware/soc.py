@@ -575,7 +575,11 @@ class _Core(wiring.Component):
         m.submodules.camera = front = CameraFront(max_width=w, max_height=h, background=build.background)
         m.submodules.source = sel = SourceSelect()
         wiring.connect(m, fr.o, sel.host)
-        wiring.connect(m, front.o, sel.camera)
+        # flip-flops between the camera input's start-of-frame decision and the pipeline's framer, as the host's
+        # pixels have (PixelFraming's skid buffer): that path crossed the chip in a camera build (10.8 ns)
+        m.submodules.camera_skid = skid = SkidBuffer(PixelLayout)
+        wiring.connect(m, front.o, skid.i)
+        wiring.connect(m, skid.o, sel.camera)
         wiring.connect(m, sel.o, pipe.i)
         forward_pads(m, self.dvp, front.pads)
         camera_on = sel.active == spec.FrameSource.CAMERA
