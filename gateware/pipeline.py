@@ -45,7 +45,7 @@ from .stages.window import WindowUnit
 __all__ = ["LaserLinePipeline", "pipeline_timing"]
 
 #: clocks from the framer's token to its first stage (the framer's output register is counted in ``latency``)
-_FRAMER_REGISTERS = 2
+_FRAMER_REGISTERS = 3
 
 
 def pipeline_timing(taps: int) -> dict:

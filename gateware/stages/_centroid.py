@@ -96,14 +96,14 @@ def pick(state: Value) -> tuple[Value, Value]:
     return Mux(take, state.cur_s0, state.best_s0), Mux(take, state.cur_s1, state.best_s1)
 
 
-def pick_registered(m: Module, state: Value, interior: Value, min_weight: Value,
+def pick_registered(m: Module, state: Value, interior: Value, floor: Value,
                     name: str, take_now: Value | None = None) -> tuple[Signal, Signal, Signal]:
     """:func:`pick` over two register stages (compare, then select), zero when not ``interior``.
 
     Returns (S0, S1, light) registers valid two clocks after ``state``; ``light`` says S0 is below
-    ``max(1, min_weight)`` (no return).  The 18-bit compare and the 44-bit select with its fanout do not fit
-    one 150 MHz cycle together, nor does a minimum-weight compare behind the select: both runs are compared
-    with ``min_weight`` beside ``take`` and the select picks the answer.  ``take_now``: the compare
+    ``floor`` = ``max(1, min_weight)`` (no return).  The 18-bit compare and the 44-bit select with its fanout
+    do not fit one 150 MHz cycle together, nor does a minimum-weight compare behind the select: both runs are
+    compared with ``floor`` beside ``take`` and the select picks the answer.  ``take_now``: the compare
     ``cur_s0 > best_s0`` of ``state`` when the caller keeps it already (the row stage's gap sign).
     """
     take = Signal(name=f"{name}_take")
@@ -115,8 +115,8 @@ def pick_registered(m: Module, state: Value, interior: Value, min_weight: Value,
         take.eq(state.cur_s0 > state.best_s0 if take_now is None else take_now),
         snap.eq(state),
         keep.eq(interior),
-        cur_light.eq((state.cur_s0 < min_weight) | (state.cur_s0 == 0)),
-        best_light.eq((state.best_s0 < min_weight) | (state.best_s0 == 0)),
+        cur_light.eq(state.cur_s0 < floor),
+        best_light.eq(state.best_s0 < floor),
     ]
     s0 = Signal(len(state.cur_s0), name=f"{name}_f_s0")
     s1 = Signal(len(state.cur_s1), name=f"{name}_f_s1")
@@ -164,10 +164,12 @@ def finals_output(
     too_small_len = Signal(name=f"{name}_too_small")  # the window's extent weighs less than min_weight
     few = Signal(name=f"{name}_few")  # no more lines than the tail
     tail_first = Signal(geometry.index_bits, name=f"{name}_tail_first")
+    any_tail = Signal(name=f"{name}_any_tail")  # the tail has a line at all
     m.d.sync += [
         too_small_len.eq((cfg_before.span < cfg_before.min_weight) | (cfg_before.span == 0)),
         few.eq(cfg_before.lines <= h),
         tail_first.eq(cfg_before.lines - h),
+        any_tail.eq(cfg_before.lines != 0),
     ]
     const_num = cfg.centre2 << (frac - 1)  # (lo + hi - 1) / 2 pixels, exact
     tok = Signal(layout, name=f"{name}_tok")
@@ -191,8 +193,10 @@ def finals_output(
     o = out
 
     # The payload is loaded every clock (a line's final, else the tail's next line), so only ``valid``
-    # depends on the tail's count: no clock enable over the whole payload behind that decision.
-    tail_go = (tail_left != 0) & ~tail_hold & ~v_r
+    # depends on the tail's count: no clock enable over the whole payload behind that decision.  Whether
+    # lines are left is a flag kept with the count, not a zero test of it.
+    tail_on = Signal(name=f"{name}_tail_on")
+    tail_go = tail_on & ~tail_hold & ~v_r
     m.d.sync += [
         o.valid.eq(v_r | tail_go),
         o.payload.num.eq(Mux(v_r, tok_r.num, tail_val.num)),
@@ -202,10 +206,11 @@ def finals_output(
         o.payload.tag.eq(Mux(v_r, tag_r, tail_tag)),
     ]
     with m.If(tail_go):
-        m.d.sync += [tail_left.eq(tail_left - 1), tail_line.eq(tail_line + 1)]
+        m.d.sync += [tail_left.eq(tail_left - 1), tail_line.eq(tail_line + 1), tail_on.eq(tail_left != 1)]
     with m.If(eof_valid):
         m.d.sync += [
             tail_left.eq(Mux(few, cfg.lines, h)),
+            tail_on.eq(any_tail),
             tail_line.eq(Mux(few, 0, tail_first)),
             tail_tag.eq(tag),
             tail_val.num.eq(Mux(cfg.all_lit, const_num, 0)),
@@ -285,7 +290,9 @@ class Centroid(Stage):
     def elaborate(self, platform: object) -> Module:
         m = Module()
         name, depth = self.PREFIX, self.STATE_LEVEL + 2
-        valid = delay_line(m, self.i.valid, depth, f"{name}_valid")
+        # its own valid line: the four centroid stages (two per window) see the same tokens, and one merged
+        # line's enables reached all four across the chip
+        valid = delay_line(m, self.i.valid, depth, f"{name}_valid", own=True)
         tok = delay_line(m, self._sample_of(m), depth, f"{name}_tok")  # tok[k] = the sample at level k
         latch = Latch(m, self.config, valid, [t.first for t in tok], name)
         # The products read their own copies of the level-1 weight and index: the column and row stages take
@@ -300,9 +307,13 @@ class Centroid(Stage):
             return latch.at(level).segment_mode == spec.SegmentMode.STRONGEST
 
         state, take = self.accumulate(m, tok, valid, wi, strongest)
+        # max(1, min_weight) for the level's pick, registered from the config copy a level earlier (so it
+        # changes with the level's own copy): one compare in the pick instead of a compare and a zero test
+        mw = latch.at(self.STATE_LEVEL - 1).min_weight
+        floor = Signal.like(mw, name=f"{name}_floor")
+        m.d.sync += floor.eq(Mux(mw == 0, 1, mw))
         # two more levels: compare, then select (pick_registered)
-        f_s0, f_s1, f_light = pick_registered(m, state, tok[self.STATE_LEVEL].interior,
-                                              latch.at(self.STATE_LEVEL).min_weight, name, take)
+        f_s0, f_s1, f_light = pick_registered(m, state, tok[self.STATE_LEVEL].interior, floor, name, take)
         t = tok[depth]
         f_valid = Signal(name=f"{name}_f_valid")
         f_eof = Signal(name=f"{name}_f_eof")

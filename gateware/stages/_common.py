@@ -6,7 +6,7 @@ a bubble in the input is a bubble in the output and no stage ever needs to stall
 
 from __future__ import annotations
 
-from amaranth.hdl import Cat, Module, Mux, Shape, Signal, Value, unsigned
+from amaranth.hdl import Cat, Const, Module, Mux, Shape, Signal, Value, unsigned
 from amaranth.lib import data
 
 
@@ -15,12 +15,14 @@ def delay(m: Module, sig: Value, n: int, name: str) -> Value:
     return delay_line(m, sig, n, name)[-1]
 
 
-def delay_line(m: Module, sig: Value, n: int, name: str) -> list[Value]:
+def delay_line(m: Module, sig: Value, n: int, name: str, own: bool = False) -> list[Value]:
     """``[sig, sig delayed 1, ..., sig delayed n]``.
 
     The levels are slices of one wide shift register rather than ``n`` signals: the same flip-flops in
     hardware, but Amaranth's simulator updates one signal per clock instead of ``n``, which is most of the
-    difference between a full frame in one minute and in three.
+    difference between a full frame in one minute and in three.  ``own``: the register is this caller's
+    alone (named like :func:`fanout`'s copies, so yosys does not merge it with an identical delay line of
+    a stage elsewhere on the chip).
     """
     if n == 0:
         return [sig]
@@ -29,7 +31,7 @@ def delay_line(m: Module, sig: Value, n: int, name: str) -> list[Value]:
     w = len(raw)
     if w == 0:
         return [sig] * (n + 1)
-    sr = Signal(w * n, name=f"{name}_sr")
+    sr = Signal(w * n, name=f"{name}_sr_fanout" if own else f"{name}_sr")
     m.d.sync += sr.eq(Cat(raw, sr[: w * (n - 1)]) if n > 1 else raw)
     levels = [sr[w * k : w * (k + 1)] for k in range(n)]
     if layout is not None:
@@ -46,6 +48,20 @@ def fanout(m: Module, sig: Value, n: int, name: str) -> list[Signal]:
     copies = [Signal(len(sig), name=f"{name}{k}_fanout") for k in range(n)]
     m.d.sync += [c.eq(sig) for c in copies]
     return copies
+
+
+def at_least_registered(m: Module, a: Value, b: Value, name: str) -> Value:
+    """``a >= b`` (unsigned) for the ``a`` and ``b`` of the clock before: the compares of their high and low
+    halves are registered, and the value returned joins them (one gate).  A compare of 13-bit coordinates or
+    20-bit sums alone nearly fills a 150 MHz clock once its inputs' routes are counted; half as wide, with
+    the join in the next clock, it leaves room for both."""
+    n = max(len(a), len(b))
+    a = Cat(a.as_unsigned(), Const(0, n - len(a)))
+    b = Cat(b.as_unsigned(), Const(0, n - len(b)))
+    k = n // 2
+    halves = Signal(3, name=f"{name}_cmp")  # high greater, high equal, low at least
+    m.d.sync += halves.eq(Cat(a[k:] > b[k:], a[k:] == b[k:], a[:k] >= b[:k]))
+    return halves[0] | (halves[1] & halves[2])
 
 
 def adder_tree(m: Module, terms: list[Value], name: str, width: int) -> tuple[Value, int]:

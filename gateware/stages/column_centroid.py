@@ -12,6 +12,7 @@ from plazer import spec
 from ..bram import BlockRAM
 from ..layouts import Axis
 from ._centroid import Centroid, restart_flag, update
+from ._common import at_least_registered
 
 __all__ = ["ColumnCentroid"]
 
@@ -61,8 +62,9 @@ class ColumnCentroid(Centroid):
         # compare
         state7 = Signal(self.state, name="cc_state7")
         stored = Signal(self.state, name="cc_stored")
-        stored_take = Signal(name="cc_stored_take")
-        m.d.sync += [state7.eq(new), stored.eq(state7), stored_take.eq(state7.cur_s0 > state7.best_s0)]
+        # cur > best, its halves' compares registered and joined on the way into the block RAM
+        stored_take = ~at_least_registered(m, state7.best_s0, state7.cur_s0, "cc_stored_take")
+        m.d.sync += [state7.eq(new), stored.eq(state7)]
         s8 = sample[8]
         m.d.comb += [ram.waddr.eq(s8.line), ram.wdata.eq(Cat(stored, stored_take)),
                      ram.we.eq(valid[8] & s8.interior)]

@@ -10,7 +10,7 @@ from amaranth.lib.wiring import In, Out
 from plazer import spec
 
 from ..layouts import ConfigLayout, ErrorLayout, PixelLayout, RGBLayout, TokenLayout, height_bits, width_bits
-from ._common import fanout
+from ._common import at_least_registered, fanout
 
 __all__ = ["Framer"]
 
@@ -80,7 +80,8 @@ class Framer(wiring.Component):
         layout = self.config_layout
         cin1 = Signal(layout)
         cin = Signal(layout)
-        cin_next = Signal(layout)  # cin one clock later: what frame_config loads, one clock after the accept
+        cin_next = Signal(layout)  # cin two clocks later: what frame_config loads, two clocks after the accept
+        cin_next1 = Signal(layout)
         bad_cfg = Signal()
         win_bad = self._window_checks(m)  # for cin1
         any_on = Signal()
@@ -89,7 +90,8 @@ class Framer(wiring.Component):
         m.d.sync += [
             cin1.eq(self.config),
             cin.eq(cin1),
-            cin_next.eq(cin),
+            cin_next1.eq(cin),
+            cin_next.eq(cin_next1),
             bad_cfg.eq((cin1.width == 0) | (cin1.width > self.max_width)
                        | (cin1.height == 0) | (cin1.height > self.max_height) | ~any_on
                        | Cat(win_on[n] & win_bad[n].any() for n in range(self.n_windows)).any()),
@@ -165,23 +167,29 @@ class Framer(wiring.Component):
         in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
         line_ok = px.last == end_of_line
 
-        # frame_config loads one clock after the accept, from registered enables: one per config field, as a
+        # frame_config loads two clocks after the accept, from registered enables: one per config field, as a
         # single enable of every config bit (several hundred with the windows) is the longest net of the build
-        # (and at most 16 bits each: a window's enable alone reached flip-flops all over the chip)
+        # (and at most 16 bits each: a window's enable alone reached flip-flops all over the chip).  The
+        # copies load from a flip-flop, not from the accept decision: that decision's route to copies spread
+        # over the chip was the longest path once the rest was registered.
         load_cfg = Signal()
+        load_cfg_r = Signal()
+        m.d.sync += load_cfg_r.eq(load_cfg)
         fields = [name for name in layout.members if name != "windows"]
         parts = []
         for dst, src in [(cfg[f], cin_next[f]) for f in fields] + [
                 (cfg.windows[n], cin_next.windows[n]) for n in range(self.n_windows)]:
             dst, src = Value.cast(dst), Value.cast(src)
             parts += [(dst[i : i + 16], src[i : i + 16]) for i in range(0, len(dst), 16)]
-        for enable, (dst, src) in zip(fanout(m, load_cfg, len(parts), "load_cfg"), parts):
+        for enable, (dst, src) in zip(fanout(m, load_cfg_r, len(parts), "load_cfg"), parts):
             with m.If(enable):
                 m.d.sync += dst.eq(src)
-        # ... so the token waits one clock too: stages see the new frame_config when its first token arrives
+        # ... so the token waits two clocks too: stages see the new frame_config when its first token arrives
         tok = Signal(self.tok_layout)
         tok_valid = Signal()
-        m.d.sync += [self.o.valid.eq(tok_valid), self.o.payload.eq(tok)]
+        tok2 = Signal(self.tok_layout)
+        tok2_valid = Signal()
+        m.d.sync += [tok2_valid.eq(tok_valid), tok2.eq(tok), self.o.valid.eq(tok2_valid), self.o.payload.eq(tok2)]
         emit = Signal()
         eof = Signal()
         m.d.comb += [emit.eq(accept & in_frame & line_ok), eof.eq(emit & end_of_line & last_row)]
@@ -212,21 +220,23 @@ class Framer(wiring.Component):
         with m.If(accept):
             m.d.sync += [idle.eq(0), after_frame.eq(0)]
             with m.If(px.first):
-                m.d.sync += since_sof.eq(0)
+                # the size differences load with any start-of-frame: a frame with a bad config is dropped,
+                # so they only matter for good ones, and the config check stays out of their enable
+                m.d.sync += [since_sof.eq(0), wm1.eq(wm1_c), wm2.eq(wm2_c), hm2.eq(hm2_c)]
                 m.d.comb += new_err.sof_mid_frame.eq(open_ & ~self.abort)
                 with m.If(bad_cfg):
                     m.d.comb += new_err.bad_config.eq(1)
                     m.d.sync += open_.eq(0)
                 with m.Else():
                     m.d.comb += load_cfg.eq(1)
-                    m.d.sync += [open_.eq(1), wm1.eq(wm1_c), wm2.eq(wm2_c), hm2.eq(hm2_c)]
+                    m.d.sync += open_.eq(1)
             with m.Elif(~in_frame):
                 m.d.comb += [new_err.extra_line.eq(after_frame), new_err.no_sof.eq(idle)]
             with m.If(in_frame):
-                with m.If(~line_ok):
-                    m.d.comb += [new_err.short_line.eq(px.last), new_err.long_line.eq(~px.last)]
-                    m.d.sync += open_.eq(0)
-                with m.Elif(end_of_line):
+                # The counters move with every pixel of the frame, whether or not its line checks out: a bad
+                # line drops the frame, and the next one starts from its start-of-frame pixel, so the line
+                # check stays out of the counters' enables.
+                with m.If(end_of_line):
                     m.d.sync += [
                         col.eq(0),
                         row.eq(cur_row + 1),
@@ -235,10 +245,6 @@ class Framer(wiring.Component):
                         at_eol.eq(Mux(px.first, w_is1, wm1 == 0)),
                         at_last_row.eq(Mux(px.first, h_is2, row == hm2)),
                     ]
-                    with m.If(narrow):
-                        m.d.sync += stall.eq(stall_len)
-                    with m.If(last_row):
-                        m.d.sync += [open_.eq(0), after_frame.eq(1)]
                 with m.Else():
                     m.d.sync += [
                         col.eq(cur_col + 1),
@@ -248,6 +254,14 @@ class Framer(wiring.Component):
                         at_eol.eq(Mux(px.first, w_is2, col == wm2)),
                         at_last_row.eq(Mux(px.first, h_is1, at_last_row)),
                     ]
+                with m.If(~line_ok):
+                    m.d.comb += [new_err.short_line.eq(px.last), new_err.long_line.eq(~px.last)]
+                    m.d.sync += open_.eq(0)
+                with m.Elif(end_of_line):
+                    with m.If(narrow):
+                        m.d.sync += stall.eq(stall_len)
+                    with m.If(last_row):
+                        m.d.sync += [open_.eq(0), after_frame.eq(1)]
 
         # One frame's results are stored at a time: a good frame holds the store until it is read out.
         with m.If(eof):
@@ -260,14 +274,16 @@ class Framer(wiring.Component):
 
     def _window_checks(self, m: Module) -> list[Signal]:
         """Per window, registered from the config port (so in step with ``cin1``): the four ways it can fail to
-        be a non-empty rectangle inside the frame, each its own flip-flop (four compares and their OR do not
-        fit one 150 MHz clock); whether the window is on is applied with them.  The x0/y0 >= 0 half of the
+        be a non-empty rectangle inside the frame, each compare split in halves whose compares are the
+        flip-flops (:func:`~plazer.gateware.stages._common.at_least_registered`: four compares and their OR
+        do not fit one 150 MHz clock); whether the window is on is applied with them.  The x0/y0 >= 0 half of the
         rule holds by the fields being unsigned."""
         cfg = self.config
         bad = []
         for n in range(self.n_windows):
             w = cfg.windows[n]
-            fails = Signal(4, name=f"win{n}_fails")
-            m.d.sync += fails.eq(Cat(w.x0 >= w.x1, w.x1 > cfg.width, w.y0 >= w.y1, w.y1 > cfg.height))
-            bad.append(fails)
+            checks = ((w.x0, w.x1, False), (cfg.width, w.x1, True), (w.y0, w.y1, False), (cfg.height, w.y1, True))
+            bad.append(Cat((~ge if below else ge)
+                           for ge, below in ((at_least_registered(m, a, b, f"win{n}_fails{k}"), below)
+                                             for k, (a, b, below) in enumerate(checks))))
         return bad

@@ -34,8 +34,8 @@ class Readout(wiring.Component):
     so a one-result segment is followed by the next without a bubble.  A :attr:`FIFO_DEPTH`-entry FIFO keeps
     the reads in flight (block RAM and store select) from losing a beat under backpressure on ``o``, and
     ``release`` pulses once the last result has been read (the framer holds the next frame's first pixel
-    until then).  One frame is stored, not two: the double
-    buffer a host reads from while the next frame runs is :class:`~plazer.gateware.results.ResultsBuffer`.
+    until then).  One frame is stored, not two: the double buffer a host reads from while the next frame
+    runs is :class:`~plazer.gateware.results.ResultsBuffer`.
     """
 
     #: clocks from ``commit`` to the first result at ``o``: the first segment's choice, the start flag, the
@@ -128,7 +128,8 @@ class Readout(wiring.Component):
         after_seg, after_bit, after_alone = lowest(todo & ~nxt_bit)
         first_seg, first_bit, first_alone = lowest(todo)
 
-        cur = Signal(seg_layout)  # the segment being read: index runs from first, remaining counts down
+        # the segment being read: its axis and window (index runs from its first, remaining counts down)
+        cur = Signal(data.StructLayout({"axis": Axis, "window": range(self.n_windows)}))
         idx = Signal(self.geometry.index_bits)
         remaining = Signal(self.geometry.index_bits)
         at_end = Signal()  # remaining == 0, kept as a flag
@@ -159,7 +160,8 @@ class Readout(wiring.Component):
         with m.If(committed & ~started & ~nxt_ok & ~self.commit):
             m.d.sync += [nxt.eq(first_seg), nxt_bit.eq(first_bit), nxt_alone.eq(first_alone), nxt_ok.eq(1)]
         with m.If(begin):
-            m.d.sync += [cur.eq(nxt), idx.eq(nxt.first), remaining.eq(nxt.rest), at_end.eq(nxt.single),
+            m.d.sync += [cur.axis.eq(nxt.axis), cur.window.eq(nxt.window), idx.eq(nxt.first),
+                         remaining.eq(nxt.rest), at_end.eq(nxt.single),
                          final.eq(nxt_alone), todo.eq(todo & ~nxt_bit),
                          nxt.eq(after_seg), nxt_bit.eq(after_bit), nxt_alone.eq(after_alone)]
         with m.If(~started & nxt_ok):

@@ -10,7 +10,7 @@ from amaranth.lib.wiring import In, Out
 from plazer import spec
 
 from ..layouts import TokenLayout, WindowLayout, width_bits
-from ._common import Latch
+from ._common import Latch, at_least_registered
 from .column_centroid import ColumnCentroid
 from .divider import Divider, QuotientLayout
 from .row_centroid import RowCentroid
@@ -27,7 +27,8 @@ class WindowMask(TokenStage):
     Masking the weights, rather than the results, is what makes the strongest segment, the minimum weight
     and the sentinel per window: a run cannot continue past the rectangle's edge and light outside it adds
     nothing.  The bounds are shifted by ``h`` when the frame's config is latched, so the per-token work is
-    four compares (level 1 to 2) and an AND (level 2 to 3).  ``config``: :class:`~plazer.gateware.layouts.WindowLayout`.
+    four compares (in halves from level 1 to 2, joined with their AND from 2 to 3).
+    ``config``: :class:`~plazer.gateware.layouts.WindowLayout`.
     """
 
     PREFIX = "wm"
@@ -50,10 +51,11 @@ class WindowMask(TokenStage):
         weight = Signal(spec.INTENSITY_BITS, name=f"{name}_w")
         weight2 = Signal(spec.INTENSITY_BITS, name=f"{name}_w2")
         m.d.sync += [weight.eq(self.i.payload.value), weight2.eq(weight)]
-        # the four compares in a clock of their own (level 2), their AND with the weight in the next: the
-        # compares of the largest builds' 13-bit coordinates and the AND behind them do not fit one clock
-        inside = Signal(4, name=f"{name}_inside")
-        m.d.sync += inside.eq(Cat(col >= b[0], col < b[1], row >= b[2], row < b[3]))
+        # Each of the four compares is split at half its width: the halves' compares in a clock of their own
+        # (level 2), then each compare from them and their AND with the weight in the next.
+        parts = [at_least_registered(m, a, bound, f"{name}_in{k}")
+                 for k, (a, bound) in enumerate(((col, b[0]), (col, b[1]), (row, b[2]), (row, b[3])))]
+        inside = Cat(parts[0], ~parts[1], parts[2], ~parts[3])  # x0 <= col < x1, y0 <= row < y1
         out = Signal(spec.INTENSITY_BITS, name=f"{name}_out")
         m.d.sync += out.eq(weight2 & inside.all().replicate(spec.INTENSITY_BITS))
         return out
