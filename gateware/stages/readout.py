@@ -30,17 +30,17 @@ class Readout(wiring.Component):
     ``commit`` (with the frame's ``windows``) says every result of the frame is in; the read-out then sends,
     for each window that is on, its columns ``x0..x1-1`` (if its axis has COLS) and its rows ``y0..y1-1``
     (if ROWS): one *segment* each, ``last`` on the frame's final result.  The segments are worked out at
-    commit; a ``todo`` mask of the segments not yet started picks the next one by priority a clock ahead,
-    so a one-result segment is followed by the next without a bubble.  A :attr:`FIFO_DEPTH`-entry FIFO keeps
+    commit, with a table of which segment follows which, so the next one is chosen a clock ahead and a
+    one-result segment is followed by the next without a bubble.  A :attr:`FIFO_DEPTH`-entry FIFO keeps
     the reads in flight (block RAM and store select) from losing a beat under backpressure on ``o``, and
     ``release`` pulses once the last result has been read (the framer holds the next frame's first pixel
     until then).  One frame is stored, not two: the double buffer a host reads from while the next frame
     runs is :class:`~plazer.gateware.results.ResultsBuffer`.
     """
 
-    #: clocks from ``commit`` to the first result at ``o``: the first segment's choice, the start flag, the
-    #: block RAM read, the store select's register, the FIFO
-    START_LATENCY = 1 + 1 + BlockRAM.READ_LATENCY + 1 + 1
+    #: clocks from ``commit`` to the first result at ``o``: the segment table, the first segment's choice, the
+    #: start flag, the block RAM read, the store select's register, the FIFO
+    START_LATENCY = 1 + 1 + 1 + BlockRAM.READ_LATENCY + 1 + 1
     #: one place per clock from a read's issue until its FIFO place is counted free again, so an always-ready
     #: ``o`` takes a result every clock
     FIFO_DEPTH = BlockRAM.READ_LATENCY + 4
@@ -84,7 +84,7 @@ class Readout(wiring.Component):
         # At commit: every segment's run and whether it is sent (the frame's windows are checked by the
         # framer, so an enabled segment is never empty).
         segs = Signal(data.ArrayLayout(seg_layout, nseg))
-        todo = Signal(nseg)  # segments not yet started
+        todo = Signal(nseg)  # the segments the frame sends
         committed = Signal()  # a complete frame is stored and not yet read out
         release = Signal()
         # Each segment's length is worked out from the windows every clock, not at commit: the windows hold
@@ -107,26 +107,35 @@ class Readout(wiring.Component):
         with m.Elif(release):
             m.d.sync += committed.eq(0)
 
-        def lowest(bits: Value) -> tuple[Signal, Signal, Signal]:
-            """The lowest segment set in ``bits`` (a priority encoder over 2 x windows bits): the segment, its
-            one-hot bit and whether it is the last one set."""
-            seg, bit, alone = Signal(seg_layout), Signal(nseg), Signal()
-            m.d.comb += [seg.eq(segs[nseg - 1]), bit.eq(1 << (nseg - 1)), alone.eq(1)]
-            for k in reversed(range(nseg - 1)):
-                with m.If(bits[k]):
-                    m.d.comb += [seg.eq(segs[k]), bit.eq(1 << k), alone.eq(bits[k + 1 :] == 0)]
-            return seg, bit, alone
+        # From the registered ``todo``, every clock (it holds from commit to the next commit): for each
+        # segment the one sent after it (``after``, or none) and the first.  The read-out follows that table
+        # from commit + 2 on, so the segment after the next is a select by a register index; a priority
+        # encoder over ``todo`` in front of that select was the longest path once the rest was registered.
+        k_shape = range(nseg)
 
-        # The next segment is chosen a clock ahead: ``nxt`` (a register) is the lowest segment still to do,
-        # so starting a segment loads ``cur`` from flip-flops while the choice after it is worked out beside
-        # that, from ``todo`` without the segment being started.  The segment choice in series with the
-        # start decision and the read address was the largest builds' longest path.
-        nxt = Signal(seg_layout)
-        nxt_bit = Signal(nseg)
-        nxt_alone = Signal()  # nxt is the frame's last segment
+        def lowest(bits: Value, base: int) -> tuple[Signal, Signal]:
+            """The index of the lowest bit set in ``bits`` plus ``base``, and whether none is."""
+            pos, none = Signal(k_shape), Signal()
+            m.d.comb += [pos.eq(0), none.eq(1)]
+            for j in reversed(range(len(bits))):
+                with m.If(bits[j]):
+                    m.d.comb += [pos.eq(base + j), none.eq(0)]
+            return pos, none
+
+        after = Signal(data.ArrayLayout(k_shape, nseg))
+        after_none = Signal(nseg)
+        first_k = Signal(k_shape)
+        for k in range(nseg):
+            pos, none = lowest(todo[k + 1 :], k + 1)
+            m.d.sync += [after[k].eq(pos), after_none[k].eq(none)]
+        m.d.sync += first_k.eq(lowest(todo, 0)[0])
+        warm = Signal()  # committed a clock ago: the table is in
+        m.d.sync += warm.eq(committed)
+
+        nxt = Signal(seg_layout)  # the segment to start next
+        nn = Signal(k_shape)  # the one after it
+        nn_none = Signal()  # nxt is the frame's last segment
         nxt_ok = Signal()  # nxt holds this frame's first segment
-        after_seg, after_bit, after_alone = lowest(todo & ~nxt_bit)
-        first_seg, first_bit, first_alone = lowest(todo)
 
         # the segment being read: its axis and window (index runs from its first, remaining counts down)
         cur = Signal(data.StructLayout({"axis": Axis, "window": range(self.n_windows)}))
@@ -157,13 +166,13 @@ class Readout(wiring.Component):
                      credit_ok.eq(~(~popped & ((credits == 0) | ((credits == 1) & issue))))]
         m.d.comb += issue.eq(started & committed & credit_ok)
 
-        with m.If(committed & ~started & ~nxt_ok & ~self.commit):
-            m.d.sync += [nxt.eq(first_seg), nxt_bit.eq(first_bit), nxt_alone.eq(first_alone), nxt_ok.eq(1)]
+        with m.If(committed & warm & ~started & ~nxt_ok):
+            m.d.sync += [nxt.eq(segs[first_k]), nn.eq(after[first_k]), nn_none.eq(after_none.bit_select(first_k, 1)),
+                         nxt_ok.eq(1)]
         with m.If(begin):
             m.d.sync += [cur.axis.eq(nxt.axis), cur.window.eq(nxt.window), idx.eq(nxt.first),
-                         remaining.eq(nxt.rest), at_end.eq(nxt.single),
-                         final.eq(nxt_alone), todo.eq(todo & ~nxt_bit),
-                         nxt.eq(after_seg), nxt_bit.eq(after_bit), nxt_alone.eq(after_alone)]
+                         remaining.eq(nxt.rest), at_end.eq(nxt.single), final.eq(nn_none),
+                         nxt.eq(segs[nn]), nn.eq(after[nn]), nn_none.eq(after_none.bit_select(nn, 1))]
         with m.If(~started & nxt_ok):
             m.d.comb += begin.eq(1)
             m.d.sync += [started.eq(1), nxt_ok.eq(0)]
