@@ -29,19 +29,16 @@ from .layouts import ConfigLayout
 from .packetizer import PacketByteLayout
 from .pipeline import LaserLinePipeline
 
-__all__ = ["LiveChain", "LiveCameraLayout"]
+__all__ = ["LiveChain"]
 
 _DEFAULT = spec.DEFAULT_GEOMETRY
-
-#: The chain's camera settings (:data:`~plazer.gateware.camera.CameraSettingsLayout`).
-LiveCameraLayout = CameraSettingsLayout
 
 
 class LiveChain(wiring.Component):
     """Ports: ``pads`` (DVP, ``pclk`` domain), ``config`` (the pipeline's, whose width/height are also the
-    camera's expected size), ``camera`` (:data:`LiveCameraLayout`), ``o`` packet bytes, ``clear_errors``;
-    ``laser`` (the laser's MOSFET gate, ``pclk`` domain), ``packets`` sent, ``dropped`` frames, ``errors``
-    (sticky)."""
+    camera's expected size), ``camera`` (:data:`~plazer.gateware.camera.CameraSettingsLayout`), ``o`` packet
+    bytes, ``clear_errors``; ``laser`` (the laser's MOSFET gate, ``pclk`` domain), ``packets`` sent,
+    ``dropped`` frames, ``errors`` (sticky)."""
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = _DEFAULT.max_width,
                  max_height: int = _DEFAULT.max_height, windows: int = spec.DEFAULT_WINDOWS,
@@ -58,7 +55,7 @@ class LiveChain(wiring.Component):
         super().__init__({
             "pads": In(DVPPads),
             "config": In(ConfigLayout(taps, max_width, max_height, windows)),
-            "camera": In(LiveCameraLayout),
+            "camera": In(CameraSettingsLayout),
             "o": Out(stream.Signature(PacketByteLayout)),
             "clear_errors": In(1),
             "laser": Out(1),

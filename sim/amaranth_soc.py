@@ -19,7 +19,8 @@ from plazer.device import Transport, fifo_timeout
 from plazer.regmap import FIFO_DEPTH
 
 from . import busmaster as wb
-from .camera import PclkTop, SimulatedCamera
+from .camera import SimulatedCamera
+from .sensor import PclkTop
 
 __all__ = ["AmaranthTransport", "CLOCK_HZ"]
 

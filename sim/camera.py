@@ -18,27 +18,13 @@ from collections import deque
 from collections.abc import Iterator
 
 import numpy as np
-from amaranth.hdl import ClockDomain, Elaboratable, Module
 
 from plazer.sensors import SensorTiming
 
 from .sccb import SCCBSlave
 from .sensor import waveform
 
-__all__ = ["SimulatedCamera", "PclkTop"]
-
-
-class PclkTop(Elaboratable):
-    """``design`` with a ``pclk`` clock domain for the camera pins (the simulator adds its clock)."""
-
-    def __init__(self, design: Elaboratable) -> None:
-        self.design = design
-
-    def elaborate(self, platform: object) -> Module:
-        m = Module()
-        m.domains.pclk = ClockDomain("pclk")
-        m.submodules.design = self.design
-        return m
+__all__ = ["SimulatedCamera"]
 
 
 class SimulatedCamera:

@@ -23,9 +23,10 @@ import numpy as np
 from amaranth import ClockDomain, Elaboratable, Module, ResetSignal, Signal
 from amaranth.back import verilog
 from amaranth.lib import data
+from plazer.gateware.camera import CameraSettingsLayout
 from plazer.gateware.laser import LaserMode
 from plazer.gateware.layouts import ConfigLayout
-from plazer.gateware.live import LiveCameraLayout, LiveChain
+from plazer.gateware.live import LiveChain
 
 from plazer import model, spec
 from plazer.pixelformat import PixelFormat
@@ -63,7 +64,8 @@ def waveform_arrays(timing: SensorTiming, frame_bytes: np.ndarray) -> tuple[np.n
 def cfg_layout(taps: int, max_width: int, max_height: int,
                windows: int = spec.DEFAULT_WINDOWS) -> data.StructLayout:
     """The harness's ``cfg`` port: the pipeline configuration, then the camera settings."""
-    return data.StructLayout({"pipe": ConfigLayout(taps, max_width, max_height, windows), "camera": LiveCameraLayout})
+    return data.StructLayout({"pipe": ConfigLayout(taps, max_width, max_height, windows),
+                              "camera": CameraSettingsLayout})
 
 
 def cfg_words(layout: data.StructLayout, pipe: dict, camera: dict) -> list[int]:

@@ -26,7 +26,7 @@ from amaranth.sim import Simulator
 from plazer.sensors import OV5640, OV7670, SensorTiming, from_totals
 
 __all__ = ["SensorTiming", "from_totals", "OV7670_VGA", "OV5640_720P", "OV5640_1080P", "waveform", "play",
-           "camera_simulator"]
+           "camera_simulator", "PclkTop"]
 
 
 OV7670_VGA = OV7670.modes["640x480@30"].timing
@@ -34,13 +34,24 @@ OV5640_720P = OV5640.modes["1280x720@30"].timing
 OV5640_1080P = OV5640.modes["1920x1080@15"].timing
 
 
+class PclkTop(Elaboratable):
+    """``design`` as submodule ``name`` of a top that defines the ``pclk`` domain for the camera pins (a
+    domain must be defined above every module that uses it; the simulator adds its clock)."""
+
+    def __init__(self, design: Elaboratable, name: str = "design") -> None:
+        self.design, self.name = design, name
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        m.domains.pclk = ClockDomain("pclk")
+        m.submodules[self.name] = self.design
+        return m
+
+
 def camera_simulator(name: str, dut: Elaboratable, *, pclk_ns: float, sync_ns: float) -> Simulator:
     """Amaranth's simulator for a design with a camera side: ``dut`` as submodule ``name`` of a top that
     adds the ``pclk`` domain, with the sensor's PCLK and the pipeline clock as two unrelated clocks."""
-    top = Module()
-    top.domains.pclk = ClockDomain()
-    top.submodules[name] = dut
-    sim = Simulator(top)
+    sim = Simulator(PclkTop(dut, name))
     sim.add_clock(pclk_ns * 1e-9, domain="pclk")
     sim.add_clock(sync_ns * 1e-9, domain="sync")
     return sim

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 
-from amaranth import ClockDomain, Module
+from amaranth import Module
 from amaranth.lib import wiring
 from amaranth.lib.wiring import In, Out
 from amaranth.sim import Simulator
@@ -19,6 +19,7 @@ from plazer.gateware.bridges.txn import TxnMemory, TxnSignature
 from plazer.gateware.bridges.uart import UARTBridge
 
 from .camera import SimulatedCamera
+from .sensor import PclkTop
 
 __all__ = ["SimulatedSerialPort", "SoCTarget"]
 
@@ -75,13 +76,12 @@ class SimulatedSerialPort:
         m.submodules.target = self.target
         wiring.connect(m, self.bridge.bus, self.target.bus)
         if camera is not None:
-            m.domains.pclk = ClockDomain("pclk")
             wiring.connect(m, self.target.soc.packets, self.bridge.packets)
         self._to_device: deque[int] = deque()
         self._from_device = bytearray()
         self.framing_errors = 0
         self.bytes_written = 0
-        self.sim = Simulator(m)
+        self.sim = Simulator(m if camera is None else PclkTop(m))
         self.sim.add_clock(self.period)
         self.sim.add_testbench(self._drive_rx, background=True)
         self.sim.add_testbench(self._sample_tx, background=True)
