@@ -757,6 +757,15 @@ WINDOW_BASE = 0x100  # WIN0_X; window n's registers are WINDOW_STRIDE bytes furt
 WINDOW_STRIDE = 0x10
 
 
+def _field_if(present: bool, access: Access, shape: int | type, doc: str, **kw: object) -> Field:
+    """A field of a register the build has, or (``present`` false) the same bits as a constant 0 that no
+    write reaches: the register of a window or an input the build lacks (its register ``refuses``)."""
+    if present:
+        return Field(access, shape, doc, **kw)
+    width = shape if isinstance(shape, int) else shape.as_shape().width
+    return Field(RO, width, doc, reset=0, at=kw.get("at"))
+
+
 def _window_registers(n: int, geometry: spec.Geometry, present: bool) -> tuple[Register, ...]:
     """WINn_X, WINn_Y, WINn_AXIS of one build: storage when the build has window ``n``, else registers
     that read 0 and refuse every write (``ERRORS.BAD_VALUE``), so a host that writes a window the bitstream
@@ -767,9 +776,7 @@ def _window_registers(n: int, geometry: spec.Geometry, present: bool) -> tuple[R
     base = WINDOW_BASE + WINDOW_STRIDE * n
 
     def coord(doc: str, limit: int, at: int | None = None) -> Field:
-        if not present:
-            return Field(RO, _FRAME_BITS, doc, reset=0, at=at)
-        return Field(RW, _FRAME_BITS, doc, limit=limit, at=at, locked=True)
+        return _field_if(present, RW, _FRAME_BITS, doc, limit=limit, at=at, locked=True)
 
     w, h = geometry.max_width, geometry.max_height
     absent = "" if present else " This build has no such window: reads 0, every write is refused."
@@ -787,11 +794,8 @@ def _window_registers(n: int, geometry: spec.Geometry, present: bool) -> tuple[R
     def axis_body(ns: dict) -> None:
         ns["__doc__"] = (f"Window {n}: which results it gives (COLS: one position per column, a horizontal "
                          f"line; ROWS: one per row, a vertical line).{absent}")
-        if present:
-            ns["axis"] = Field(RW, spec.WindowAxis, "Axis (spec.WindowAxis).",
+        ns["axis"] = _field_if(present, RW, spec.WindowAxis, "Axis (spec.WindowAxis).",
                                reset=spec.WindowAxis.BOTH if whole else spec.WindowAxis.OFF, locked=True)
-        else:
-            ns["axis"] = Field(RO, spec.WindowAxis.as_shape().width, "Axis: always OFF.", reset=0)
 
     kw = {"refuses": not present, "per_build": True}
     return (
@@ -812,10 +816,7 @@ def _camera_registers(build: BuildParams) -> tuple[Register, ...]:
     absent = "" if present else " This build has no camera input: reads 0, every write is refused."
 
     def field(access: Access, shape: int | type, doc: str, **kw: object) -> Field:
-        if present:
-            return Field(access, shape, doc, **kw)
-        width = shape if isinstance(shape, int) else shape.as_shape().width
-        return Field(RO, width, doc, reset=0, at=kw.get("at"))
+        return _field_if(present, access, shape, doc, **kw)
 
     def register(name: str, offset: int, doc: str, fields: dict[str, Field]) -> Register:
         def body(ns: dict) -> None:
