@@ -22,7 +22,7 @@ from amaranth import ClockDomain, ClockSignal, Elaboratable, Module, ResetSignal
 from amaranth.build import Attrs, Pins, PinsN, Resource, Subsignal
 from amaranth.lib.cdc import ResetSynchronizer
 
-from plazer import sensors
+from plazer import sensors, spec
 
 __all__ = ["CAMERAS", "camera_resource", "largest_frame", "fastest_pclk_hz", "camera_soc_options", "add_pclk_domain",
            "CameraPins"]
@@ -60,9 +60,11 @@ def fastest_pclk_hz(sensor: sensors.Sensor) -> float:
 
 def camera_soc_options(camera: str) -> dict:
     """The :class:`~plazer.gateware.soc.PlazerSoC` options of a board build for ``camera``: its largest frame,
-    a camera input and a packet output."""
+    a camera input, a packet output, and a background store for alternate laser frames when the sensor's
+    frames fit one (the OV7670's VGA does; the OV5640's would need the board's SDRAM)."""
     width, height = largest_frame(sensors.sensor(camera))
-    return {"max_width": width, "max_height": height, "camera": True, "packets": True}
+    return {"max_width": width, "max_height": height, "camera": True, "packets": True,
+            "background": width * height <= spec.BACKGROUND_MAX_PIXELS}
 
 
 def add_pclk_domain(m: Module) -> None:
