@@ -36,7 +36,8 @@ from .model import Config, Positions, check_frame, kernel_from_sigma
 from .pixelformat import PixelFormat
 from .regmap import ADDR_BYTES, COEFS, ID_MAGIC, REGMAP, RegisterMap, for_build, pack_pixels, pixel_words
 from .regs import Registers
-from .sensors import SCCBNoAnswer
+from .sensors import SCCBNoAnswer, Sensor, SensorMode
+from .sensors import configure as configure_sensor
 
 __all__ = ["Transport", "Device", "DeviceInfo", "DeviceStatus", "DeviceError", "BusError", "register_name",
            "fifo_timeout"]
@@ -546,6 +547,30 @@ class Device:
         return {"width": size.width, "height": size.height, "period_clocks": regs.camera_period.read(),
                 "frames": regs.camera_frames.read(), "dropped": regs.camera_dropped.read(),
                 "errors": regs.camera_status.read().flags()}
+
+    def start_live(self, sensor: Sensor, mode: SensorMode, config: Config | None = None, *,
+                   windows: Sequence[spec.Window] | None = None, laser: spec.LaserMode = spec.LaserMode.ON,
+                   sleep: object = None) -> int:
+        """Everything a live sensor needs, in the order a real one needs it: the build checked for a camera
+        input, a packet output, room for the mode's frames and (``laser`` ALTERNATE) a background store;
+        the sensor's ID checked and the mode's table run over SCCB (:func:`plazer.sensors.configure`;
+        ``sleep`` for the table's delays); the pipeline configured; the camera made the frame source with
+        its results streamed.  Returns the number of sensor registers written.  The same call configures a
+        board and the simulated SoC."""
+        info = self._need_info()
+        if not info.camera or not info.packets:
+            raise ConfigError("this device was built without a camera input and packet output "
+                              "(plazer build --camera)")
+        fw, fh = mode.frame
+        if fw > info.max_width or fh > info.max_height:
+            raise ConfigError(f"--mode {mode.name}: its {fw}x{fh} frames do not fit this device's build "
+                              f"({info.max_width}x{info.max_height})")
+        if laser == spec.LaserMode.ALTERNATE and not info.background:
+            raise ConfigError("--laser alternate: this device's build has no background store")
+        writes = configure_sensor(self.sccb(), sensor, mode, sleep=sleep)
+        self.configure(config)
+        self.start_camera(fw, fh, mode.fmt, swap=mode.swap, laser=laser, windows=windows)
+        return writes
 
     def _need_camera(self, what: str) -> DeviceInfo:
         info = self._need_info()

@@ -26,7 +26,7 @@ from amaranth.sim import Simulator
 from plazer.sensors import OV5640, OV7670, SensorTiming, from_totals
 
 __all__ = ["SensorTiming", "from_totals", "OV7670_VGA", "OV5640_720P", "OV5640_1080P", "waveform", "play",
-           "camera_simulator", "PclkTop"]
+           "camera_simulator", "PclkTop", "waveform_arrays"]
 
 
 OV7670_VGA = OV7670.modes["640x480@30"].timing
@@ -75,6 +75,26 @@ def waveform(timing: SensorTiming, frame_bytes: np.ndarray) -> Iterator[tuple[in
             yield 0, 0, 0
     for _ in range(timing.front_lines * line):
         yield 0, 0, 0
+
+
+def waveform_arrays(timing: SensorTiming, frame_bytes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`plazer.sim.sensor.waveform` as three arrays (vsync, href, data), one entry per PCLK."""
+    rows = np.asarray(frame_bytes, dtype=np.uint8)
+    line = timing.line_pclks
+    n_lines = rows.shape[0]
+    row_len = rows.shape[1] if rows.ndim == 2 else 0
+    body = max(line, row_len + timing.bytes_per_pixel)
+    head = (timing.vsync_lines + timing.back_lines) * line
+    total = head + n_lines * body + timing.front_lines * line
+    vsync = np.zeros(total, np.uint8)
+    href = np.zeros(total, np.uint8)
+    dat = np.zeros(total, np.uint8)
+    vsync[:timing.vsync_lines * line] = 1
+    if n_lines:
+        at = head + np.arange(n_lines)[:, None] * body + np.arange(row_len)[None, :]
+        href[at.ravel()] = 1
+        dat[at.ravel()] = rows.ravel()
+    return vsync, href, dat
 
 
 async def play(ctx: object, pads: object, timing: SensorTiming, frames: Sequence[np.ndarray],

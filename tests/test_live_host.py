@@ -1,8 +1,8 @@
 """``plazer live``'s host side: scene files, windows with their lasers, every output, the status line, Ctrl-C.
 
-The chain here is the model behind the packet encoder (``ModelChain``): the gateware chain is proved
-bit-exact with the model by ``tests/gateware/test_live.py`` and the Verilator runs, so these tests cover
-what the host does with the packets, fast, without a Verilator build.
+The device here is the model behind the packet encoder (``ModelChain``, in place of the simulated camera
+SoC): the SoC's camera path is proved bit-exact with the model by ``tests/soc/test_soc_camera.py`` and the
+Verilator runs, so these tests cover what the host does with the packets, fast, without a Verilator build.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import socket
 
 import numpy as np
 import pytest
-from plazer.sim import live as simlive
+from plazer.sim import verilator_camera
 
 from plazer import cli, model, packets, spec
 from plazer import livesinks as L
@@ -24,26 +24,27 @@ CLOCK_HZ = 150e6
 
 
 class ModelChain:
-    """The live chain's interface with the model inside: each frame played comes out as its packet."""
+    """The simulated camera SoC's interface with the model inside: each frame played comes out as its
+    packet."""
 
     plays_before_interrupt: int | None = None
 
-    def __init__(self, *, taps: int, max_width: int, max_height: int, windows: int, pclk_ns: float,
-                 clk_ns: float, background: bool = False, progress: bool = False) -> None:
+    def __init__(self, sensor: object, *, taps: int, max_width: int, max_height: int, windows: int,
+                 pclk_ns: float, background: bool = False, progress: bool = False) -> None:
         self.geometry = spec.Geometry(max_width, max_height)
         self.store = background
         self.kept: np.ndarray | None = None  # the unlit frame in the background store
         self.units = windows
         self.out = bytearray()
         self.frames = 0
-        self.clk_ns = clk_ns
 
-    def configure(self, config: model.Config, width: int, height: int, fmt: object, swap: bool,
-                  windows: tuple, laser: str = "on") -> None:
+    def start(self, mode: object, config: model.Config, windows: tuple,
+              laser: spec.LaserMode) -> tuple[model.Config, int]:
         assert len(windows) <= self.units
-        self.config, self.fmt, self.swap, self.windows = config, fmt, swap, windows
-        self.alternate = laser == "alternate"
+        self.config, self.fmt, self.swap, self.windows = config, mode.fmt, mode.swap, windows
+        self.alternate = laser == spec.LaserMode.ALTERNATE
         assert self.store or not self.alternate
+        return config, sum(reg >= 0 for reg, _ in mode.table)
 
     def play(self, timing: object, data: np.ndarray) -> None:
         if data.size == 0:
@@ -83,7 +84,7 @@ class ModelChain:
 
 @pytest.fixture
 def chain(monkeypatch: pytest.MonkeyPatch) -> type[ModelChain]:
-    monkeypatch.setattr(simlive, "VerilatorLive", ModelChain)
+    monkeypatch.setattr(verilator_camera, "VerilatorCamera", ModelChain)
     monkeypatch.setattr(ModelChain, "plays_before_interrupt", None)
     return ModelChain
 

@@ -1,11 +1,13 @@
 """``plazer live``: a camera sensor straight into the pipeline, results streamed as packets, ranged per frame.
 
-``--device verilator`` runs the standalone live chain (camera input, pipeline, packetizer:
-``plazer.gateware.live``), not the register-bank SoC of ``plazer sim``: compiled by Verilator on two clocks,
-the sensor's PCLK and the 150 MHz pipeline clock, built at the sensor mode's frame size, with a sensor model
-on the camera pins.  The sensor is configured through the SCCB master's register-file model (product ID
-checked first), plays the scene's frames with the mode's real line and frame timing, and the host decodes
-the packets with the same reader a serial link uses.  Each frame is checked bit for bit against the NumPy
+``--device verilator`` runs the board's design: the register-bank SoC of a camera build (camera input,
+SCCB master, pipeline, packet output; :class:`plazer.sim.verilator_camera.VerilatorCamera`) compiled by
+Verilator on two clocks, the sensor's PCLK and the 150 MHz pipeline clock, built at the sensor mode's frame
+size, with a sensor model on the camera pins.  It is configured exactly as a board is
+(:meth:`plazer.device.Device.start_live` through its registers: the sensor's product ID checked and its
+table written over SCCB by the SoC's SCCB master, the pipeline, the windows, the camera streaming); the
+sensor plays the scene's frames with the mode's real line and frame timing, and the host decodes the
+packets with the same reader a serial link uses.  Each frame is checked bit for bit against the NumPy
 model on the same pixels, every window ranged with its laser, and sent to the chosen outputs
 (:mod:`plazer.livesinks`).
 
@@ -13,6 +15,8 @@ model on the same pixels, every window ranged with its laser, and sent to the ch
 each unlit frame and subtracts it from the lit frame after it.  The sensor model shows the scene lit or
 unlit as the strobe's schedule says (lit first), and each packet's laser flag is checked against what was
 shown; unlit frames are checked against the model too but not ranged, and ``--frames`` counts lit frames.
+The simulated SoC holds a background store at any mode up to 640x480; a board's build holds one when its
+sensor's frames fit (the OV7670's).
 """
 
 from __future__ import annotations
@@ -54,16 +58,16 @@ def _decode(reader: packets.PacketReader, data: bytes, summary: dict) -> list[pa
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("live", help="stream ranges from a camera sensor through the device, frame by frame",
                        description="A camera sensor straight into the pipeline, results streamed as packets and "
-                                   "ranged per frame, until --frames or Ctrl-C. The verilator device is the "
-                                   "standalone live chain (camera input, pipeline, packetizer; not the "
-                                   "register-bank SoC of plazer sim) on two clocks with a sensor model on the "
-                                   "camera pins, configured over SCCB; every frame is checked bit for bit "
-                                   "against the model. A serial device is a board built with --camera: its "
-                                   "sensor and pipeline are configured over the register bridge, then its "
-                                   "results packets are read as it streams.")
+                                   "ranged per frame, until --frames or Ctrl-C. The verilator device is a "
+                                   "board's design (the register-bank SoC of a camera build) on two clocks "
+                                   "with a sensor model on the camera pins, configured through its registers "
+                                   "as a board is (sensor over SCCB, pipeline, camera); every frame is "
+                                   "checked bit for bit against the model. A serial device is a board "
+                                   "built with --camera, configured the same way over its register bridge, "
+                                   "then its results packets are read as it streams.")
     p.add_argument("--device", default="verilator", metavar="DEVICE",
-                   help="verilator: the standalone live chain (not the register-bank SoC) simulated with a "
-                        "sensor model (default); serial:PORT[@BAUD]: a board built with plazer build --camera, "
+                   help="verilator: a camera build of the SoC simulated with a sensor model (default); "
+                        "serial:PORT[@BAUD]: a board built with plazer build --camera, "
                         "configured with the mode, settings, windows and laser given here (needs "
                         "--calibration)")
     p.add_argument("--clock-mhz", type=options.number(1, 1000, unit="MHz"), default=BOARD_CLOCK_MHZ, metavar="MHZ",
@@ -116,7 +120,7 @@ def _check(args: argparse.Namespace) -> tuple[sensors.Sensor, sensors.SensorMode
     if args.device.startswith("serial:"):
         return sensor, _check_board(args, sensor)
     if args.device != "verilator":
-        raise ConfigError(f"plazer live runs on --device verilator (the standalone live chain, simulated) or "
+        raise ConfigError(f"plazer live runs on --device verilator (a camera build of the SoC, simulated) or "
                           f"serial:PORT[@BAUD] (a board built with --camera), not {args.device!r}")
     mode = sensor.mode(args.mode)
     width, height = mode.frame
@@ -246,8 +250,7 @@ class Status:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sim.live import VerilatorLive
-    from ..sim.sccb import SCCBSlave, SimulatedSCCB
+    from ..sim import verilator_camera
 
     sensor, mode = _check(args)
     if args.device.startswith("serial:"):
@@ -265,14 +268,17 @@ def run(args: argparse.Namespace) -> int:
                                   plot_path=args.plot, udp=args.udp, camera=plan.camera,
                                   frame_period_s=t.frame_pclks / mode.pclk_hz)
 
-    # the sensor first: a wrong or silent one stops here, before anything is built or written
-    slave = SCCBSlave(sensor)
-    writes = sensors.configure(SimulatedSCCB(slave), sensor, mode)
-    # the chain is built at the mode's geometry (its position format), so any sensor mode fits it exactly
+    # the SoC is built at the mode's geometry (its position format), so any sensor mode fits it exactly; it
+    # is configured as a board is: sensor ID and table over SCCB, pipeline, windows, camera streaming
     alternate = args.laser == "alternate"
-    chain = VerilatorLive(taps=spec.MAX_TAPS, max_width=fw, max_height=fh, windows=spec.DEFAULT_WINDOWS,
-                          background=alternate, pclk_ns=1e9 / mode.pclk_hz, clk_ns=1e9 / CLOCK_HZ, progress=True)
-    chain.configure(config, fw, fh, mode.fmt, mode.swap, windows, laser=args.laser)
+    chain = verilator_camera.VerilatorCamera(sensor, taps=spec.MAX_TAPS, max_width=fw, max_height=fh,
+                                             windows=spec.DEFAULT_WINDOWS, background=alternate,
+                                             pclk_ns=1e9 / mode.pclk_hz, progress=True)
+    try:
+        config, writes = chain.start(mode, config, windows, spec.LaserMode[args.laser.upper()])
+    except BaseException:
+        chain.close()
+        raise
     chain.idle(16)  # the laser mode through the strobe's synchroniser before the first VSYNC
     print(f"plazer live: {sensor.name} {mode.name} ({writes} registers over SCCB, PCLK {mode.pclk_hz / 1e6:.2f} MHz),"
           f" {args.frames} frames, {len(windows)} window(s), laser {args.laser}", file=sys.stderr)
@@ -342,6 +348,7 @@ class _Frame:
         self.last_rendered: scene.Rendered | None = None
         self.last_lines: list[str] = []
         self.background: tuple[int, np.ndarray] | None = None  # the last unlit frame's number and pixels
+        self.first: tuple[int, int] | None = None  # the first published frame's timestamp and frame count
 
     def _layout_ok(self, p: packets.ResultsPacket) -> bool:
         """The packet carries exactly the configured windows, in order."""
@@ -418,8 +425,13 @@ class _Frame:
             for n, (w, las) in enumerate(zip(self.on, plan.lasers, strict=False))]
         line["ranges_m"] = [None if not math.isfinite(r) else round(float(r), 6) for r in scan.range_camera]
         self.sinks.frame(line, scan, stamp_ns=round(seconds * 1e9))
-        fps = summary["frames"] / seconds if seconds > 0 else float("nan")
-        self.status.show(f"frame {p.frame}: {fps:.1f} frames/s ({self.clock_name}), {dropped} dropped, "
+        # the rate between the first frame's timestamp and this one's: the clock counts from the device's
+        # reset, so the time before the first frame (configuration, waiting for the sensor) stays out of it
+        if self.first is None:
+            self.first = (p.timestamp, summary["frames"])
+        spans = (p.timestamp - self.first[0]) / self.clock_hz
+        rate = f"{(summary['frames'] - self.first[1]) / spans:.1f}" if spans > 0 else "-"
+        self.status.show(f"frame {p.frame}: {rate} frames/s ({self.clock_name}), {dropped} dropped, "
                          f"{line['returned']} returns")
 
     @staticmethod
@@ -459,16 +471,9 @@ def configure_board(port: object, sensor: sensors.Sensor, mode: sensors.SensorMo
     info = dev.probe()
     if not info.camera or not info.packets:
         raise ConfigError(f"{name}: this board was built without a camera (plazer build --camera)")
-    if fw > info.max_width or fh > info.max_height:
-        raise ConfigError(f"--mode {mode.name}: its {fw}x{fh} frames do not fit this board's build "
-                          f"({info.max_width}x{info.max_height})")
-    if laser == spec.LaserMode.ALTERNATE and not info.background:
-        raise ConfigError("--laser alternate: this board's build has no background store")
-    options.check_windows(options.windows_of(args), fw, fh, info.windows)
-    writes = sensors.configure(dev.sccb(), sensor, mode, sleep=sleep)
-    config = dev.configure(config)
-    dev.start_camera(fw, fh, mode.fmt, swap=mode.swap, laser=laser, windows=windows)
-    return dev, config, writes
+    options.check_windows(options.windows_of(args), fw, fh, info.windows)  # named by the option
+    writes = dev.start_live(sensor, mode, config, windows=windows, laser=laser, sleep=sleep)
+    return dev, dev.config, writes
 
 
 def stream_board(port: object, args: argparse.Namespace, sensor: sensors.Sensor, mode: sensors.SensorMode, *,

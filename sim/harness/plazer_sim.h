@@ -57,6 +57,34 @@ void plazer_sim_tick(plazer_sim *sim, uint64_t n);
 /* Clocks since open. */
 uint64_t plazer_sim_cycles(const plazer_sim *sim);
 
+#ifdef PLAZER_SIM_CAMERA
+/*
+ * A camera build (built with PLAZER_SIM_CAMERA): the sensor's pins, its SCCB and the packet output.
+ * Pipeline clock and PCLK are two unrelated clocks with periods in picoseconds; the SoC's reset is held for
+ * several of both.
+ */
+plazer_sim *plazer_sim_open_camera(const char *vcd_path, uint64_t clk_ps, uint64_t pclk_ps);
+/* The sensor's SCCB side: called with the wire levels whenever the master moves one; returns 1 while the
+ * sensor pulls SDA low. */
+typedef int (*plazer_sim_sccb_fn)(void *ctx, int scl, int sda);
+void plazer_sim_camera_sccb(plazer_sim *sim, plazer_sim_sccb_fn fn, void *ctx);
+/* Queue n PCLKs of pins after those queued before (the pins idle low once all are played). */
+void plazer_sim_camera_show(plazer_sim *sim, const uint8_t *vsync, const uint8_t *href, const uint8_t *data,
+			    size_t n);
+/* PCLKs queued and not yet played. */
+uint64_t plazer_sim_camera_pending(const plazer_sim *sim);
+/* Run idle bus clocks until every queued PCLK has been played. */
+void plazer_sim_camera_play(plazer_sim *sim);
+/* Take up to max packet bytes the SoC has sent (oldest first); returns how many. */
+size_t plazer_sim_camera_packets(plazer_sim *sim, uint8_t *buf, size_t max);
+/* Take up to max laser levels, one per frame, as the pin was at the frame's first HREF. */
+size_t plazer_sim_camera_lit(plazer_sim *sim, uint8_t *buf, size_t max);
+/* The packet output's ready (0: a link that takes nothing). */
+void plazer_sim_camera_link(plazer_sim *sim, int ready);
+/* PCLK rising edges since open. */
+uint64_t plazer_sim_camera_pclks(const plazer_sim *sim);
+#endif
+
 #ifdef __cplusplus
 }
 #endif

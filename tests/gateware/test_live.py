@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-from plazer.sim.live import run_amaranth, waveform_arrays
-from plazer.sim.sensor import waveform
+from plazer.sim.live import run_amaranth
+from plazer.sim.sensor import waveform, waveform_arrays
 
 from plazer import model, spec
 from plazer import packets as K
