@@ -66,6 +66,25 @@ def _sim_check(session: nox.Session, backend: str, max_cpp: float) -> None:
 
 
 @nox.session(**PY)
+def live(session: nox.Session) -> None:
+    """The live sensor in simulation: ``plazer live --device verilator --camera ov7670 --scene demo --frames 10
+    --json-lines`` (the camera build of the SoC, configured through its registers, a sensor model on its
+    pins); fails unless 10 JSON lines come back, every frame bit-exact with the model and none dropped."""
+    import json
+    import subprocess
+
+    cmd = ["plazer", "live", "--device", "verilator", "--camera", "ov7670", "--scene", "demo", "--frames", "10",
+           "--json-lines", *session.posargs]
+    out = subprocess.run(cmd, capture_output=True, text=True)
+    session.log(out.stderr.strip()[-2000:])
+    lines = [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
+    if out.returncode or len(lines) != 10:
+        session.error(f"plazer live: exit {out.returncode}, {len(lines)} JSON lines")
+    if not all(f["bit_exact"] and f["dropped"] == 0 for f in lines):
+        session.error("plazer live: a frame not bit-exact with the model, or dropped")
+
+
+@nox.session(**PY)
 def soc_sim(session: nox.Session) -> None:
     """Demo frame through the compiled (Verilator) SoC: bit-exact and <= 1.02 cycles/pixel (builds once)."""
     _sim_check(session, "verilator", 1.02)

@@ -56,12 +56,19 @@ class BackgroundStore(TokenStage):
         offset_bits = (min(self.pixels, BANK_PIXELS) - 1).bit_length()
         bank = index[offset_bits:]
         store = valid[1] & (config.at(1) == spec.BackgroundMode.STORE)
+        # The write is a clock behind the read (a frame either stores or subtracts, so they never meet): each
+        # bank's write enable leaves a flip-flop, not the bank decode, on its way across the chip to the
+        # bank's block RAMs (the decode then the route was a camera build's longest path, 10.1 ns).
+        waddr = Signal.like(index, name="bg_waddr")
+        wdata = Signal.like(value, name="bg_wdata")
+        m.d.sync += [waddr.eq(index), wdata.eq(value)]
         kept = []
         for k in range(-(-self.pixels // BANK_PIXELS)):
             ram = BlockRAM(spec.INTENSITY_BITS, min(BANK_PIXELS, self.pixels - k * BANK_PIXELS), f"bg_bank{k}")
             m.submodules[f"bank{k}"] = ram
-            m.d.comb += [ram.waddr.eq(index), ram.wdata.eq(value), ram.we.eq(store & (bank == k)),
-                         ram.raddr.eq(index)]
+            we = Signal(name=f"bg_we{k}")
+            m.d.sync += we.eq(store & (bank == k))
+            m.d.comb += [ram.waddr.eq(waddr), ram.wdata.eq(wdata), ram.we.eq(we), ram.raddr.eq(index)]
             kept.append(ram.rdata)
 
         level = 1 + BlockRAM.READ_LATENCY
