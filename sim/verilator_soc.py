@@ -460,8 +460,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--print-build", action="store_true", help="build (or reuse) and print paths as JSON")
     ap.add_argument("--taps", type=int, default=spec.MAX_TAPS)
     ap.add_argument("--trace", action="store_true")
+    ap.add_argument("--camera", action="store_true", help="the camera build (plazer_sim_open_camera and the "
+                    "plazer_sim_camera_* calls; compile your harness with -DPLAZER_SIM_CAMERA)")
     args = ap.parse_args(argv)
-    b = build(taps=args.taps, trace=args.trace, progress=True)
+    b = build(taps=args.taps, trace=args.trace, progress=True, camera=args.camera)
     print(json.dumps({"dir": str(b.dir), "lib": str(b.lib), "include": [str(p) for p in b.include],
                       "static_link": b.link_args(), "cached": b.cached, "build_s": round(b.build_s, 1)}))
     return 0
