@@ -196,6 +196,7 @@ def _rtl_key(params: dict, trace: bool) -> str:
     # Located through the packages, so an installed wheel hashes the same sources as a checkout.
     srcs = sorted(gw.rglob("*.py")) + [
         pkg / "spec.py", pkg / "regmap.py", HARNESS / "plazer_sim.cpp", HARNESS / "plazer_sim.h",
+        Path(__file__),  # SimTop, the ports the harness drives
     ]
     for p in srcs:
         if p.is_file():
@@ -257,7 +258,9 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.m
 
     def announce() -> None:
         if progress:
-            print(f"plazer sim: building the Verilator model (once; cached in {cache_dir() / 'verilator' / key})",
+            what = "the camera build of the SoC" if camera else "the SoC"
+            print(f"plazer: building the Verilator model of {what} at {max_width}x{max_height} (once; cached in "
+                  f"{cache_dir() / 'verilator' / key})",
                   file=sys.stderr)
 
     def produce(tmp: Path) -> None:
@@ -265,7 +268,7 @@ def build(*, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.m
         (tmp / f"{TOP}.v").write_text(verilog_of(taps, max_width, max_height, windows, camera=camera,
                                                          background=background))
         if progress:
-            print(f"plazer sim: Verilog in {time.perf_counter() - t1:.1f} s; verilating and compiling",
+            print(f"plazer: Verilog in {time.perf_counter() - t1:.1f} s; verilating and compiling",
                   file=sys.stderr)
         env = _env(root)
         defines = (["-DPLAZER_TRACE"] if trace else []) + (["-DPLAZER_SIM_CAMERA"] if camera else [])
