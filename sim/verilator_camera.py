@@ -57,6 +57,7 @@ class VerilatorCamera:
         # kept on the instance: the harness holds only the C pointer
         self._sccb = SCCB_FN(lambda ctx, scl, sda: int(step(bool(scl), bool(sda))))
         self._dll.plazer_sim_camera_sccb(self._h, self._sccb, None)
+        self._link = True
 
     def start(self, mode: SensorMode, config: model.Config, windows: Sequence[spec.Window],
               laser: spec.LaserMode) -> tuple[model.Config, int]:
@@ -97,15 +98,14 @@ class VerilatorCamera:
 
     @property
     def link_ready(self) -> bool:
+        """The packet output's ready; False is a link that takes nothing (the SoC then skips whole packets,
+        never frames)."""
         return self._link
 
     @link_ready.setter
     def link_ready(self, ready: bool) -> None:
-        """False: a link that takes nothing (the SoC then skips whole packets, never frames)."""
         self._link = bool(ready)
         self._dll.plazer_sim_camera_link(self._h, int(ready))
-
-    _link = True
 
     def status(self) -> dict:
         """The camera input's counters and errors (:meth:`plazer.device.Device.camera_status`), and the
