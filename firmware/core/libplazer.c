@@ -95,6 +95,12 @@ const char *plazer_strerror(int err)
 		return "interrupted";
 	case PLAZER_E_IO:
 		return "wait hook failed";
+	case PLAZER_E_NACK:
+		return "no answer on the SCCB (sensor, power, XCLK or address)";
+	case PLAZER_E_NOTSUP:
+		return "the device's build lacks it (PIPE_CAPS)";
+	case PLAZER_E_AGAIN:
+		return "a newer frame was committed during the read";
 	default:
 		return "unknown error";
 	}
@@ -161,6 +167,10 @@ int plazer_probe(struct plazer_dev *dev, const struct plazer_io *io)
 	dev->info.windows = plazer_pipe_caps_windows_extract(pipe);
 	dev->info.pos_frac_bits = plazer_pipe_caps_pos_frac_bits_extract(pipe);
 	dev->info.fifo_depth = depth;
+	dev->info.pipe_caps = pipe;
+	dev->info.camera = plazer_pipe_caps_camera_extract(pipe);
+	dev->info.background = plazer_pipe_caps_background_extract(pipe);
+	dev->info.packets = plazer_pipe_caps_packets_extract(pipe);
 	/*
 	 * a capability the spec does not allow, or a position format that does not follow from the
 	 * frame, means a broken bitstream
@@ -333,7 +343,9 @@ int plazer_configure(struct plazer_dev *dev, const struct plazer_config *cfg)
 	}
 	ctrl = plazer_ctrl_weight_mode_replace(0, cfg->weight_mode);
 	ctrl = plazer_ctrl_segment_mode_replace(ctrl, cfg->segment_mode);
-	wr(dev, PLAZER_CTRL_ADDR, ctrl);
+	/* camera frames keep interrupting: they take the new configuration from the next frame */
+	wr(dev, PLAZER_CTRL_ADDR,
+	   ctrl | (dev->camera_on && dev->irq_enabled ? PLAZER_CTRL_IRQ_EN_MASK : 0u));
 	dev->control = ctrl;
 	/* a frame armed by someone else between our BUSY check and the writes would drop them */
 	errs = rd(dev, PLAZER_ERRORS_ADDR);
@@ -371,7 +383,8 @@ int plazer_frame_begin(struct plazer_dev *dev)
 		return PLAZER_E_INVAL;
 	if (!dev->probed || !dev->configured || dev->in_frame)
 		return PLAZER_E_STATE;
-	if (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK)
+	/* the device refuses START while the camera is the source */
+	if (dev->camera_on || (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK))
 		return PLAZER_E_BUSY;
 	/*
 	 * events of earlier frames were reported then; clear them so they cannot end or fail this
@@ -704,11 +717,232 @@ int plazer_soft_reset(struct plazer_dev *dev)
 		       (PLAZER_CTRL_WEIGHT_MODE_MASK | PLAZER_CTRL_SEGMENT_MODE_MASK);
 	dev->configured = 0;
 	dev->in_frame = 0;
+	dev->camera_on = 0; /* CAMERA_CTRL.SOURCE is back at HOST */
 	dev->pushed = 0;
 	dev->partial = 0;
 	if (rd(dev, PLAZER_ID_ADDR) != PLAZER_ID_MAGIC)
 		return PLAZER_E_HW;
 	return (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK) ? PLAZER_E_HW : PLAZER_OK;
+}
+
+/* ---- camera builds --------------------------------------------------------------------------- */
+
+/* one byte on the SCCB: a register address of an 8-bit sensor, a value */
+#define PLAZER_SCCB_BYTE_MAX PLAZER_SCCB_CMD_DATA_LIMIT
+
+static int plazer_need_camera(const struct plazer_dev *dev)
+{
+	if (!dev)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	return dev->info.camera ? PLAZER_OK : PLAZER_E_NOTSUP;
+}
+
+/* Poll SCCB_STATUS until BUSY clears (at most PLAZER_SCCB_TIMEOUT_US); *st: the last value read */
+static int plazer_sccb_idle(struct plazer_dev *dev, uint32_t *st)
+{
+	uint32_t elapsed = 0;
+	int err;
+
+	for (;;) {
+		*st = rd(dev, PLAZER_SCCB_STATUS_ADDR);
+		if (!(*st & PLAZER_SCCB_STATUS_BUSY_MASK))
+			return PLAZER_OK;
+		if (elapsed >= PLAZER_SCCB_TIMEOUT_US)
+			return PLAZER_E_TIMEOUT;
+		/* an access takes a few hundred microseconds at 100 kHz; no interrupt comes */
+		err = plazer_wait_once(dev, 0, &elapsed, NULL);
+		if (err)
+			return err;
+	}
+}
+
+static int plazer_sccb_access(struct plazer_dev *dev, uint32_t device, int wide, uint32_t reg,
+			      uint32_t op, uint32_t value, uint32_t *got)
+{
+	uint32_t st, cmd;
+	int err = plazer_need_camera(dev);
+
+	if (err)
+		return err;
+	if (device > PLAZER_SCCB_DEVICE_ADDRESS_LIMIT || value > PLAZER_SCCB_CMD_DATA_LIMIT ||
+	    reg > (wide ? PLAZER_SCCB_CMD_REG_LIMIT : PLAZER_SCCB_BYTE_MAX))
+		return PLAZER_E_INVAL;
+	/* a GO while BUSY is ignored: let an access still under way finish first */
+	err = plazer_sccb_idle(dev, &st);
+	if (err)
+		return err;
+	cmd = plazer_sccb_device_address_replace(0u, device);
+	wr(dev, PLAZER_SCCB_DEVICE_ADDR, plazer_sccb_device_wide_replace(cmd, wide ? 1u : 0u));
+	cmd = plazer_sccb_cmd_reg_replace(0u, reg);
+	cmd = plazer_sccb_cmd_data_replace(cmd, value);
+	cmd = plazer_sccb_cmd_op_replace(cmd, op);
+	wr(dev, PLAZER_SCCB_CMD_ADDR, plazer_sccb_cmd_go_replace(cmd, 1u));
+	err = plazer_sccb_idle(dev, &st);
+	if (err)
+		return err;
+	if (st & PLAZER_SCCB_STATUS_NACK_MASK)
+		return PLAZER_E_NACK;
+	if (got)
+		*got = plazer_sccb_status_data_extract(st);
+	return PLAZER_OK;
+}
+
+int plazer_sccb_write(struct plazer_dev *dev, uint32_t device, int wide, uint32_t reg,
+		      uint32_t value)
+{
+	return plazer_sccb_access(dev, device, wide, reg, PLAZER_SCCB_CMD_OP_WRITE, value, NULL);
+}
+
+int plazer_sccb_read(struct plazer_dev *dev, uint32_t device, int wide, uint32_t reg,
+		     uint32_t *value)
+{
+	if (!value)
+		return PLAZER_E_INVAL;
+	return plazer_sccb_access(dev, device, wide, reg, PLAZER_SCCB_CMD_OP_READ, 0u, value);
+}
+
+int plazer_camera_check(const struct plazer_info *info, const struct plazer_camera *cam)
+{
+	if (!info || !cam)
+		return PLAZER_E_INVAL;
+	if (cam->format != PLAZER_CAMERA_CTRL_FORMAT_RGB565 &&
+	    cam->format != PLAZER_CAMERA_CTRL_FORMAT_YUV422 &&
+	    cam->format != PLAZER_CAMERA_CTRL_FORMAT_RAW8_RED)
+		return PLAZER_E_INVAL;
+	if (cam->laser != PLAZER_CAMERA_CTRL_LASER_OFF &&
+	    cam->laser != PLAZER_CAMERA_CTRL_LASER_ON &&
+	    cam->laser != PLAZER_CAMERA_CTRL_LASER_ALTERNATE)
+		return PLAZER_E_INVAL;
+	if (cam->swap > PLAZER_CAMERA_CTRL_SWAP_LIMIT ||
+	    cam->stream > PLAZER_CAMERA_CTRL_STREAM_LIMIT)
+		return PLAZER_E_INVAL;
+	if (!info->camera)
+		return PLAZER_E_NOTSUP;
+	/* valid settings this build cannot do */
+	if ((cam->laser == PLAZER_CAMERA_CTRL_LASER_ALTERNATE && !info->background) ||
+	    (cam->stream && !info->packets))
+		return PLAZER_E_RANGE;
+	return PLAZER_OK;
+}
+
+/* CAMERA_CTRL as it is with SOURCE = HOST and STREAM off (format, swap and laser kept) */
+static uint32_t plazer_camera_host_ctrl(const struct plazer_dev *dev)
+{
+	uint32_t cc = rd(dev, PLAZER_CAMERA_CTRL_ADDR);
+
+	cc = plazer_camera_ctrl_source_replace(cc, PLAZER_CAMERA_CTRL_SOURCE_HOST);
+	return plazer_camera_ctrl_stream_replace(cc, 0u);
+}
+
+int plazer_camera_start(struct plazer_dev *dev, const struct plazer_camera *cam)
+{
+	uint32_t cc, errs;
+	int err = plazer_need_camera(dev);
+
+	if (err)
+		return err;
+	err = plazer_camera_check(&dev->info, cam);
+	if (err)
+		return err;
+	if (!dev->configured)
+		return PLAZER_E_STATE;
+	if (dev->in_frame)
+		return PLAZER_E_BUSY;
+	/* SOURCE is refused while a host frame is BUSY */
+	if (!dev->camera_on && (rd(dev, PLAZER_STATUS_ADDR) & PLAZER_STATUS_BUSY_MASK))
+		return PLAZER_E_BUSY;
+	plazer_ack_events(dev);
+	cc = plazer_camera_ctrl_source_replace(0u, PLAZER_CAMERA_CTRL_SOURCE_CAMERA);
+	cc = plazer_camera_ctrl_format_replace(cc, cam->format);
+	cc = plazer_camera_ctrl_swap_replace(cc, cam->swap);
+	cc = plazer_camera_ctrl_laser_replace(cc, cam->laser);
+	cc = plazer_camera_ctrl_stream_replace(cc, cam->stream);
+	wr(dev, PLAZER_CAMERA_CTRL_ADDR, cc);
+	errs = rd(dev, PLAZER_ERRORS_ADDR);
+	if (errs & (PLAZER_ERRORS_BAD_VALUE_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK)) {
+		wr(dev, PLAZER_ERRORS_ADDR,
+		   errs & (PLAZER_ERRORS_BAD_VALUE_MASK | PLAZER_ERRORS_BUSY_WRITE_MASK));
+		return PLAZER_E_HW;
+	}
+	dev->camera_on = 1;
+	wr(dev, PLAZER_CTRL_ADDR, dev->control | (dev->irq_enabled ? PLAZER_CTRL_IRQ_EN_MASK : 0u));
+	return PLAZER_OK;
+}
+
+int plazer_camera_stop(struct plazer_dev *dev)
+{
+	int err = plazer_need_camera(dev);
+
+	if (err)
+		return err;
+	wr(dev, PLAZER_CAMERA_CTRL_ADDR, plazer_camera_host_ctrl(dev));
+	dev->camera_on = 0;
+	wr(dev, PLAZER_CTRL_ADDR, dev->control);
+	/* the last camera frame's DONE must not end the next host frame */
+	plazer_ack_events(dev);
+	return PLAZER_OK;
+}
+
+int plazer_camera_status(struct plazer_dev *dev, struct plazer_camera_status *cs)
+{
+	uint32_t size;
+	int err = plazer_need_camera(dev);
+
+	if (err)
+		return err;
+	if (!cs)
+		return PLAZER_E_INVAL;
+	cs->ctrl = rd(dev, PLAZER_CAMERA_CTRL_ADDR);
+	cs->errors = rd(dev, PLAZER_CAMERA_STATUS_ADDR);
+	size = rd(dev, PLAZER_CAMERA_SIZE_ADDR);
+	cs->width = plazer_camera_size_width_extract(size);
+	cs->height = plazer_camera_size_height_extract(size);
+	cs->period = rd(dev, PLAZER_CAMERA_PERIOD_ADDR);
+	cs->frames = rd(dev, PLAZER_CAMERA_FRAMES_ADDR);
+	cs->dropped = rd(dev, PLAZER_CAMERA_DROPPED_ADDR);
+	return PLAZER_OK;
+}
+
+int plazer_camera_ack(struct plazer_dev *dev, struct plazer_camera_events *ev)
+{
+	int err = plazer_need_camera(dev);
+
+	if (err)
+		return err;
+	if (!ev)
+		return PLAZER_E_INVAL;
+	ev->status = rd(dev, PLAZER_STATUS_ADDR);
+	if (ev->status & PLAZER_STATUS_DONE_MASK)
+		wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
+	ev->errors = rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ALL_ERRORS;
+	/* CAMERA_STATUS is cleared with ERRORS.CAMERA: read it first */
+	ev->camera_errors = (ev->errors & PLAZER_ERRORS_CAMERA_MASK) ?
+			    rd(dev, PLAZER_CAMERA_STATUS_ADDR) : 0u;
+	if (ev->errors)
+		wr(dev, PLAZER_ERRORS_ADDR, ev->errors);
+	if (dev->camera_on && dev->irq_enabled)
+		wr(dev, PLAZER_CTRL_ADDR, dev->control | PLAZER_CTRL_IRQ_EN_MASK);
+	return PLAZER_OK;
+}
+
+int plazer_read_frame(struct plazer_dev *dev, uint16_t *out, uint32_t len, uint32_t *written,
+		      uint32_t *frame_count)
+{
+	uint32_t before;
+	int err;
+
+	if (!dev || !frame_count)
+		return PLAZER_E_INVAL;
+	if (!dev->probed)
+		return PLAZER_E_STATE;
+	before = rd(dev, PLAZER_FRAME_COUNT_ADDR);
+	err = plazer_read_positions(dev, out, len, written);
+	if (err)
+		return err;
+	*frame_count = rd(dev, PLAZER_FRAME_COUNT_ADDR);
+	return *frame_count == before ? PLAZER_OK : PLAZER_E_AGAIN;
 }
 
 uint32_t plazer_irq_ack(const struct plazer_io *io)

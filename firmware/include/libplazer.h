@@ -51,7 +51,13 @@ enum plazer_err {
 	/* a value exceeds what this device instance supports (capabilities) */
 	PLAZER_E_RANGE = -8,
 	PLAZER_E_INTR = -9,     /* the wait hook was interrupted (e.g. a signal) */
-	PLAZER_E_IO = -10       /* the wait hook failed */
+	PLAZER_E_IO = -10,      /* the wait hook failed */
+	/* nobody answered on the SCCB (no sensor, no power or XCLK, wrong address) */
+	PLAZER_E_NACK = -11,
+	/* the device's build lacks it (PIPE_CAPS: camera input, background store, packet output) */
+	PLAZER_E_NOTSUP = -12,
+	/* a newer frame was committed while the results were read: they are not one frame's */
+	PLAZER_E_AGAIN = -13
 };
 
 /* Register access and waiting, supplied by the environment. */
@@ -84,6 +90,10 @@ struct plazer_info {
 	uint32_t pos_frac_bits; /* fraction bits of every position (6: Q10.6, 5: Q11.5, 4: Q12.4) */
 	uint32_t fifo_depth;    /* pixel FIFO entries */
 	uint32_t addr_bytes;    /* the device's address space (registers and results) */
+	uint32_t pipe_caps;     /* raw PIPE_CAPS */
+	uint32_t camera;        /* 1: a camera input (CAMERA_* and SCCB_* registers) */
+	uint32_t background;    /* 1: a background store (CAMERA_CTRL.LASER = ALTERNATE) */
+	uint32_t packets;       /* 1: a results-packet output (CAMERA_CTRL.STREAM) */
 };
 
 /* A measurement window: the half-open rectangle [x0, x1) x [y0, y1) of frame pixels */
@@ -136,6 +146,33 @@ struct plazer_dev {
 	uint8_t configured;
 	uint8_t in_frame;
 	uint8_t irq_enabled;
+	uint8_t camera_on;     /* the camera is the frame source (plazer_camera_start) */
+};
+
+/* How the camera input takes the sensor's frames (CAMERA_CTRL); the size is the configuration's. */
+struct plazer_camera {
+	uint32_t format; /* PLAZER_CAMERA_CTRL_FORMAT_RGB565, _YUV422 or _RAW8_RED */
+	uint32_t swap;   /* 1: each pixel's two bytes in the other order */
+	uint32_t laser;  /* PLAZER_CAMERA_CTRL_LASER_OFF, _ON, _ALTERNATE (a background store) */
+	uint32_t stream; /* 1: every frame's results as a packet too (needs a packet output) */
+};
+
+/* What the camera input measured and counted. */
+struct plazer_camera_status {
+	uint32_t ctrl;    /* raw CAMERA_CTRL */
+	uint32_t errors;  /* raw CAMERA_STATUS (SIZE_MISMATCH, OVERFLOW) */
+	uint32_t width;   /* CAMERA_SIZE: the sensor's latest complete frame */
+	uint32_t height;
+	uint32_t period;  /* CAMERA_PERIOD: pipeline clocks between the last two VSYNCs */
+	uint32_t frames;  /* CAMERA_FRAMES */
+	uint32_t dropped; /* CAMERA_DROPPED */
+};
+
+/* What plazer_camera_ack found (and acknowledged) */
+struct plazer_camera_events {
+	uint32_t status;        /* STATUS as read: DONE says a camera frame was committed */
+	uint32_t errors;        /* the ERRORS flags that were set (now cleared) */
+	uint32_t camera_errors; /* CAMERA_STATUS when ERRORS.CAMERA was among them, else 0 */
 };
 
 const char *plazer_strerror(int err);
@@ -190,6 +227,45 @@ int plazer_read_errors(struct plazer_dev *dev, uint32_t *errors);
 int plazer_clear_errors(struct plazer_dev *dev, uint32_t mask);
 int plazer_abort(struct plazer_dev *dev);
 int plazer_soft_reset(struct plazer_dev *dev);
+
+/*
+ * Camera builds (info.camera; every call below returns PLAZER_E_NOTSUP on a build without).
+ *
+ * One sensor register access through SCCB_DEVICE / SCCB_CMD / SCCB_STATUS: device is the 7-bit
+ * address, wide 1 for 16-bit register addresses.  SCCB_STATUS is polled through the wait hook (as
+ * the full FIFO is) until BUSY clears, for at most PLAZER_SCCB_TIMEOUT_US (PLAZER_E_TIMEOUT); a
+ * NACK is PLAZER_E_NACK.
+ */
+#define PLAZER_SCCB_TIMEOUT_US 20000u
+int plazer_sccb_write(struct plazer_dev *dev, uint32_t device, int wide, uint32_t reg,
+		      uint32_t value);
+int plazer_sccb_read(struct plazer_dev *dev, uint32_t device, int wide, uint32_t reg,
+		     uint32_t *value);
+/* Check camera settings against the register map and the device's build, without touching it. */
+int plazer_camera_check(const struct plazer_info *info, const struct plazer_camera *cam);
+/*
+ * Make the camera the frame source with the configuration programmed by plazer_configure (its frame
+ * size and windows): every sensor frame's results are committed to the windows with STATUS.DONE,
+ * FRAME_COUNT and (plazer_set_irq) the interrupt, as a host frame's.  Stale DONE/ERRORS are cleared
+ * first.
+ */
+int plazer_camera_start(struct plazer_dev *dev, const struct plazer_camera *cam);
+/* Back to host frames (the frame in the pipeline dropped, the laser as it is), IRQ_EN off */
+int plazer_camera_stop(struct plazer_dev *dev);
+int plazer_camera_status(struct plazer_dev *dev, struct plazer_camera_status *cs);
+/*
+ * After a camera interrupt (the line silenced by plazer_irq_ack): acknowledge DONE and exactly the
+ * ERRORS flags that are set, then re-arm IRQ_EN while the camera is on, so the next frame
+ * interrupts again.
+ */
+int plazer_camera_ack(struct plazer_dev *dev, struct plazer_camera_events *ev);
+/*
+ * plazer_read_positions of one committed frame: FRAME_COUNT is read before and after, and if it
+ * moved (a newer frame was committed during the read) the positions are a mix of two frames and the
+ * answer is PLAZER_E_AGAIN.  *frame_count is the frame's FRAME_COUNT.
+ */
+int plazer_read_frame(struct plazer_dev *dev, uint16_t *out, uint32_t len, uint32_t *written,
+		      uint32_t *frame_count);
 
 /*
  * Interrupt handler body: read the status, acknowledge (W1C) what raised the line, return those

@@ -468,6 +468,20 @@
 #define PLAZER_CAMERA_CTRL_STREAM_SIZE 1u
 #define PLAZER_CAMERA_CTRL_STREAM_MASK 0x00001000u
 #define PLAZER_CAMERA_CTRL_STREAM_RESET 0u
+/* CAMERA_CTRL in a build that has it (PIPE_CAPS says which): limits and values */
+#define PLAZER_CAMERA_CTRL_SOURCE_LIMIT 1u
+#define PLAZER_CAMERA_CTRL_SOURCE_HOST 0u
+#define PLAZER_CAMERA_CTRL_SOURCE_CAMERA 1u
+#define PLAZER_CAMERA_CTRL_FORMAT_LIMIT 3u
+#define PLAZER_CAMERA_CTRL_FORMAT_RGB565 0u
+#define PLAZER_CAMERA_CTRL_FORMAT_YUV422 1u
+#define PLAZER_CAMERA_CTRL_FORMAT_RAW8_RED 2u
+#define PLAZER_CAMERA_CTRL_SWAP_LIMIT 1u
+#define PLAZER_CAMERA_CTRL_LASER_LIMIT 3u
+#define PLAZER_CAMERA_CTRL_LASER_OFF 0u
+#define PLAZER_CAMERA_CTRL_LASER_ON 1u
+#define PLAZER_CAMERA_CTRL_LASER_ALTERNATE 2u
+#define PLAZER_CAMERA_CTRL_STREAM_LIMIT 1u
 
 /* CAMERA_STATUS (RO): Camera input's sticky errors (cleared with ERRORS.CAMERA). This build has no camera input: reads 0, every write is refused. */
 #define PLAZER_CAMERA_STATUS_ADDR 0x0094u
@@ -540,6 +554,9 @@
 #define PLAZER_SCCB_DEVICE_WIDE_SIZE 1u
 #define PLAZER_SCCB_DEVICE_WIDE_MASK 0x00000100u
 #define PLAZER_SCCB_DEVICE_WIDE_RESET 0u
+/* SCCB_DEVICE in a build that has it (PIPE_CAPS says which): limits and values */
+#define PLAZER_SCCB_DEVICE_ADDRESS_LIMIT 127u
+#define PLAZER_SCCB_DEVICE_WIDE_LIMIT 1u
 
 /* SCCB_CMD (RO): One sensor register access: write REG, DATA, OP and GO in one word; SCCB_STATUS.BUSY until it is done (a GO while BUSY is ignored). This build has no camera input: reads 0, every write is refused. */
 #define PLAZER_SCCB_CMD_ADDR 0x00acu
@@ -562,6 +579,12 @@
 #define PLAZER_SCCB_CMD_GO_SIZE 1u
 #define PLAZER_SCCB_CMD_GO_MASK 0x80000000u
 #define PLAZER_SCCB_CMD_GO_RESET 0u
+/* SCCB_CMD in a build that has it (PIPE_CAPS says which): limits and values */
+#define PLAZER_SCCB_CMD_REG_LIMIT 65535u
+#define PLAZER_SCCB_CMD_DATA_LIMIT 255u
+#define PLAZER_SCCB_CMD_OP_LIMIT 1u
+#define PLAZER_SCCB_CMD_OP_WRITE 0u
+#define PLAZER_SCCB_CMD_OP_READ 1u
 
 /* SCCB_STATUS (RO): The last SCCB access. This build has no camera input: reads 0, every write is refused. */
 #define PLAZER_SCCB_STATUS_ADDR 0x00b0u

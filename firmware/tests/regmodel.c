@@ -76,6 +76,121 @@ void rm_soft_reset(struct regmodel *m)
 	m->stall_cycles = 0;
 	m->busy = 0;
 	m->expect_words = m->received_words = m->consumed_words = m->fifo_level = m->done_in = 0;
+	m->camera_ctrl = m->camera ? plazer_camera_ctrl_laser_replace(0u, PLAZER_CAMERA_CTRL_LASER_ON) : 0u;
+	m->camera_status = 0;
+	m->sccb_device = m->sccb_cmd = m->sccb_status = m->sccb_left = 0;
+}
+
+static void rm_commit(struct regmodel *m);
+
+/* CAMERA_CTRL..SCCB_STATUS: storage in a camera build, else registers that read 0 and refuse writes */
+static int rm_camera_reg(uint32_t addr)
+{
+	return addr >= PLAZER_CAMERA_CTRL_ADDR && addr <= PLAZER_SCCB_STATUS_ADDR && addr % 4 == 0;
+}
+
+void rm_init_camera(struct regmodel *m)
+{
+	rm_init(m);
+	m->camera = 1;
+	m->pipe_caps |= PLAZER_PIPE_CAPS_CAMERA_MASK | PLAZER_PIPE_CAPS_PACKETS_MASK;
+	m->camera_ctrl = plazer_camera_ctrl_laser_replace(0u, PLAZER_CAMERA_CTRL_LASER_ON);
+	m->sccb_ticks = 5;
+}
+
+static int rm_camera_source(const struct regmodel *m)
+{
+	return m->camera && plazer_camera_ctrl_source_extract(m->camera_ctrl) ==
+			    PLAZER_CAMERA_CTRL_SOURCE_CAMERA;
+}
+
+void rm_camera_frame(struct regmodel *m)
+{
+	size_t i, n = (size_t)m->width * m->height * 3u;
+
+	if (!rm_camera_source(m)) {
+		m->camera_dropped++;
+		return;
+	}
+	for (i = 0; i < n && i < sizeof(m->bytes); i++)
+		m->bytes[i] = (uint8_t)(i * 7u + (size_t)m->camera_frames * 31u);
+	m->camera_frames++;
+	rm_commit(m);
+}
+
+static void rm_sccb_tick(struct regmodel *m)
+{
+	uint32_t reg = plazer_sccb_cmd_reg_extract(m->sccb_cmd) & 0xffu;
+
+	if (!m->sccb_left || --m->sccb_left)
+		return;
+	m->sccb_status = m->sccb_nack ? PLAZER_SCCB_STATUS_NACK_MASK : 0u;
+	if (m->sccb_nack)
+		return;
+	if (plazer_sccb_cmd_op_extract(m->sccb_cmd) == PLAZER_SCCB_CMD_OP_WRITE)
+		m->sensor[reg] = (uint8_t)plazer_sccb_cmd_data_extract(m->sccb_cmd);
+	else
+		m->sccb_status = plazer_sccb_status_data_replace(0u, m->sensor[reg]);
+}
+
+/* a write to a camera build's CAMERA_* / SCCB_* register, with the bank's refusals */
+static void rm_camera_write(struct regmodel *m, uint32_t addr, uint32_t value)
+{
+	uint32_t fmt = plazer_camera_ctrl_format_extract(value);
+
+	switch (addr) {
+	case PLAZER_CAMERA_CTRL_ADDR:
+		if ((value & ~PLAZER_CAMERA_CTRL_FIELDS_MASK) || fmt > PLAZER_CAMERA_CTRL_FORMAT_RAW8_RED ||
+		    plazer_camera_ctrl_laser_extract(value) > PLAZER_CAMERA_CTRL_LASER_ALTERNATE ||
+		    (plazer_camera_ctrl_stream_extract(value) &&
+		     !plazer_pipe_caps_packets_extract(m->pipe_caps))) {
+			m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
+			return;
+		}
+		if (m->busy && ((value ^ m->camera_ctrl) & PLAZER_CAMERA_CTRL_SOURCE_MASK)) {
+			m->errors |= PLAZER_ERRORS_BUSY_WRITE_MASK;
+			return;
+		}
+		m->camera_ctrl = value;
+		return;
+	case PLAZER_SCCB_DEVICE_ADDR:
+		if (value & ~PLAZER_SCCB_DEVICE_FIELDS_MASK)
+			m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
+		else
+			m->sccb_device = value;
+		return;
+	case PLAZER_SCCB_CMD_ADDR:
+		if (value & ~PLAZER_SCCB_CMD_FIELDS_MASK) {
+			m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
+			return;
+		}
+		m->sccb_cmd = value & ~PLAZER_SCCB_CMD_GO_MASK;
+		if ((value & PLAZER_SCCB_CMD_GO_MASK) && !(m->sccb_status & PLAZER_SCCB_STATUS_BUSY_MASK)) {
+			m->sccb_gos++;
+			m->sccb_status = PLAZER_SCCB_STATUS_BUSY_MASK;
+			m->sccb_left = m->sccb_ticks;
+		}
+		return;
+	default:
+		return; /* RO: ignored */
+	}
+}
+
+static uint32_t rm_camera_read(const struct regmodel *m, uint32_t addr)
+{
+	if (!m->camera)
+		return 0;
+	switch (addr) {
+	case PLAZER_CAMERA_CTRL_ADDR: return m->camera_ctrl;
+	case PLAZER_CAMERA_STATUS_ADDR: return m->camera_status;
+	case PLAZER_CAMERA_SIZE_ADDR: return m->camera_size;
+	case PLAZER_CAMERA_PERIOD_ADDR: return m->camera_period;
+	case PLAZER_CAMERA_FRAMES_ADDR: return m->camera_frames;
+	case PLAZER_CAMERA_DROPPED_ADDR: return m->camera_dropped;
+	case PLAZER_SCCB_DEVICE_ADDR: return m->sccb_device;
+	case PLAZER_SCCB_CMD_ADDR: return m->sccb_cmd;
+	default: return m->sccb_status;
+	}
 }
 
 void rm_init(struct regmodel *m)
@@ -182,6 +297,7 @@ void rm_tick(struct regmodel *m)
 	uint32_t n;
 
 	m->ticks++;
+	rm_sccb_tick(m);
 	if (!m->busy)
 		return;
 	m->cycles += 64;
@@ -216,17 +332,23 @@ static uint32_t rm_window(const uint16_t *pos, uint32_t word)
 uint32_t rm_read32(void *ctx, uint32_t addr)
 {
 	struct regmodel *m = ctx;
-	uint32_t n, base, mask, *reg;
+	uint32_t n, base, mask, v, *reg;
 
 	m->reads++;
 	for (n = 0; n < PLAZER_WINDOWS && addr % 4 == 0; n++) {
 		base = plazer_results_offset(PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, PLAZER_WINDOWS, n, 0);
-		if (addr >= base && addr < base + 4u * PLAZER_WIN0_COLS_WORDS)
-			return rm_window(m->cols[n], (addr - base) / 4);
+		if (addr >= base && addr < base + 4u * PLAZER_WIN0_COLS_WORDS) {
+			v = rm_window(m->cols[n], (addr - base) / 4);
+			goto results;
+		}
 		base = plazer_results_offset(PLAZER_MAX_WIDTH, PLAZER_MAX_HEIGHT, PLAZER_WINDOWS, n, 1);
-		if (addr >= base && addr < base + 4u * PLAZER_WIN0_ROWS_WORDS)
-			return rm_window(m->rows[n], (addr - base) / 4);
+		if (addr >= base && addr < base + 4u * PLAZER_WIN0_ROWS_WORDS) {
+			v = rm_window(m->rows[n], (addr - base) / 4);
+			goto results;
+		}
 	}
+	if (rm_camera_reg(addr))
+		return rm_camera_read(m, addr);
 	reg = rm_window_reg(m, addr, &mask);
 	if (reg)
 		return *reg;
@@ -261,6 +383,13 @@ uint32_t rm_read32(void *ctx, uint32_t addr)
 		m->errors |= PLAZER_ERRORS_UNMAPPED_MASK;
 		return PLAZER_UNMAPPED_VALUE;
 	}
+results:
+	/* a camera frame that lands while the driver copies the previous one out */
+	if (m->commit_after_reads && ++m->results_reads == m->commit_after_reads) {
+		m->commit_after_reads = 0;
+		rm_camera_frame(m);
+	}
+	return v;
 }
 
 /* A locked configuration register: ignored (and flagged) when a busy write would change it. */
@@ -277,7 +406,7 @@ static void rm_locked(struct regmodel *m, uint32_t *reg, uint32_t value, uint32_
 
 static void rm_start(struct regmodel *m)
 {
-	if (m->busy) {
+	if (m->busy || rm_camera_source(m)) {
 		m->errors |= PLAZER_ERRORS_START_BUSY_MASK;
 		return;
 	}
@@ -321,6 +450,10 @@ void rm_write32(void *ctx, uint32_t addr, uint32_t value)
 	uint32_t keep, mask, *reg;
 
 	m->writes++;
+	if (m->camera && rm_camera_reg(addr)) { /* the header's build has none: its checks refuse all */
+		rm_camera_write(m, addr, value);
+		return;
+	}
 	if (!plazer_write_accepted(addr, value)) { /* a value that does not fit: refused whole, never cut */
 		m->errors |= PLAZER_ERRORS_BAD_VALUE_MASK;
 		return;
@@ -359,6 +492,8 @@ void rm_write32(void *ctx, uint32_t addr, uint32_t value)
 		m->errors &= ~(value & ALL_ERRORS);
 		if (value & PLAZER_ERRORS_FRAMING_MASK)
 			m->pipe_errors = 0;
+		if (value & PLAZER_ERRORS_CAMERA_MASK)
+			m->camera_status = 0;
 		return;
 	case PLAZER_FRAME_WIDTH_ADDR: rm_locked(m, &m->width, value, PLAZER_FRAME_WIDTH_VALUE_MASK); return;
 	case PLAZER_FRAME_HEIGHT_ADDR: rm_locked(m, &m->height, value, PLAZER_FRAME_HEIGHT_VALUE_MASK); return;

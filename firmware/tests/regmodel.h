@@ -49,6 +49,16 @@ struct regmodel {
 	uint64_t reads, writes, ticks, waits, overflow_writes, unmapped_accesses, irq_acks;
 	uint32_t last_events;
 	const struct plazer_io *io; /* for the ISR emulation */
+
+	/* a camera build (rm_init_camera): the CAMERA_* and SCCB_* registers are storage */
+	int camera;
+	int sccb_nack;               /* knob: the sensor does not answer */
+	uint32_t sccb_ticks;         /* knob: ticks an SCCB access stays BUSY (0: it never finishes) */
+	uint32_t commit_after_reads; /* knob: a camera frame commits after this many results reads */
+	uint32_t camera_ctrl, camera_status, camera_size, camera_period, camera_frames, camera_dropped;
+	uint32_t sccb_device, sccb_cmd, sccb_status, sccb_left, sccb_gos;
+	uint32_t results_reads;
+	uint8_t sensor[256];         /* the sensor's registers, by the low byte of their address */
 };
 
 void rm_init(struct regmodel *m);      /* a healthy device of the header's build, FIFO 512 */
@@ -61,6 +71,10 @@ struct plazer_io rm_io(struct regmodel *m);
 /* what the model commits for a frame (so tests can predict it) */
 uint16_t rm_expected_col(const struct regmodel *m, uint32_t window, uint32_t i);
 uint16_t rm_expected_row(const struct regmodel *m, uint32_t window, uint32_t i);
+/* a camera build with a packet output; no background store */
+void rm_init_camera(struct regmodel *m);
+/* the sensor delivers a frame: committed with the configuration when the camera is the source */
+void rm_camera_frame(struct regmodel *m);
 uint32_t rm_caps(uint32_t w, uint32_t h);
 uint32_t rm_pipe_caps(uint32_t taps, uint32_t windows, uint32_t frac_bits);
 

@@ -616,13 +616,235 @@ static void test_sigma(void)
 	}
 }
 
+/* A build without a camera input refuses every camera call; its CAMERA_* registers stay untouched */
+static void test_camera_absent(void)
+{
+	struct plazer_dev dev;
+	struct plazer_config cfg;
+	struct plazer_camera cam = { PLAZER_CAMERA_CTRL_FORMAT_RGB565, 0, PLAZER_CAMERA_CTRL_LASER_ON, 0 };
+	struct plazer_camera_status cs;
+	struct plazer_camera_events ev;
+	uint32_t v = 0, writes;
+
+	setup(&dev);
+	CHECK_EQ(dev.info.camera, 0);
+	CHECK_EQ(dev.info.packets, 0);
+	CHECK_EQ(plazer_config_default(&cfg, 16, 8), PLAZER_OK);
+	CHECK_EQ(plazer_configure(&dev, &cfg), PLAZER_OK);
+	writes = (uint32_t)M.writes;
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x12, 0x80), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_sccb_read(&dev, 0x21, 0, 0x0a, &v), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_camera_start(&dev, &cam), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_camera_check(&dev.info, &cam), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_camera_stop(&dev), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_camera_status(&dev, &cs), PLAZER_E_NOTSUP);
+	CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_E_NOTSUP);
+	CHECK_EQ(M.writes, writes);
+	CHECK_EQ(M.errors, 0);
+	/* the registers exist and read 0 */
+	CHECK_EQ(rm_read32(&M, PLAZER_CAMERA_CTRL_ADDR), 0);
+	CHECK_EQ(M.unmapped_accesses, 0);
+}
+
+/* SCCB_DEVICE / SCCB_CMD as the core writes them, the poll, a NACK and a stuck master */
+static void test_sccb(void)
+{
+	struct plazer_dev dev;
+	struct plazer_io io;
+	uint32_t v = 0;
+	uint64_t waits;
+
+	rm_init_camera(&M);
+	io = rm_io(&M);
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(dev.info.camera, 1);
+	CHECK_EQ(dev.info.packets, 1);
+	CHECK_EQ(dev.info.background, 0);
+	CHECK_EQ(dev.info.pipe_caps, M.pipe_caps);
+
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x12, 0x80), PLAZER_OK);
+	CHECK_EQ(M.sccb_device, 0x21);
+	/* REG 0x12, DATA 0x80, OP WRITE; GO is a pulse and reads back 0 */
+	CHECK_EQ(M.sccb_cmd, 0x00800012u);
+	CHECK_EQ(M.sensor[0x12], 0x80);
+	CHECK_EQ(M.sccb_gos, 1);
+	M.sensor[0x0a] = 0x76;
+	CHECK_EQ(plazer_sccb_read(&dev, 0x21, 0, 0x0a, &v), PLAZER_OK);
+	CHECK_EQ(v, 0x76);
+	CHECK_EQ(M.sccb_cmd, 0x0100000au); /* OP READ */
+	/* an OV5640: 16-bit register addresses */
+	M.sensor[0x0a] = 0x56;
+	CHECK_EQ(plazer_sccb_read(&dev, 0x3c, 1, 0x300a, &v), PLAZER_OK);
+	CHECK_EQ(v, 0x56);
+	CHECK_EQ(M.sccb_device, 0x13cu);
+	CHECK_EQ(M.sccb_cmd, 0x0100300au);
+	CHECK_EQ(M.errors, 0);
+
+	/* values the registers cannot carry: refused before any write */
+	CHECK_EQ(plazer_sccb_write(&dev, 0x80, 0, 0x12, 0), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x100, 0), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x12, 0x100), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_sccb_write(&dev, 0x3c, 1, 0x10000, 0), PLAZER_E_INVAL);
+	CHECK_EQ(plazer_sccb_read(&dev, 0x21, 0, 0x0a, NULL), PLAZER_E_INVAL);
+	CHECK_EQ(M.sccb_gos, 3);
+
+	M.sccb_nack = 1;
+	CHECK_EQ(plazer_sccb_read(&dev, 0x21, 0, 0x0a, &v), PLAZER_E_NACK);
+	M.sccb_nack = 0;
+	/* a master that never finishes: a bounded poll, then the timeout */
+	M.sccb_ticks = 0;
+	waits = M.waits;
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x12, 0x80), PLAZER_E_TIMEOUT);
+	CHECK(M.waits - waits >= PLAZER_SCCB_TIMEOUT_US / 10u && M.waits - waits <= PLAZER_SCCB_TIMEOUT_US + 1u);
+	/* the next access waits for it, and gives up the same way without another GO */
+	CHECK_EQ(plazer_sccb_write(&dev, 0x21, 0, 0x12, 0x80), PLAZER_E_TIMEOUT);
+	CHECK_EQ(M.sccb_gos, 5);
+	CHECK(strcmp(plazer_strerror(PLAZER_E_NACK), "unknown error") != 0);
+}
+
+/* Camera start/stop, the interrupt of each frame, a frame torn by a newer one, status and errors */
+static void test_camera_frames(void)
+{
+	struct plazer_dev dev;
+	struct plazer_io io;
+	struct plazer_config cfg;
+	struct plazer_camera cam = { PLAZER_CAMERA_CTRL_FORMAT_YUV422, 1, PLAZER_CAMERA_CTRL_LASER_OFF, 0 };
+	struct plazer_camera bad;
+	struct plazer_camera_status cs;
+	struct plazer_camera_events ev;
+	uint16_t pos[16 + 8 + 1];
+	uint32_t written = 0, fc = 0, i, ctrl;
+
+	rm_init_camera(&M);
+	io = rm_io(&M);
+	M.io = &io;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(plazer_camera_start(&dev, &cam), PLAZER_E_STATE); /* not configured */
+	CHECK_EQ(plazer_config_default(&cfg, 16, 8), PLAZER_OK);
+	CHECK_EQ(plazer_configure(&dev, &cfg), PLAZER_OK);
+	CHECK_EQ(plazer_set_irq(&dev, 1), PLAZER_OK);
+
+	bad = cam;
+	bad.format = 3;
+	CHECK_EQ(plazer_camera_start(&dev, &bad), PLAZER_E_INVAL);
+	bad = cam;
+	bad.laser = 3;
+	CHECK_EQ(plazer_camera_start(&dev, &bad), PLAZER_E_INVAL);
+	bad = cam;
+	bad.swap = 2;
+	CHECK_EQ(plazer_camera_start(&dev, &bad), PLAZER_E_INVAL);
+	bad = cam;
+	bad.laser = PLAZER_CAMERA_CTRL_LASER_ALTERNATE; /* no background store in this build */
+	CHECK_EQ(plazer_camera_start(&dev, &bad), PLAZER_E_RANGE);
+	M.pipe_caps &= ~PLAZER_PIPE_CAPS_PACKETS_MASK;
+	CHECK_EQ(plazer_probe(&dev, &io), PLAZER_OK);
+	CHECK_EQ(plazer_configure(&dev, &cfg), PLAZER_OK);
+	CHECK_EQ(plazer_set_irq(&dev, 1), PLAZER_OK);
+	bad = cam;
+	bad.stream = 1;
+	CHECK_EQ(plazer_camera_start(&dev, &bad), PLAZER_E_RANGE);
+	CHECK_EQ(M.camera_ctrl, plazer_camera_ctrl_laser_replace(0u, PLAZER_CAMERA_CTRL_LASER_ON));
+
+	M.status_done = 1; /* stale: a frame of before must not look like the first camera frame */
+	CHECK_EQ(plazer_camera_start(&dev, &cam), PLAZER_OK);
+	/* SOURCE CAMERA, FORMAT YUV422, SWAP, LASER OFF, STREAM off */
+	CHECK_EQ(M.camera_ctrl, 0x00000051u);
+	CHECK_EQ(M.status_done, 0);
+	CHECK(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK);
+	CHECK_EQ(dev.camera_on, 1);
+	/* START is refused while the camera is the source: by the core, and by the device */
+	CHECK_EQ(plazer_frame_begin(&dev), PLAZER_E_BUSY);
+	CHECK(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK);
+	rm_write32(&M, PLAZER_CTRL_ADDR, M.ctrl | PLAZER_CTRL_START_MASK);
+	CHECK(M.errors & PLAZER_ERRORS_START_BUSY_MASK);
+	CHECK_EQ(M.busy, 0);
+	CHECK_EQ(plazer_clear_errors(&dev, PLAZER_ERRORS_W1C_MASK), PLAZER_OK);
+
+	for (i = 1; i <= 3; i++) {
+		rm_camera_frame(&M);
+		CHECK(rm_read32(&M, PLAZER_STATUS_ADDR) & PLAZER_STATUS_IRQ_MASK);
+		CHECK(plazer_irq_ack(&io) & PLAZER_STATUS_DONE_MASK);
+		CHECK(!(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK)); /* the handler silenced the line */
+		CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_OK);
+		CHECK(ev.status & PLAZER_STATUS_DONE_MASK);
+		CHECK_EQ(ev.errors, 0);
+		CHECK_EQ(M.status_done, 0);
+		CHECK(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK); /* re-armed for the next frame */
+		CHECK_EQ(plazer_read_frame(&dev, pos, 16 + 8, &written, &fc), PLAZER_OK);
+		CHECK_EQ(written, 16 + 8);
+		CHECK_EQ(fc, i);
+		CHECK_EQ(pos[5], rm_expected_col(&M, 0, 5));
+		CHECK_EQ(pos[16 + 7], rm_expected_row(&M, 0, 7));
+	}
+	/* a frame commits while the positions are copied out: they are two frames', never one's */
+	M.commit_after_reads = 3;
+	CHECK_EQ(plazer_read_frame(&dev, pos, 16 + 8, &written, &fc), PLAZER_E_AGAIN);
+	CHECK_EQ(fc, 4);
+	CHECK_EQ(plazer_read_frame(&dev, pos, 16 + 8, &written, &fc), PLAZER_OK);
+	CHECK_EQ(pos[0], rm_expected_col(&M, 0, 0));
+
+	/* a sensor frame of the wrong size: ERRORS.CAMERA, acknowledged with CAMERA_STATUS read first */
+	M.errors |= PLAZER_ERRORS_CAMERA_MASK;
+	M.camera_status = PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK;
+	M.status_done = 0;
+	CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_OK);
+	CHECK(!(ev.status & PLAZER_STATUS_DONE_MASK));
+	CHECK_EQ(ev.errors, PLAZER_ERRORS_CAMERA_MASK);
+	CHECK_EQ(ev.camera_errors, PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK);
+	CHECK_EQ(M.errors, 0);
+	CHECK_EQ(M.camera_status, 0);
+
+	M.camera_size = plazer_camera_size_height_replace(plazer_camera_size_width_replace(0u, 16), 8);
+	M.camera_period = 123456;
+	M.camera_dropped = 2;
+	M.camera_status = PLAZER_CAMERA_STATUS_OVERFLOW_MASK;
+	CHECK_EQ(plazer_camera_status(&dev, &cs), PLAZER_OK);
+	CHECK_EQ(cs.ctrl, 0x00000051u);
+	CHECK_EQ(cs.errors, PLAZER_CAMERA_STATUS_OVERFLOW_MASK);
+	CHECK_EQ(cs.width, 16);
+	CHECK_EQ(cs.height, 8);
+	CHECK_EQ(cs.period, 123456);
+	CHECK_EQ(cs.frames, 4);
+	CHECK_EQ(cs.dropped, 2);
+	M.camera_status = 0;
+
+	/* a reconfiguration while streaming keeps the interrupt armed */
+	cfg.threshold = 90;
+	CHECK_EQ(plazer_configure(&dev, &cfg), PLAZER_OK);
+	CHECK_EQ(M.threshold, 90);
+	CHECK(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK);
+
+	/* stop: back to the host, the laser as it was, interrupts off, the last DONE acknowledged */
+	rm_camera_frame(&M);
+	CHECK_EQ(plazer_camera_stop(&dev), PLAZER_OK);
+	CHECK_EQ(M.camera_ctrl, 0x00000050u);
+	CHECK_EQ(M.status_done, 0);
+	ctrl = M.ctrl;
+	CHECK(!(ctrl & PLAZER_CTRL_IRQ_EN_MASK));
+	CHECK_EQ(dev.camera_on, 0);
+	rm_camera_frame(&M); /* the sensor keeps sending: dropped, not committed */
+	CHECK_EQ(M.camera_dropped, 3);
+	CHECK_EQ(M.frame_count, 5);
+	fill_random(frame, FRAME_16x8);
+	CHECK_EQ(plazer_process_frame(&dev, frame, FRAME_16x8, 100000), PLAZER_OK);
+	CHECK_EQ(M.frame_count, 6);
+
+	/* a soft reset leaves the host as the source */
+	CHECK_EQ(plazer_camera_start(&dev, &cam), PLAZER_OK);
+	CHECK_EQ(plazer_soft_reset(&dev), PLAZER_OK);
+	CHECK_EQ(dev.camera_on, 0);
+	CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_OK);
+	CHECK(!(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK));
+	M.io = NULL;
+}
+
 static void test_strerror(void)
 {
 	int e;
 
-	for (e = 0; e >= -10; e--)
+	for (e = 0; e >= -13; e--)
 		CHECK(strcmp(plazer_strerror(e), "unknown error") != 0);
-	CHECK(strcmp(plazer_strerror(-11), "unknown error") == 0);
+	CHECK(strcmp(plazer_strerror(-14), "unknown error") == 0);
 	CHECK(strcmp(plazer_strerror(1), "unknown error") == 0);
 }
 
@@ -638,6 +860,9 @@ int main(void)
 	test_timeouts_and_errors();
 	test_soft_reset_and_status();
 	test_sigma();
+	test_camera_absent();
+	test_sccb();
+	test_camera_frames();
 	test_strerror();
 	printf("%d passed, %d failed\n", passed, failed);
 	return failed ? 1 : 0;
