@@ -762,13 +762,15 @@ static int plazer_sccb_access(struct plazer_dev *dev, uint32_t device, int wide,
 			      uint32_t op, uint32_t value, uint32_t *got)
 {
 	uint32_t st, cmd;
-	int err = plazer_need_camera(dev);
+	int err;
 
-	if (err)
-		return err;
+	/* what no register can carry is wrong on every build; then whether this one has the bus */
 	if (device > PLAZER_SCCB_DEVICE_ADDRESS_LIMIT || value > PLAZER_SCCB_CMD_DATA_LIMIT ||
 	    reg > (wide ? PLAZER_SCCB_CMD_REG_LIMIT : PLAZER_SCCB_BYTE_MAX))
 		return PLAZER_E_INVAL;
+	err = plazer_need_camera(dev);
+	if (err)
+		return err;
 	/* a GO while BUSY is ignored: let an access still under way finish first */
 	err = plazer_sccb_idle(dev, &st);
 	if (err)
@@ -914,7 +916,8 @@ int plazer_camera_ack(struct plazer_dev *dev, struct plazer_camera_events *ev)
 	if (!ev)
 		return PLAZER_E_INVAL;
 	ev->status = rd(dev, PLAZER_STATUS_ADDR);
-	if (ev->status & PLAZER_STATUS_DONE_MASK)
+	ev->done = plazer_status_done_extract(ev->status);
+	if (ev->done)
 		wr(dev, PLAZER_STATUS_ADDR, PLAZER_STATUS_DONE_MASK);
 	ev->errors = rd(dev, PLAZER_ERRORS_ADDR) & PLAZER_ALL_ERRORS;
 	/* CAMERA_STATUS is cleared with ERRORS.CAMERA: read it first */

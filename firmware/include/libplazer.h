@@ -170,7 +170,8 @@ struct plazer_camera_status {
 
 /* What plazer_camera_ack found (and acknowledged) */
 struct plazer_camera_events {
-	uint32_t status;        /* STATUS as read: DONE says a camera frame was committed */
+	uint32_t done;          /* 1: STATUS.DONE was set, a camera frame was committed */
+	uint32_t status;        /* STATUS as read */
 	uint32_t errors;        /* the ERRORS flags that were set (now cleared) */
 	uint32_t camera_errors; /* CAMERA_STATUS when ERRORS.CAMERA was among them, else 0 */
 };

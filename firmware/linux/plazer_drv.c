@@ -14,6 +14,14 @@
  * would announce a frame before the core knew whether it failed.  Readers take the mutex to copy,
  * so no frame can start while a record is being read out of the results areas.
  *
+ * Camera frames.  While the camera is the frame source (PLAZER_IOC_CAMERA_START) nobody waits in
+ * the core: the hard handler silences the line and wakes the IRQ thread, which takes the mutex,
+ * acknowledges DONE and the error flags (re-arming the line for the next frame), copies every
+ * position into a spare buffer between two reads of FRAME_COUNT and, when the count held still,
+ * swaps it with the published one and wakes the readers.  The device keeps committing frames
+ * whatever the driver does, so a frame that changed under the copy is dropped and counted rather
+ * than delivered mixed with the next; the next one raises its own interrupt.
+ *
  * Lifetime: the driver data is reference counted.  Every open file holds a reference, so unbinding
  * the device while a file is open only marks it gone (under the mutex, after which no register is
  * touched); the memory is freed when the last file is closed.
@@ -26,6 +34,7 @@
 #include <linux/jiffies.h>
 #include <linux/kref.h>
 #include <linux/miscdevice.h>
+#include <linux/mm.h>
 #include <linux/mod_devicetable.h>
 #include <linux/module.h>
 #include <linux/mutex.h>
@@ -62,8 +71,21 @@ struct plazer_priv {
 	struct plazer_config last;
 	struct plazer_status last_st; /* the device's status read just after that frame */
 	u32 seq;                     /* frames finished since probe (0 skipped when it wraps) */
-	/* seq of the frame in the results areas, 0 = none; poll and the wait read it unlocked */
+	/* seq of the frame RESULTS and read() return, 0 = none; poll and the wait read it bare */
 	u32 ready_seq;
+	/* last's positions are cam_pos (a camera frame), not the results areas (a host frame) */
+	bool last_camera;
+	/* the camera is the frame source; the hard handler reads it unlocked */
+	bool streaming;
+	struct plazer_config cam_cfg; /* what the camera frames run with */
+	u16 *cam_pos;                 /* the published camera record's positions, cam_max entries */
+	u16 *cam_spare;               /* where the next one is copied to */
+	u32 cam_max;                  /* positions of the build's largest record; 0: no camera */
+	u32 cam_fc;                   /* FRAME_COUNT of the last camera record (or at the start) */
+	u32 cam_pending;              /* ERRORS flags of camera interrupts since the last record */
+	u32 cam_errors;               /* CAMERA_STATUS flags seen since the start */
+	u32 cam_records;              /* camera records published since the start */
+	u32 cam_torn;                 /* camera frames a newer one overwrote during the copy */
 	wait_queue_head_t readq;     /* readers and pollers waiting for ready_seq or gone */
 	u8 *bounce;                  /* bounce_len bytes between user memory and the core */
 	size_t bounce_len;           /* PLAZER_CHUNK, or a whole window's results if more */
@@ -134,6 +156,9 @@ static irqreturn_t plazer_irq(int irq, void *data)
 
 	if (!events)
 		return IRQ_NONE;
+	/* a camera frame: nobody waits for it, the thread copies it out under the mutex */
+	if (READ_ONCE(priv->streaming))
+		return IRQ_WAKE_THREAD;
 	spin_lock(&priv->irq_lock);
 	priv->irq_events |= events;
 	spin_unlock(&priv->irq_lock);
@@ -160,6 +185,12 @@ static int plazer_errno(int err)
 		return -ERANGE;
 	case PLAZER_E_INTR:
 		return -ERESTARTSYS;
+	case PLAZER_E_NACK:
+		return -ENXIO;
+	case PLAZER_E_NOTSUP:
+		return -EOPNOTSUPP;
+	case PLAZER_E_AGAIN:
+		return -EAGAIN;
 	default:
 		return -EIO;
 	}
@@ -169,6 +200,8 @@ static void plazer_release_priv(struct kref *ref)
 {
 	struct plazer_priv *priv = container_of(ref, struct plazer_priv, ref);
 
+	kvfree(priv->cam_pos);
+	kvfree(priv->cam_spare);
 	kfree(priv->bounce);
 	kfree(priv);
 }
@@ -307,15 +340,18 @@ static void plazer_report_windows(const struct plazer_config *cfg, u16 *x0, u16 
 }
 
 /*
- * The frame just finished with cfg is the one RESULTS and read() return from now on.  Caller holds
+ * The frame just finished with cfg is the one RESULTS and read() return from now on, frames after
+ * the last one published (more than one when the device finished frames nobody saw).  Caller holds
  * the mutex.
  */
 static void plazer_publish(struct plazer_priv *priv, const struct plazer_config *cfg,
-			   const struct plazer_status *st)
+			   const struct plazer_status *st, u32 frames, bool camera)
 {
 	priv->last = *cfg;
 	priv->last_st = *st;
-	if (++priv->seq == 0)
+	priv->last_camera = camera;
+	priv->seq += frames;
+	if (priv->seq == 0)
 		priv->seq = 1;
 	WRITE_ONCE(priv->ready_seq, priv->seq);
 	wake_up_interruptible(&priv->readq);
@@ -329,6 +365,7 @@ static void plazer_publish(struct plazer_priv *priv, const struct plazer_config 
 static void plazer_drop_results(struct plazer_priv *priv)
 {
 	priv->last.width = 0;
+	priv->last_camera = false;
 	WRITE_ONCE(priv->ready_seq, 0);
 }
 
@@ -365,6 +402,20 @@ static int plazer_copy_results(struct plazer_priv *priv, const struct plazer_con
 		}
 	}
 	return 0;
+}
+
+/* The positions of priv->last, wherever they are: a camera record's buffer or the results areas */
+static int plazer_copy_last(struct plazer_priv *priv, u16 __user *dst)
+{
+	u32 n = plazer_result_count(&priv->last);
+
+	if (priv->last_camera)
+		return copy_to_user(dst, priv->cam_pos, n * sizeof(u16)) ? -EFAULT : 0;
+	/*
+	 * the core still holds last's configuration: a frame that changed it either finished (and
+	 * became last) or dropped last
+	 */
+	return plazer_copy_results(priv, &priv->last, dst);
 }
 
 static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void __user *arg)
@@ -409,6 +460,9 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	err = plazer_lock(priv, file);
 	if (err)
 		return err;
+	err = -EBUSY;
+	if (priv->streaming)
+		goto out; /* the device refuses START while the camera is the source */
 	err = plazer_errno(plazer_configure(&priv->core, &cfg));
 	if (err)
 		goto stale;
@@ -433,7 +487,7 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	if (err)
 		goto stale;
 	/* finished: readers get it even if the copy to this caller faults */
-	plazer_publish(priv, &cfg, &st);
+	plazer_publish(priv, &cfg, &st, 1, false);
 	if (fr.positions) {
 		err = plazer_copy_results(priv, &cfg, u64_to_user_ptr(fr.positions));
 		if (err)
@@ -481,11 +535,7 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	if (rs.positions && rs.positions_len < nres)
 		goto out;
 	if (rs.positions) {
-		/*
-		 * the core still holds last's configuration: a frame that changed it either
-		 * finished (and became last) or dropped last
-		 */
-		err = plazer_copy_results(priv, last, u64_to_user_ptr(rs.positions));
+		err = plazer_copy_last(priv, u64_to_user_ptr(rs.positions));
 		if (err)
 			goto out;
 	}
@@ -532,7 +582,209 @@ static long plazer_ioc_status(struct plazer_file *pf, struct file *file, void __
 	us.stall_cycles = st.stall_cycles;
 	us.fifo_level = st.fifo_level;
 	us.frame_version = PLAZER_FRAME_VERSION;
+	us.pipe_caps = info->pipe_caps;
 	return copy_to_user(arg, &us, sizeof(us)) ? -EFAULT : 0;
+}
+
+static long plazer_ioc_sccb(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	struct plazer_ioc_sccb sc;
+	u32 value = 0;
+	int err;
+
+	if (copy_from_user(&sc, arg, sizeof(sc)))
+		return -EFAULT;
+	if (sc.abi != PLAZER_IOC_ABI_VERSION)
+		return -EPROTO;
+	if (!plazer_zero(sc.pad0, sizeof(sc.pad0)) ||
+	    !plazer_zero(sc.reserved, sizeof(sc.reserved)) || sc.wide > 1 ||
+	    (sc.op != PLAZER_SCCB_WRITE && sc.op != PLAZER_SCCB_READ))
+		return -EINVAL;
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	if (sc.op == PLAZER_SCCB_READ)
+		err = plazer_sccb_read(&priv->core, sc.device, sc.wide, sc.reg, &value);
+	else
+		err = plazer_sccb_write(&priv->core, sc.device, sc.wide, sc.reg, sc.value);
+	mutex_unlock(&priv->lock);
+	err = plazer_errno(err);
+	if (err)
+		return err;
+	if (sc.op == PLAZER_SCCB_READ)
+		sc.value = (u8)value;
+	return copy_to_user(arg, &sc, sizeof(sc)) ? -EFAULT : 0;
+}
+
+/* The camera back to host frames, if it streams.  Caller holds the mutex. */
+static void plazer_camera_off(struct plazer_priv *priv)
+{
+	int err;
+
+	if (!priv->streaming)
+		return;
+	WRITE_ONCE(priv->streaming, false);
+	err = plazer_camera_stop(&priv->core);
+	if (err)
+		dev_warn(priv->dev, "camera stop: %s\n", plazer_strerror(err));
+}
+
+static long plazer_ioc_camera_start(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	struct plazer_ioc_camera uc;
+	struct plazer_camera cam;
+	struct plazer_config cfg;
+	struct plazer_status st;
+	bool configured;
+	int err;
+
+	if (copy_from_user(&uc, arg, sizeof(uc)))
+		return -EFAULT;
+	if (uc.abi != PLAZER_IOC_ABI_VERSION)
+		return -EPROTO;
+	if (uc.pad0 || !plazer_zero(uc.reserved, sizeof(uc.reserved)))
+		return -EINVAL;
+	memset(&cam, 0, sizeof(cam));
+	cam.format = uc.format;
+	cam.swap = uc.swap;
+	cam.laser = uc.laser;
+	/* the packet output is a serial link's; here every frame's results are the records */
+	cam.stream = 0;
+	err = plazer_errno(plazer_camera_check(&priv->core.info, &cam));
+	if (err)
+		return err;
+	spin_lock(&pf->cfg_lock);
+	cfg = pf->cfg;
+	configured = pf->configured;
+	spin_unlock(&pf->cfg_lock);
+	if (!configured)
+		return -EINVAL;
+
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	plazer_camera_off(priv);
+	err = plazer_errno(plazer_configure(&priv->core, &cfg));
+	if (!err)
+		err = plazer_errno(plazer_read_status(&priv->core, &st));
+	/* camera frames overwrite the results areas: whatever they held is gone */
+	plazer_drop_results(priv);
+	if (err)
+		goto out;
+	priv->cam_cfg = cfg;
+	priv->cam_fc = st.frame_count;
+	priv->cam_pending = 0;
+	priv->cam_errors = 0;
+	priv->cam_records = 0;
+	priv->cam_torn = 0;
+	/* before the source switches: the first frame's interrupt must find it */
+	WRITE_ONCE(priv->streaming, true);
+	err = plazer_errno(plazer_camera_start(&priv->core, &cam));
+	if (err)
+		WRITE_ONCE(priv->streaming, false);
+out:
+	mutex_unlock(&priv->lock);
+	return err;
+}
+
+static long plazer_ioc_camera_stop(struct plazer_file *pf, struct file *file)
+{
+	struct plazer_priv *priv = pf->priv;
+	int err;
+
+	if (!priv->core.info.camera)
+		return -EOPNOTSUPP;
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	WRITE_ONCE(priv->streaming, false);
+	err = plazer_errno(plazer_camera_stop(&priv->core));
+	mutex_unlock(&priv->lock);
+	return err;
+}
+
+static long plazer_ioc_camera_status(struct plazer_file *pf, struct file *file, void __user *arg)
+{
+	struct plazer_priv *priv = pf->priv;
+	struct plazer_ioc_camera_status us;
+	struct plazer_camera_status cs;
+	int err;
+
+	if (!priv->core.info.camera)
+		return -EOPNOTSUPP;
+	err = plazer_lock(priv, file);
+	if (err)
+		return err;
+	err = plazer_errno(plazer_camera_status(&priv->core, &cs));
+	memset(&us, 0, sizeof(us));
+	us.abi = PLAZER_IOC_ABI_VERSION;
+	us.streaming = priv->streaming;
+	us.ctrl = cs.ctrl;
+	us.errors = priv->cam_errors | cs.errors;
+	us.width = cs.width;
+	us.height = cs.height;
+	us.period = cs.period;
+	us.frames = cs.frames;
+	us.dropped = cs.dropped;
+	us.records = priv->cam_records;
+	us.torn = priv->cam_torn;
+	mutex_unlock(&priv->lock);
+	if (err)
+		return err;
+	return copy_to_user(arg, &us, sizeof(us)) ? -EFAULT : 0;
+}
+
+/*
+ * One camera interrupt: acknowledge it (re-arming the line) and publish the frame it announced,
+ * unless a newer frame overwrote it during the copy.  Caller holds the mutex.
+ */
+static void plazer_camera_frame(struct plazer_priv *priv)
+{
+	struct plazer_camera_events ev;
+	struct plazer_status st;
+	u32 n, fc;
+	int err;
+
+	err = plazer_camera_ack(&priv->core, &ev);
+	if (err)
+		return;
+	priv->cam_pending |= ev.errors;
+	priv->cam_errors |= ev.camera_errors;
+	if (!ev.done)
+		return; /* an error alone: it goes with the next record */
+	err = plazer_read_frame(&priv->core, priv->cam_spare, priv->cam_max, &n, &fc);
+	if (err == PLAZER_E_AGAIN) {
+		priv->cam_torn++; /* the newer frame's DONE is set: its interrupt follows */
+		return;
+	}
+	if (!err)
+		err = plazer_read_status(&priv->core, &st);
+	if (err) {
+		dev_warn_ratelimited(priv->dev, "camera frame: %s\n", plazer_strerror(err));
+		return;
+	}
+	if (fc == priv->cam_fc)
+		return; /* published already: it committed before an earlier copy began */
+	swap(priv->cam_pos, priv->cam_spare);
+	st.frame_count = fc;
+	st.errors = priv->cam_pending;
+	priv->cam_pending = 0;
+	priv->cam_records++;
+	plazer_publish(priv, &priv->cam_cfg, &st, fc - priv->cam_fc, true);
+	priv->cam_fc = fc;
+}
+
+static irqreturn_t plazer_irq_thread(int irq, void *data)
+{
+	struct plazer_priv *priv = data;
+
+	mutex_lock(&priv->lock);
+	if (priv->streaming && !priv->gone)
+		plazer_camera_frame(priv);
+	mutex_unlock(&priv->lock);
+	return IRQ_HANDLED;
 }
 
 static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
@@ -563,6 +815,14 @@ static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
 		return plazer_ioc_results(pf, file, uarg);
 	case PLAZER_IOC_STATUS:
 		return plazer_ioc_status(pf, file, uarg);
+	case PLAZER_IOC_SCCB:
+		return plazer_ioc_sccb(pf, file, uarg);
+	case PLAZER_IOC_CAMERA_START:
+		return plazer_ioc_camera_start(pf, file, uarg);
+	case PLAZER_IOC_CAMERA_STOP:
+		return plazer_ioc_camera_stop(pf, file);
+	case PLAZER_IOC_CAMERA_STATUS:
+		return plazer_ioc_camera_status(pf, file, uarg);
 	case PLAZER_IOC_CLEAR_ERRORS:
 		if (get_user(mask, (u32 __user *)uarg))
 			return -EFAULT;
@@ -577,6 +837,7 @@ static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
 		if (err)
 			return err;
 		err = plazer_errno(plazer_soft_reset(&priv->core));
+		WRITE_ONCE(priv->streaming, false); /* the source is back at HOST */
 		plazer_drop_results(priv);
 		mutex_unlock(&priv->lock);
 		return err;
@@ -638,6 +899,7 @@ static ssize_t plazer_read(struct file *file, char __user *buf, size_t len, loff
 	hdr.width = last->width;
 	hdr.height = last->height;
 	hdr.windows = last->n_windows;
+	hdr.source = priv->last_camera ? PLAZER_FRAME_SOURCE_CAMERA : PLAZER_FRAME_SOURCE_HOST;
 	plazer_report_windows(last, hdr.win_x0, hdr.win_y0, hdr.win_x1, hdr.win_y1, hdr.win_axis);
 	for (n = 0; n < last->n_windows; n++) {
 		if (!plazer_window_counts(last, n, &nc, &nr)) {
@@ -648,7 +910,7 @@ static ssize_t plazer_read(struct file *file, char __user *buf, size_t len, loff
 	ret = -EFAULT;
 	if (copy_to_user(buf, &hdr, sizeof(hdr)))
 		goto out;
-	ret = plazer_copy_results(priv, last, (u16 __user *)(buf + sizeof(hdr)));
+	ret = plazer_copy_last(priv, (u16 __user *)(buf + sizeof(hdr)));
 	if (ret)
 		goto out;
 	WRITE_ONCE(pf->seen, seq);
@@ -730,6 +992,15 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 	priv->bounce = kmalloc(priv->bounce_len, GFP_KERNEL);
 	if (!priv->bounce)
 		goto err_put;
+	if (priv->core.info.camera) {
+		/* every window's columns and rows: the largest record a camera frame can make */
+		priv->cam_max = priv->core.info.windows *
+				(priv->core.info.max_width + priv->core.info.max_height);
+		priv->cam_pos = kvmalloc_array(priv->cam_max, sizeof(u16), GFP_KERNEL);
+		priv->cam_spare = kvmalloc_array(priv->cam_max, sizeof(u16), GFP_KERNEL);
+		if (!priv->cam_pos || !priv->cam_spare)
+			goto err_put;
+	}
 
 	irq = platform_get_irq(pdev, 0);
 	if (irq < 0) {
@@ -737,10 +1008,10 @@ static int plazer_pdev_probe(struct platform_device *pdev)
 		goto err_put;
 	}
 	/*
-	 * Not devm: the handler uses priv, which outlives the binding only while files are open, so
-	 * the IRQ must be gone before remove() drops its reference.
+	 * Not devm: the handlers use priv, which outlives the binding only while files are open, so
+	 * the IRQ must be gone before remove() drops its reference.  The thread serves the camera.
 	 */
-	err = request_irq(irq, plazer_irq, 0, dev_name(dev), priv);
+	err = request_threaded_irq(irq, plazer_irq, plazer_irq_thread, 0, dev_name(dev), priv);
 	if (err) {
 		dev_err(dev, "cannot request IRQ %d: %d\n", irq, err);
 		goto err_put;
@@ -780,12 +1051,13 @@ static int plazer_pdev_remove(struct platform_device *pdev)
 	/* no new opens after this; files already open keep priv alive but find it gone */
 	misc_deregister(&priv->misc);
 	mutex_lock(&priv->lock);
+	plazer_camera_off(priv);
 	plazer_set_irq(&priv->core, 0);
 	WRITE_ONCE(priv->gone, true);
 	mutex_unlock(&priv->lock);
 	/* readers blocked for a frame find the device gone (-ENODEV), pollers get EPOLLHUP */
 	wake_up_interruptible(&priv->readq);
-	free_irq(priv->irq, priv); /* waits for a running handler */
+	free_irq(priv->irq, priv); /* waits for a running handler and the thread */
 	/* devm unmaps the registers after this returns; nothing can reach them any more */
 	kref_put(&priv->ref, plazer_release_priv);
 	return 0;

@@ -194,6 +194,59 @@ static void bad_frames(int fd)
 #undef BADFR
 }
 
+/*
+ * The camera ioctls on a build without a camera input (the seeded PIPE_CAPS has none): every argument
+ * check answers as on a camera build, then EOPNOTSUPP; nothing reaches the registers.
+ */
+static void camera_ioctls(int fd)
+{
+	struct plazer_ioc_sccb sc;
+	struct plazer_ioc_camera cam;
+	struct plazer_ioc_camera_status cs;
+
+#define BADSCCB(stmt, err, what)                                   \
+	do {                                                       \
+		memset(&sc, 0, sizeof(sc));                        \
+		sc.abi = PLAZER_IOC_ABI_VERSION;                   \
+		sc.device = 0x21;                                  \
+		sc.reg = 0x0a;                                     \
+		sc.op = PLAZER_SCCB_READ;                          \
+		stmt;                                              \
+		check_errno(fd, PLAZER_IOC_SCCB, &sc, err, what);  \
+	} while (0)
+	BADSCCB((void)0, EOPNOTSUPP, "sccb read without a camera input");
+	BADSCCB(sc.op = PLAZER_SCCB_WRITE, EOPNOTSUPP, "sccb write without a camera input");
+	BADSCCB(sc.abi = 1, EPROTO, "sccb of another ABI version");
+	BADSCCB(sc.pad0[1] = 1, EINVAL, "sccb pad0 not zero");
+	BADSCCB(sc.reserved[1] = 1, EINVAL, "sccb reserved not zero");
+	BADSCCB(sc.op = 2, EINVAL, "sccb op neither read nor write");
+	BADSCCB(sc.wide = 2, EINVAL, "sccb wide not 0 or 1");
+	BADSCCB(sc.device = 0x80, EINVAL, "sccb device address above 7 bits");
+	BADSCCB(sc.reg = 0x100, EINVAL, "sccb 16-bit register of an 8-bit sensor");
+	BADSCCB((sc.wide = 1, sc.reg = 0x300a), EOPNOTSUPP, "sccb 16-bit register without a camera input");
+	check_errno(fd, PLAZER_IOC_SCCB, NULL, EFAULT, "sccb NULL");
+
+#define BADCAM(stmt, err, what)                                            \
+	do {                                                               \
+		memset(&cam, 0, sizeof(cam));                              \
+		cam.abi = PLAZER_IOC_ABI_VERSION;                          \
+		cam.laser = 1;                                             \
+		stmt;                                                      \
+		check_errno(fd, PLAZER_IOC_CAMERA_START, &cam, err, what); \
+	} while (0)
+	BADCAM((void)0, EOPNOTSUPP, "camera start without a camera input");
+	BADCAM(cam.abi = 1, EPROTO, "camera start of another ABI version");
+	BADCAM(cam.pad0 = 1, EINVAL, "camera start pad0 not zero");
+	BADCAM(cam.reserved[3] = 1, EINVAL, "camera start reserved not zero");
+	BADCAM(cam.format = 3, EINVAL, "camera start unknown format");
+	BADCAM(cam.laser = 3, EINVAL, "camera start unknown laser mode");
+	BADCAM(cam.swap = 2, EINVAL, "camera start swap not 0 or 1");
+	check_errno(fd, PLAZER_IOC_CAMERA_START, NULL, EFAULT, "camera start NULL");
+	check_errno(fd, PLAZER_IOC_CAMERA_STOP, NULL, EOPNOTSUPP, "camera stop without a camera input");
+	check_errno(fd, PLAZER_IOC_CAMERA_STATUS, &cs, EOPNOTSUPP,
+		    "camera status without a camera input");
+}
+
 static long slab_kmalloc_active(void)
 {
 	/* active objects of every kmalloc-* cache: a per-open leak shows as one object per open */
@@ -235,7 +288,10 @@ static int phase_timeout(void)
 	check(ioctl(fd, PLAZER_IOC_STATUS, &st) == 0, "status");
 	check(st.abi == PLAZER_IOC_ABI_VERSION && st.id == PLAZER_ID_MAGIC && st.max_width == 640 &&
 	      st.max_height == 480 && st.taps == 15 && st.windows == PLAZER_WINDOWS && st.pos_frac_bits == 6 &&
-	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[3] == 0, "status reports the seeded caps");
+	      st.fifo_depth == 512 && st.reserved[0] == 0 && st.reserved[2] == 0, "status reports the seeded caps");
+	check(plazer_pipe_caps_taps_extract(st.pipe_caps) == 15 &&
+	      plazer_pipe_caps_windows_extract(st.pipe_caps) == PLAZER_WINDOWS &&
+	      !(st.pipe_caps & PLAZER_PIPE_CAPS_CAMERA_MASK), "status reports PIPE_CAPS: no camera input");
 	check(st.frame_version == PLAZER_FRAME_VERSION, "status reports the frame record version of read()");
 	abi = 0;
 	check(ioctl(fd, PLAZER_IOC_VERSION, &abi) == 0 && abi == PLAZER_IOC_ABI_VERSION, "ABI version");
@@ -255,8 +311,10 @@ static int phase_timeout(void)
 	rs.positions_len = W + H;
 	check_errno(fd, PLAZER_IOC_RESULTS, &rs, EINVAL, "results before any frame");
 	bad_configs(fd);
+	camera_ioctls(fd);
 	good_config(&c);
 	check(ioctl(fd, PLAZER_IOC_CONFIGURE, &c) == 0, "configure");
+	camera_ioctls(fd);
 	bad_frames(fd);
 
 	/* the device never raises DONE: ETIMEDOUT after about timeout_ms */
@@ -385,7 +443,8 @@ static int record_is_results(int fd, const union record *r, ssize_t n)
 		rows += r->h.win_rows[k];
 	}
 	ok &= cols + rows == r->h.positions_written;
-	for (k = 0; k < 4; k++)
+	ok &= r->h.source == PLAZER_FRAME_SOURCE_HOST;
+	for (k = 0; k < 3; k++)
 		ok &= r->h.reserved[k] == 0;
 	for (i = 0; ok && i < rs.positions_written; i++)
 		ok &= record_position(r, i) == want[i];

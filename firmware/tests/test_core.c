@@ -767,6 +767,7 @@ static void test_camera_frames(void)
 		CHECK(!(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK)); /* the handler silenced the line */
 		CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_OK);
 		CHECK(ev.status & PLAZER_STATUS_DONE_MASK);
+		CHECK_EQ(ev.done, 1);
 		CHECK_EQ(ev.errors, 0);
 		CHECK_EQ(M.status_done, 0);
 		CHECK(M.ctrl & PLAZER_CTRL_IRQ_EN_MASK); /* re-armed for the next frame */
@@ -789,6 +790,7 @@ static void test_camera_frames(void)
 	M.status_done = 0;
 	CHECK_EQ(plazer_camera_ack(&dev, &ev), PLAZER_OK);
 	CHECK(!(ev.status & PLAZER_STATUS_DONE_MASK));
+	CHECK_EQ(ev.done, 0);
 	CHECK_EQ(ev.errors, PLAZER_ERRORS_CAMERA_MASK);
 	CHECK_EQ(ev.camera_errors, PLAZER_CAMERA_STATUS_SIZE_MISMATCH_MASK);
 	CHECK_EQ(M.errors, 0);

@@ -14,6 +14,10 @@ PLAZER_IOC_MAX_TAPS = 15
 PLAZER_IOC_MAX_WINDOWS = 4
 PLAZER_FRAME_VERSION = 1
 PLAZER_FRAME_MAX_POSITIONS = 32768
+PLAZER_FRAME_SOURCE_HOST = 0
+PLAZER_FRAME_SOURCE_CAMERA = 1
+PLAZER_SCCB_WRITE = 0
+PLAZER_SCCB_READ = 1
 PLAZER_IOC_MAGIC = 0xB7
 PLAZER_IOC_ABI1_CONFIGURE = 0x4044b701
 PLAZER_IOC_ABI1_PROCESS = 0xc038b702
@@ -105,7 +109,8 @@ class plazer_ioc_status(ctypes.Structure):
         ("stall_cycles", ctypes.c_uint32),
         ("fifo_level", ctypes.c_uint32),
         ("frame_version", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32 * 4),
+        ("pipe_caps", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32 * 3),
     ]
 
 
@@ -131,7 +136,55 @@ class plazer_frame_header(ctypes.Structure):
         ("win_cols", ctypes.c_uint16 * 4),
         ("win_rows", ctypes.c_uint16 * 4),
         ("win_axis", ctypes.c_uint8 * 4),
+        ("source", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32 * 3),
+    ]
+
+
+class plazer_ioc_sccb(ctypes.Structure):
+    """``struct plazer_ioc_sccb``."""
+
+    _fields_ = [
+        ("abi", ctypes.c_uint32),
+        ("device", ctypes.c_uint8),
+        ("wide", ctypes.c_uint8),
+        ("op", ctypes.c_uint8),
+        ("value", ctypes.c_uint8),
+        ("reg", ctypes.c_uint16),
+        ("pad0", ctypes.c_uint8 * 2),
+        ("reserved", ctypes.c_uint32 * 2),
+    ]
+
+
+class plazer_ioc_camera(ctypes.Structure):
+    """``struct plazer_ioc_camera``."""
+
+    _fields_ = [
+        ("abi", ctypes.c_uint32),
+        ("format", ctypes.c_uint8),
+        ("swap", ctypes.c_uint8),
+        ("laser", ctypes.c_uint8),
+        ("pad0", ctypes.c_uint8),
         ("reserved", ctypes.c_uint32 * 4),
+    ]
+
+
+class plazer_ioc_camera_status(ctypes.Structure):
+    """``struct plazer_ioc_camera_status``."""
+
+    _fields_ = [
+        ("abi", ctypes.c_uint32),
+        ("streaming", ctypes.c_uint32),
+        ("ctrl", ctypes.c_uint32),
+        ("errors", ctypes.c_uint32),
+        ("width", ctypes.c_uint32),
+        ("height", ctypes.c_uint32),
+        ("period", ctypes.c_uint32),
+        ("frames", ctypes.c_uint32),
+        ("dropped", ctypes.c_uint32),
+        ("records", ctypes.c_uint32),
+        ("torn", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32 * 5),
     ]
 
 
@@ -142,6 +195,10 @@ PLAZER_IOC_CONFIGURE = 0x406cb70b  # dir 1, type PLAZER_IOC_MAGIC, nr 11, size 1
 PLAZER_IOC_PROCESS = 0xc038b70c  # dir 3, type PLAZER_IOC_MAGIC, nr 12, size 56 (plazer_ioc_frame)
 PLAZER_IOC_STATUS = 0x8050b70d  # dir 2, type PLAZER_IOC_MAGIC, nr 13, size 80 (plazer_ioc_status)
 PLAZER_IOC_RESULTS = 0xc050b710  # dir 3, type PLAZER_IOC_MAGIC, nr 16, size 80 (plazer_ioc_results)
+PLAZER_IOC_SCCB = 0xc014b714  # dir 3, type PLAZER_IOC_MAGIC, nr 20, size 20 (plazer_ioc_sccb)
+PLAZER_IOC_CAMERA_START = 0x4018b715  # dir 1, type PLAZER_IOC_MAGIC, nr 21, size 24 (plazer_ioc_camera)
+PLAZER_IOC_CAMERA_STOP = 0x0000b716  # dir 0, type PLAZER_IOC_MAGIC, nr 22, size 0
+PLAZER_IOC_CAMERA_STATUS = 0x8040b717  # dir 2, type PLAZER_IOC_MAGIC, nr 23, size 64 (plazer_ioc_camera_status)
 
 STRUCTS = {
     "plazer_ioc_config": plazer_ioc_config,
@@ -149,6 +206,9 @@ STRUCTS = {
     "plazer_ioc_results": plazer_ioc_results,
     "plazer_ioc_status": plazer_ioc_status,
     "plazer_frame_header": plazer_frame_header,
+    "plazer_ioc_sccb": plazer_ioc_sccb,
+    "plazer_ioc_camera": plazer_ioc_camera,
+    "plazer_ioc_camera_status": plazer_ioc_camera_status,
 }
 IOCTLS = {
     "PLAZER_IOC_VERSION": PLAZER_IOC_VERSION,
@@ -158,4 +218,8 @@ IOCTLS = {
     "PLAZER_IOC_PROCESS": PLAZER_IOC_PROCESS,
     "PLAZER_IOC_STATUS": PLAZER_IOC_STATUS,
     "PLAZER_IOC_RESULTS": PLAZER_IOC_RESULTS,
+    "PLAZER_IOC_SCCB": PLAZER_IOC_SCCB,
+    "PLAZER_IOC_CAMERA_START": PLAZER_IOC_CAMERA_START,
+    "PLAZER_IOC_CAMERA_STOP": PLAZER_IOC_CAMERA_STOP,
+    "PLAZER_IOC_CAMERA_STATUS": PLAZER_IOC_CAMERA_STATUS,
 }

@@ -11,9 +11,11 @@
  * Versions.  PLAZER_IOC_VERSION returns PLAZER_IOC_ABI_VERSION; every structure also carries the
  * version its caller was built for in abi, which must equal the module's.  ABI 2 (spec 2: any frame
  * up to 4096x4096, positions whose fraction bits depend on the device, measurement windows) gave
- * every frame, results and status ioctl a new number; the numbers of ABI 1 are refused with
- * EPROTO, so a caller of ABI 1 never misreads positions of another format: it must be rebuilt
- * against this header.
+ * every frame, results and status ioctl a new number; the numbers of ABI 1 are refused with EPROTO,
+ * so a caller of ABI 1 never misreads positions of another format: it must be rebuilt against this
+ * header.  Additions that leave every existing layout and number as it is do not change the
+ * version: new ioctls (a module without them answers ENOTTY) and reserved output fields given a
+ * meaning whose 0 says what an older module means (STATUS's pipe_caps, a record's source).
  *
  * Every open file has its own configuration: PLAZER_IOC_CONFIGURE stores it in the file, and
  * PLAZER_IOC_PROCESS programs the device with it and runs one frame while holding the device's
@@ -45,6 +47,25 @@
  * A module without read() reports frame_version 0 in PLAZER_IOC_STATUS; a reader must check that
  * header.version is the PLAZER_FRAME_VERSION it was built for before using the rest.
  *
+ * Camera frames.  On a build with a camera input (the CAMERA bit of PLAZER_IOC_STATUS pipe_caps,
+ * PLAZER_PIPE_CAPS_CAMERA_MASK in plazer_regs.h; other builds answer EOPNOTSUPP to the camera
+ * ioctls but for their argument checks), the sensor is reached through PLAZER_IOC_SCCB and
+ * PLAZER_IOC_CAMERA_START makes the camera the frame source, with the calling file's
+ * PLAZER_IOC_CONFIGURE configuration (frame size, pipeline settings, windows).  From then on every
+ * sensor frame the device finishes raises the frame-done interrupt, and the driver (its threaded
+ * handler, holding the device mutex) copies that frame's positions out of the results areas into a
+ * kernel buffer and publishes it as the record read() returns, with source
+ * PLAZER_FRAME_SOURCE_CAMERA: the same format, the same rules (each open file sees the frames
+ * finished after it was opened, the newest when several finished before it read).  sequence then
+ * advances by the frames the device finished since the previous camera record (its FRAME_COUNT), so
+ * a gap is a frame this reader, or the driver, missed.  A frame whose results changed under the
+ * copy (FRAME_COUNT moved: the next frame was committed meanwhile) is never delivered: it is
+ * counted in PLAZER_IOC_CAMERA_STATUS torn, and the newer frame comes with its own interrupt.
+ * errors holds the ERRORS flags of the interrupts since the previous camera record (the driver
+ * acknowledges them so the line can fall).  While the camera streams, PLAZER_IOC_PROCESS is refused
+ * (EBUSY) and PLAZER_IOC_RESULTS returns the last camera record's positions.  The camera streams
+ * until PLAZER_IOC_CAMERA_STOP, PLAZER_IOC_RESET or the unbind, whichever file started it.
+ *
  * Errors (errno):
  *   EINVAL   bad field value, non-zero reserved field, wrong length, not configured
  *   EPROTO   an ioctl of another ABI version (ABI 1), or abi != PLAZER_IOC_ABI_VERSION
@@ -56,6 +77,10 @@
  *   EAGAIN   O_NONBLOCK and another user is processing a frame
  *   EINTR / ERESTARTSYS  a signal arrived while waiting for the device mutex or the frame
  *   ENOTTY   unknown ioctl
+ *   EBUSY    PLAZER_IOC_PROCESS while the camera streams
+ *   EOPNOTSUPP  a camera ioctl on a build without a camera input
+ *   ENXIO    PLAZER_IOC_SCCB: nobody answered (no sensor, no power or XCLK, wrong address)
+ * A camera setting the build cannot do (laser alternate without a background store) is ERANGE.
  */
 #ifndef _UAPI_PLAZER_H
 #define _UAPI_PLAZER_H
@@ -143,7 +168,9 @@ struct plazer_ioc_status {
 	__u32 stall_cycles;
 	__u32 fifo_level;
 	__u32 frame_version; /* PLAZER_FRAME_VERSION of the records read() returns; 0: no read() */
-	__u32 reserved[4];   /* out: 0 */
+	/* raw PIPE_CAPS: CAMERA, BACKGROUND, PACKETS say what the build has; older modules: 0 */
+	__u32 pipe_caps;
+	__u32 reserved[3];   /* out: 0 */
 };
 
 #define PLAZER_FRAME_VERSION 1
@@ -173,7 +200,53 @@ struct plazer_frame_header {
 	__u16 win_cols[PLAZER_IOC_MAX_WINDOWS]; /* column positions of window n in the record */
 	__u16 win_rows[PLAZER_IOC_MAX_WINDOWS]; /* row positions of window n */
 	__u8 win_axis[PLAZER_IOC_MAX_WINDOWS];
-	__u32 reserved[4];       /* 0 */
+	__u32 source;            /* PLAZER_FRAME_SOURCE_HOST (PROCESS) or _CAMERA */
+	__u32 reserved[3];       /* 0 */
+};
+
+#define PLAZER_FRAME_SOURCE_HOST 0
+#define PLAZER_FRAME_SOURCE_CAMERA 1
+
+/* One sensor register access over the SCCB (the sensor's configuration bus, I2C-like) */
+struct plazer_ioc_sccb {
+	__u32 abi;          /* in: PLAZER_IOC_ABI_VERSION */
+	__u8 device;        /* in: 7-bit SCCB address (OV7670 0x21, OV5640 0x3C) */
+	__u8 wide;          /* in: 0: 8-bit register addresses, 1: 16-bit (OV5640) */
+	__u8 op;            /* in: PLAZER_SCCB_WRITE or PLAZER_SCCB_READ */
+	__u8 value;         /* in: the byte to write; out: the byte read */
+	__u16 reg;          /* in: register address, 0..255 unless wide */
+	__u8 pad0[2];       /* must be 0 */
+	__u32 reserved[2];  /* must be 0 */
+};
+
+#define PLAZER_SCCB_WRITE 0
+#define PLAZER_SCCB_READ 1
+
+/* PLAZER_IOC_CAMERA_START: how the camera input takes the sensor's frames */
+struct plazer_ioc_camera {
+	__u32 abi;          /* in: PLAZER_IOC_ABI_VERSION */
+	__u8 format;        /* in: 0 RGB565, 1 YUV422, 2 RAW8 (the red sites of an RGGB mosaic) */
+	__u8 swap;          /* in: 1: the sensor sends each pixel's two bytes in the other order */
+	__u8 laser;         /* in: 0 off, 1 on, 2 alternate (every other frame; background store) */
+	__u8 pad0;          /* must be 0 */
+	__u32 reserved[4];  /* must be 0 */
+};
+
+/* PLAZER_IOC_CAMERA_STATUS: what the camera input measured and what the driver delivered */
+struct plazer_ioc_camera_status {
+	__u32 abi;          /* out: PLAZER_IOC_ABI_VERSION */
+	__u32 streaming;    /* 1 from PLAZER_IOC_CAMERA_START to the stop */
+	__u32 ctrl;         /* raw CAMERA_CTRL */
+	/* CAMERA_STATUS flags (SIZE_MISMATCH, OVERFLOW) seen since PLAZER_IOC_CAMERA_START */
+	__u32 errors;
+	__u32 width;        /* CAMERA_SIZE: the sensor's latest complete frame as measured */
+	__u32 height;
+	__u32 period;       /* CAMERA_PERIOD: pipeline clocks between the last two VSYNCs */
+	__u32 frames;       /* CAMERA_FRAMES: camera frames the pipeline took since reset */
+	__u32 dropped;      /* CAMERA_DROPPED: camera frames the device lost since reset */
+	__u32 records;      /* camera records published since PLAZER_IOC_CAMERA_START */
+	__u32 torn;         /* camera frames not published: a newer one committed during the copy */
+	__u32 reserved[5];  /* out: 0 */
 };
 
 #define PLAZER_IOC_MAGIC 0xB7
@@ -184,6 +257,10 @@ struct plazer_frame_header {
 #define PLAZER_IOC_PROCESS      _IOWR(PLAZER_IOC_MAGIC, 12, struct plazer_ioc_frame)
 #define PLAZER_IOC_STATUS       _IOR(PLAZER_IOC_MAGIC, 13, struct plazer_ioc_status)
 #define PLAZER_IOC_RESULTS      _IOWR(PLAZER_IOC_MAGIC, 16, struct plazer_ioc_results)
+#define PLAZER_IOC_SCCB         _IOWR(PLAZER_IOC_MAGIC, 20, struct plazer_ioc_sccb)
+#define PLAZER_IOC_CAMERA_START _IOW(PLAZER_IOC_MAGIC, 21, struct plazer_ioc_camera)
+#define PLAZER_IOC_CAMERA_STOP  _IO(PLAZER_IOC_MAGIC, 22)
+#define PLAZER_IOC_CAMERA_STATUS _IOR(PLAZER_IOC_MAGIC, 23, struct plazer_ioc_camera_status)
 
 /* ABI 1's numbers (configure, process, status, results), refused with EPROTO */
 #define PLAZER_IOC_ABI1_CONFIGURE 0x4044b701
