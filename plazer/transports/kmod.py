@@ -12,6 +12,11 @@ caller of another version, so positions of one format are never read as another'
 Writes are the two the ABI has: ERRORS (``PLAZER_IOC_CLEAR_ERRORS`` with the written mask) and
 CTRL.SOFT_RESET (``PLAZER_IOC_RESET``).  Any other register is reached with ``uio:`` or ``mem:`` instead.
 
+On a camera build the sensor is reached through ``PLAZER_IOC_SCCB`` (:meth:`KmodTransport.sccb`, a
+:class:`plazer.sensors.SCCBBus`), :meth:`KmodTransport.start_camera` makes the camera the frame source, and
+every camera frame the module takes on its interrupt comes back from :meth:`KmodTransport.read_record`, one
+``read()`` record each (:meth:`KmodTransport.readable` is ``poll()``).
+
 The structures and numbers come from :mod:`plazer.transports.kmod_abi`, generated from
 ``firmware/include/uapi/plazer.h``.  ``ioctl`` and the opener are parameters so the tests can put a fake
 module (:class:`plazer.sim.kmod.FakePlazerModule`) behind the same code.
@@ -22,7 +27,9 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
+import select
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,10 +37,12 @@ from .. import spec
 from ..device import DeviceError, Transport, register_name
 from ..devices import FrameResult, window_results
 from ..model import Config, Positions, check_frame, process_windows
+from ..pixelformat import PixelFormat
 from ..regmap import REGMAP
+from ..sensors import SCCBNoAnswer
 from . import kmod_abi as abi
 
-__all__ = ["KmodTransport", "config_struct", "READABLE"]
+__all__ = ["KmodTransport", "KmodSCCB", "FrameRecord", "config_struct", "READABLE"]
 
 _CAPS, _PIPE = REGMAP.caps, REGMAP.pipe_caps
 _STATUS_FIELD = {"ID": "id", "VERSION": "version", "FIFO_DEPTH": "fifo_depth", "STATUS": "status",
@@ -42,12 +51,57 @@ _STATUS_FIELD = {"ID": "id", "VERSION": "version", "FIFO_DEPTH": "fifo_depth", "
 #: Registers the ABI reports (by address).
 READABLE = frozenset(REGMAP.addr(n) for n in (*_STATUS_FIELD, "CAPS", "PIPE_CAPS"))
 _SOFT_RESET = REGMAP.ctrl.soft_reset.mask
+#: the PIPE_CAPS bits of what a build has beside the pipeline, which STATUS reports raw
+_BUILD_CAPS = _PIPE.camera.mask | _PIPE.background.mask | _PIPE.packets.mask
+#: bytes that hold any record read() returns
+RECORD_MAX = ctypes.sizeof(abi.plazer_frame_header) + 2 * abi.PLAZER_FRAME_MAX_POSITIONS
 _WHY = {errno.EINVAL: "bad value or not configured", errno.ERANGE: "exceeds what the device supports",
         errno.ETIMEDOUT: "the frame did not finish in time", errno.EIO: "the device flagged an error",
         errno.EAGAIN: "another user is processing a frame", errno.EFAULT: "bad buffer",
         errno.ENOTTY: "not a PLazeR device (unknown ioctl)",
         errno.EPROTO: "the module speaks another ioctl ABI version",
-        errno.ENOSPC: "the positions buffer is too small"}
+        errno.ENOSPC: "the positions buffer is too small",
+        errno.EBUSY: "the camera is the frame source (stop it first)",
+        errno.EOPNOTSUPP: "this device's build has no camera input",
+        errno.ENXIO: "nobody answered on the SCCB"}
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    """One record of ``read()``: its header (``struct plazer_frame_header``) and the positions of every window
+    that was on, split as :func:`plazer.model.process_windows` gives them."""
+
+    header: abi.plazer_frame_header
+    windows: tuple[Positions, ...]
+
+    @property
+    def sequence(self) -> int:
+        return self.header.sequence
+
+    @property
+    def camera(self) -> bool:
+        return self.header.source == abi.PLAZER_FRAME_SOURCE_CAMERA
+
+
+class KmodSCCB:
+    """:class:`plazer.sensors.SCCBBus` through ``PLAZER_IOC_SCCB``: the module runs each access on the SoC's
+    SCCB master and polls it to the end, so :func:`plazer.sensors.configure` works through ``/dev/plazer``."""
+
+    def __init__(self, transport: KmodTransport) -> None:
+        self.t = transport
+
+    def _access(self, device: int, reg: int, value: int, op: int, wide: bool) -> int:
+        sc = abi.plazer_ioc_sccb()
+        sc.abi = abi.PLAZER_IOC_ABI_VERSION
+        sc.device, sc.reg, sc.value, sc.op, sc.wide = device, reg, value, op, int(wide)
+        self.t._call("PLAZER_IOC_SCCB", sc, no_answer=f"SCCB device 0x{device:02X} did not answer")
+        return sc.value
+
+    def write(self, device: int, reg: int, value: int, *, wide: bool) -> None:
+        self._access(device, reg, value, abi.PLAZER_SCCB_WRITE, wide)
+
+    def read(self, device: int, reg: int, *, wide: bool) -> int:
+        return self._access(device, reg, 0, abi.PLAZER_SCCB_READ, wide)
 
 
 def config_struct(cfg: Config, width: int, height: int,
@@ -82,7 +136,11 @@ class KmodTransport(Transport):
     name = "kmod"
 
     def __init__(self, path: str = "/dev/plazer", *, ioctl: Callable | None = None,
-                 opener: Callable[[str, int], int] = os.open, closer: Callable[[int], None] = os.close) -> None:
+                 opener: Callable[[str, int], int] = os.open, closer: Callable[[int], None] = os.close,
+                 reader: Callable[[int, int], bytes] = os.read, poller: Callable[[int], int] | None = None
+                 ) -> None:
+        """``reader(fd, n)`` is :func:`os.read` and ``poller(fd)`` the ``poll()`` mask (default: a zero-timeout
+        :func:`select.poll`); parameters, like ``ioctl``, so a fake module can stand behind them."""
         if ioctl is None:
             import fcntl
 
@@ -90,6 +148,8 @@ class KmodTransport(Transport):
         self.path = path
         self._ioctl = ioctl
         self._closer = closer
+        self._reader = reader
+        self._poller = poller
         try:
             self._fd: int | None = opener(path, os.O_RDWR)
         except OSError as e:
@@ -115,10 +175,12 @@ class KmodTransport(Transport):
         return v.value
 
     # ---- the ABI --------------------------------------------------------------------------------------------------
-    def _call(self, name: str, arg: object) -> None:
+    def _call(self, name: str, arg: object, *, no_answer: str | None = None) -> None:
         try:
             self._ioctl(self._fd, abi.IOCTLS[name], arg)
         except OSError as e:
+            if no_answer and e.errno == errno.ENXIO:
+                raise SCCBNoAnswer(no_answer) from e
             code = errno.errorcode.get(e.errno, str(e.errno))
             why = _WHY.get(e.errno, e.strerror or "")
             extra = ""
@@ -168,6 +230,71 @@ class KmodTransport(Transport):
         }
         return result
 
+    # ---- the camera -------------------------------------------------------------------------------------------------
+    def sccb(self) -> KmodSCCB:
+        """The sensor's configuration bus through the module (EOPNOTSUPP on a build without a camera input)."""
+        return KmodSCCB(self)
+
+    def start_camera(self, config: Config, width: int, height: int, fmt: PixelFormat, *, swap: bool = False,
+                     laser: spec.LaserMode = spec.LaserMode.ON,
+                     windows: Sequence[spec.Window] | None = None) -> Config:
+        """This file's configuration (``PLAZER_IOC_CONFIGURE``: the frame size as the pipeline sees it, the
+        settings padded to the device's taps, ``windows``), then ``PLAZER_IOC_CAMERA_START``: from now on every
+        sensor frame is a record for :meth:`read_record`.  Returns the configuration the device runs (the one
+        to give the model)."""
+        info = self.status()
+        cfg = config if config.taps >= info.taps else config.padded(info.taps)
+        self._call("PLAZER_IOC_CONFIGURE", config_struct(cfg, width, height, windows))
+        cam = abi.plazer_ioc_camera()
+        cam.abi = abi.PLAZER_IOC_ABI_VERSION
+        cam.format, cam.swap, cam.laser = int(fmt), int(swap), int(laser)
+        self._call("PLAZER_IOC_CAMERA_START", cam)
+        return cfg
+
+    def stop_camera(self) -> None:
+        self._call("PLAZER_IOC_CAMERA_STOP", 0)
+
+    def camera_status(self) -> abi.plazer_ioc_camera_status:
+        cs = abi.plazer_ioc_camera_status()
+        self._call("PLAZER_IOC_CAMERA_STATUS", cs)
+        return cs
+
+    # ---- the frame records of read() ------------------------------------------------------------------------------
+    def readable(self) -> bool:
+        """``poll()``: a record is waiting (a frame finished since this file last read one)."""
+        if self._poller is not None:
+            mask = self._poller(self._fd)
+        else:
+            p = select.poll()
+            p.register(self._fd, select.POLLIN)
+            mask = next((ev for _, ev in p.poll(0)), 0)
+        return bool(mask & select.POLLIN)
+
+    def read_record(self) -> FrameRecord:
+        """One ``read()``: the newest frame finished since this file's last record (blocks unless the file is
+        non-blocking; sequence gaps are frames missed)."""
+        try:
+            data = self._reader(self._fd, RECORD_MAX)
+        except OSError as e:
+            raise DeviceError(f"{self.path}: read failed with {errno.errorcode.get(e.errno, e.errno)} "
+                              f"({e.strerror})") from e
+        hdr = abi.plazer_frame_header.from_buffer_copy(data)
+        if hdr.version != abi.PLAZER_FRAME_VERSION or hdr.size != len(data):
+            raise DeviceError(f"{self.path}: a record of version {hdr.version}, {len(data)} bytes; this host reads "
+                              f"version {abi.PLAZER_FRAME_VERSION}")
+        pos = np.frombuffer(data, dtype="<u2", offset=ctypes.sizeof(hdr)).astype(np.uint16)
+        out, k = [], 0
+        for n in range(hdr.windows):
+            axis = spec.WindowAxis(hdr.win_axis[n])
+            if axis == spec.WindowAxis.OFF:
+                continue
+            win = spec.Window(hdr.win_x0[n], hdr.win_y0[n], hdr.win_x1[n], hdr.win_y1[n], axis)
+            nc, nr = hdr.win_cols[n], hdr.win_rows[n]
+            out.append(Positions(columns=pos[k:k + nc].copy(), rows=pos[k + nc:k + nc + nr].copy(),
+                                 frac_bits=hdr.pos_frac_bits, window=win))
+            k += nc + nr
+        return FrameRecord(hdr, tuple(out))
+
     # ---- registers, as far as the ABI shows them -----------------------------------------------------------------
     def can_read(self, addr: int) -> bool:
         return addr in READABLE
@@ -182,7 +309,7 @@ class KmodTransport(Transport):
             return st.max_width << _CAPS.max_width.lsb | st.max_height << _CAPS.max_height.lsb
         if name == "PIPE_CAPS":
             return (st.taps << _PIPE.taps.lsb | st.windows << _PIPE.windows.lsb
-                    | st.pos_frac_bits << _PIPE.pos_frac_bits.lsb)
+                    | st.pos_frac_bits << _PIPE.pos_frac_bits.lsb | st.pipe_caps & _BUILD_CAPS)
         return int(getattr(st, _STATUS_FIELD[name]))
 
     def _write32(self, addr: int, value: int) -> None:

@@ -18,11 +18,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 from plazer.sim.amaranth_soc import AmaranthTransport
+from plazer.sim.camera import SimulatedCamera
 from plazer.sim.kmod import FakePlazerModule
+from plazer.sim.sccb import SCCBSlave
 
-from plazer import devices, model, spec
+from plazer import devices, model, sensors, spec
 from plazer.device import DeviceError
+from plazer.pixelformat import PixelFormat, dvp_pixels, sensor_bytes
 from plazer.regmap import ID_MAGIC, REGMAP
+from plazer.sensors import SensorTiming
 from plazer.spec import Window, WindowAxis
 from plazer.transports import kmod_abi as abi
 from plazer.transports import uapi
@@ -187,3 +191,137 @@ def test_registry_resolves_kmod() -> None:
     ref = devices.get("kmod")
     assert ref.arg == "/dev/plazer" and ref.has_registers
     assert devices.get("kmod:/dev/plazer1").arg == "/dev/plazer1"
+
+
+# ---- camera frames through the module ---------------------------------------------------------------------------
+CAM_TIMING = SensorTiming(20, 12, h_blank=6, vsync_lines=1, back_lines=1, front_lines=1)
+CAM_CONFIG = model.Config.from_sigma(0.8, taps=3, threshold=40, min_weight=1)
+
+
+def lined(k: int) -> np.ndarray:
+    rng = np.random.default_rng(k)
+    f = rng.integers(0, 60, (12, 20, 3), dtype=np.uint8)
+    f[3 + k % 6, :, 0] = 250
+    f[:, 2 + k % 9, 0] = 250
+    return f
+
+
+def camera_module() -> tuple[FakePlazerModule, SimulatedCamera]:
+    cam = SimulatedCamera(SCCBSlave(sensors.OV7670), CAM_TIMING, pclk_ns=10)
+    # a 0.8 MHz "clock" for the SCCB divider, so an access is a few hundred clocks (tests/soc/test_soc_camera.py)
+    return FakePlazerModule(AmaranthTransport(taps=3, max_width=24, max_height=16, camera=cam, clk_hz=0.8e6)), cam
+
+
+def camera_kmod(module: FakePlazerModule) -> KmodTransport:
+    return KmodTransport("/dev/plazer", ioctl=module.ioctl, opener=module.open, closer=module.close,
+                         reader=module.read, poller=module.poll)
+
+
+def test_camera_frames_are_read_records_taken_on_the_interrupt() -> None:
+    """The sensor reached over PLAZER_IOC_SCCB, the camera started through the ioctls, three sensor frames:
+    each frame-done interrupt publishes one record, poll() says so, read() returns it bit-exact with the
+    model; PROCESS is refused while the camera streams; after the stop, host frames run again."""
+    module, cam = camera_module()
+    with camera_kmod(module) as t:
+        st = t.status()
+        assert st.pipe_caps & REGMAP.pipe_caps.camera.mask and st.frame_version == abi.PLAZER_FRAME_VERSION
+        assert REGMAP.pipe_caps.camera.extract(t.read32(REGMAP.pipe_caps.offset)) == 1
+        bus = t.sccb()
+        sensors.check_id(bus, sensors.OV7670)  # PID/VER read through the SoC's SCCB master
+        bus.write(sensors.OV7670.device, 0x12, 0x04, wide=False)
+        assert cam.slave.writes[-1] == (0x12, 0x04)
+
+        fmt = PixelFormat.RGB565
+        data = [sensor_bytes(lined(k), fmt, False) for k in range(3)]
+        cfg = t.start_camera(CAM_CONFIG, 20, 12, fmt)
+        assert not t.readable()
+        with pytest.raises(DeviceError, match="PLAZER_IOC_PROCESS failed with EBUSY"):
+            t.run(lined(9)[:8, :12], CAM_CONFIG)
+        for d in data:
+            cam.show(d)
+        records = []
+        while len(records) < 3:
+            assert module.interrupt(timeout_s=0.5), "no frame-done interrupt"
+            if t.readable():
+                records.append(t.read_record())
+                assert not t.readable()
+        for rec, d in zip(records, data, strict=True):
+            exp = model.process(dvp_pixels(d, fmt, False), cfg)
+            got = rec.windows[0]
+            assert np.array_equal(got.columns, exp.columns) and np.array_equal(got.rows, exp.rows)
+            assert rec.camera and (rec.header.width, rec.header.height) == (20, 12)
+            assert rec.header.positions_written == 20 + 12 and rec.header.errors == 0
+        assert [r.sequence for r in records] == [1, 2, 3]
+        assert [r.header.frame_count for r in records] == [1, 2, 3]
+        cs = t.camera_status()
+        assert (cs.streaming, cs.width, cs.height, cs.frames, cs.dropped, cs.records, cs.torn) == \
+            (1, 20, 12, 3, 0, 3, 0)
+        assert REGMAP.camera_ctrl.source.extract(cs.ctrl) == spec.FrameSource.CAMERA
+
+        t.stop_camera()
+        assert t.camera_status().streaming == 0
+        r = t.run(lined(7), CAM_CONFIG)
+        assert r.stats["bit_exact"]
+        host = t.read_record()
+        assert not host.camera and host.sequence == 4
+
+
+def test_a_camera_frame_torn_by_the_next_is_dropped_and_counted(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A frame committed while the driver copies the previous one out: that copy is a mix of two frames, so
+    it is not published (torn); the newer frame comes with its own interrupt, one sequence number later."""
+    module, cam = camera_module()
+    fmt = PixelFormat.RGB565
+    data = [sensor_bytes(lined(k), fmt, False) for k in range(2)]
+    copy = module.dev.results
+    with camera_kmod(module) as t:
+        cfg = t.start_camera(CAM_CONFIG, 20, 12, fmt)
+        for d in data:
+            cam.show(d)
+
+        def slow_copy() -> tuple:
+            got = copy()
+            fc = module.dev.regs.frame_count.read_raw()
+            while module.dev.regs.frame_count.read_raw() == fc:  # the next frame commits meanwhile
+                module.dev.t.tick(200)
+            return got
+
+        monkeypatch.setattr(module.dev, "results", slow_copy)
+        assert module.interrupt(timeout_s=0.5)
+        assert not t.readable() and t.camera_status().torn == 1
+        monkeypatch.setattr(module.dev, "results", copy)
+        assert module.interrupt(timeout_s=0.5)
+        rec = t.read_record()
+        exp = model.process(dvp_pixels(data[1], fmt, False), cfg)
+        assert np.array_equal(rec.windows[0].rows, exp.rows) and rec.sequence == 2
+        assert t.camera_status().records == 1
+
+
+def test_camera_ioctls_check_their_arguments_and_the_build() -> None:
+    module, _ = camera_module()
+    fd = module.open("/dev/plazer", 0)
+    try:
+        cam = abi.plazer_ioc_camera()
+        cam.abi = abi.PLAZER_IOC_ABI_VERSION
+        with pytest.raises(OSError) as e:  # not configured
+            module.ioctl(fd, abi.PLAZER_IOC_CAMERA_START, cam)
+        assert e.value.errno == errno.EINVAL
+        cam.laser = spec.LaserMode.ALTERNATE  # no background store in this build
+        with pytest.raises(OSError) as e:
+            module.ioctl(fd, abi.PLAZER_IOC_CAMERA_START, cam)
+        assert e.value.errno == errno.ERANGE
+        sc = abi.plazer_ioc_sccb()
+        sc.abi, sc.device, sc.reg, sc.op = abi.PLAZER_IOC_ABI_VERSION, 0x22, 0x0A, abi.PLAZER_SCCB_READ
+        with pytest.raises(OSError) as e:  # nobody at that address
+            module.ioctl(fd, abi.PLAZER_IOC_SCCB, sc)
+        assert e.value.errno == errno.ENXIO
+        sc.device, sc.reg = 0x21, 0x100
+        with pytest.raises(OSError) as e:
+            module.ioctl(fd, abi.PLAZER_IOC_SCCB, sc)
+        assert e.value.errno == errno.EINVAL
+    finally:
+        module.close(fd)
+    with kmod(FakePlazerModule(AmaranthTransport(taps=3, max_width=W, max_height=H))) as t:
+        with pytest.raises(DeviceError, match="no camera input"):
+            t.camera_status()
+        with pytest.raises(DeviceError, match="no camera input"):
+            t.sccb().read(0x21, 0x0A, wide=False)
