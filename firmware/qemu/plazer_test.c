@@ -194,6 +194,23 @@ static void bad_frames(int fd)
 #undef BADFR
 }
 
+/* a read of register 0x0a of an 8-bit sensor at 0x21 */
+static void good_sccb(struct plazer_ioc_sccb *sc)
+{
+	memset(sc, 0, sizeof(*sc));
+	sc->abi = PLAZER_IOC_ABI_VERSION;
+	sc->device = 0x21;
+	sc->reg = 0x0a;
+	sc->op = PLAZER_SCCB_READ;
+}
+
+static void good_camera(struct plazer_ioc_camera *cam)
+{
+	memset(cam, 0, sizeof(*cam));
+	cam->abi = PLAZER_IOC_ABI_VERSION;
+	cam->laser = 1;
+}
+
 /*
  * The camera ioctls on a build without a camera input (the seeded PIPE_CAPS has none): every argument
  * check answers as on a camera build, then EOPNOTSUPP; nothing reaches the registers.
@@ -206,11 +223,7 @@ static void camera_ioctls(int fd)
 
 #define BADSCCB(stmt, err, what)                                   \
 	do {                                                       \
-		memset(&sc, 0, sizeof(sc));                        \
-		sc.abi = PLAZER_IOC_ABI_VERSION;                   \
-		sc.device = 0x21;                                  \
-		sc.reg = 0x0a;                                     \
-		sc.op = PLAZER_SCCB_READ;                          \
+		good_sccb(&sc);                                    \
 		stmt;                                              \
 		check_errno(fd, PLAZER_IOC_SCCB, &sc, err, what);  \
 	} while (0)
@@ -228,9 +241,7 @@ static void camera_ioctls(int fd)
 
 #define BADCAM(stmt, err, what)                                            \
 	do {                                                               \
-		memset(&cam, 0, sizeof(cam));                              \
-		cam.abi = PLAZER_IOC_ABI_VERSION;                          \
-		cam.laser = 1;                                             \
+		good_camera(&cam);                                         \
 		stmt;                                                      \
 		check_errno(fd, PLAZER_IOC_CAMERA_START, &cam, err, what); \
 	} while (0)
