@@ -71,7 +71,7 @@ struct plazer_priv {
 	struct plazer_config last;
 	struct plazer_status last_st; /* the device's status read just after that frame */
 	u32 seq;                     /* frames finished since probe (0 skipped when it wraps) */
-	/* seq of the frame RESULTS and read() return, 0 = none; poll and the wait read it bare */
+	/* seq of what RESULTS and read() return, 0 = none; poll and the wait read it unlocked */
 	u32 ready_seq;
 	/* last's positions are cam_pos (a camera frame), not the results areas (a host frame) */
 	bool last_camera;
