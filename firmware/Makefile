@@ -21,9 +21,10 @@ SAN := -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-po
 CORE := core/libplazer.c
 TOOL_SRC := tools/plazer_capture.c tools/transport.c tools/image.c
 TOOL_INC := -Itools -Iinclude/uapi
+SIM_HARNESS := ../sim/harness
 
 .PHONY: all check test-native test-armhf sigma-native sigma-armhf tool tool-armhf modules module-amd64 \
-        module-armmp cppcheck clang-tidy checkpatch qemu-test clean
+        module-armmp cppcheck clang-tidy checkpatch qemu-test clean FORCE
 
 all: test-native tool
 
@@ -68,6 +69,16 @@ $(B)/fil_recovery: tests/fil_recovery.c tools/transport.c tools/*.h $(CORE) incl
 	$(CC) $(CSTD) -D_POSIX_C_SOURCE=200809L -O2 -g $(WARN) $(SAN) $(INC) $(TOOL_INC) tests/fil_recovery.c \
 		tools/transport.c $(CORE) -ldl -lm -o $@
 
+# Linked against a camera build of the Verilator SoC: SIM_LIB is its libplazer_sim.so (the "lib" that
+# `python -m plazer.sim.verilator_soc --print-build --camera` prints).  Always relinked: the library's
+# folder is its RTL's cache key, so another build is another path.
+$(B)/fil_camera: tests/fil_camera.c $(CORE) include/*.h $(SIM_HARNESS)/plazer_sim.h FORCE | $(B)
+	@test -n "$(SIM_LIB)" || { echo "fil_camera: make $@ SIM_LIB=<libplazer_sim.so of a camera build>"; exit 2; }
+	$(CC) $(CSTD) -O2 -g $(WARN) $(SAN) $(INC) -I$(SIM_HARNESS) -DPLAZER_SIM_CAMERA tests/fil_camera.c $(CORE) \
+		$(SIM_LIB) -Wl,-rpath,$(dir $(SIM_LIB)) -lm -o $@
+
+FORCE:
+
 tool: $(B)/plazer-capture $(B)/fake_sim.so $(B)/fil_recovery
 tool-armhf: $(B)/plazer-capture.armhf
 
@@ -97,14 +108,16 @@ modules: module-amd64 module-armmp
 # declares variables at the top of a block.
 cppcheck:
 	cppcheck --error-exitcode=1 --enable=warning,style,performance,portability --std=c99 --inline-suppr \
-		--suppress=missingIncludeSystem --suppress=variableScope -Iinclude -Itests -Itools -Iinclude/uapi -D__GNUC__ -UPLAZER_NO_SIM \
+		--suppress=missingIncludeSystem --suppress=variableScope -Iinclude -Itests -Itools -Iinclude/uapi \
+		-I$(SIM_HARNESS) -D__GNUC__ -DPLAZER_SIM_CAMERA -UPLAZER_NO_SIM \
 		core tests tools qemu
 
 clang-tidy:
 	clang-tidy --quiet --warnings-as-errors='*' \
 		--checks='-*,bugprone-*,cert-*,clang-analyzer-*,misc-*,portability-*,-bugprone-easily-swappable-parameters,-cert-err33-c,-misc-include-cleaner,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp' \
 		$(CORE) tests/test_core.c tests/regmodel.c tests/fake_sim.c tests/sigma_table.c tests/fil_recovery.c \
-		$(TOOL_SRC) qemu/plazer_test.c -- $(CSTD) -D_GNU_SOURCE $(INC) $(TOOL_INC)
+		tests/fil_camera.c $(TOOL_SRC) qemu/plazer_test.c -- $(CSTD) -D_GNU_SOURCE $(INC) $(TOOL_INC) \
+		-I$(SIM_HARNESS) -DPLAZER_SIM_CAMERA
 
 # The driver and the uapi header get the full --strict check.  The portable core keeps the C99 fixed-width
 # types (uint32_t, not u32) on purpose, since it is also built outside the kernel, so PREFER_KERNEL_TYPES
