@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from plazer.sim.amaranth_soc import AmaranthTransport
 from plazer.sim.camera import SimulatedCamera
+from plazer.sim.frames import moving_lines
 from plazer.sim.kmod import FakePlazerModule
 from plazer.sim.sccb import SCCBSlave
 
@@ -198,14 +199,6 @@ CAM_TIMING = SensorTiming(20, 12, h_blank=6, vsync_lines=1, back_lines=1, front_
 CAM_CONFIG = model.Config.from_sigma(0.8, taps=3, threshold=40, min_weight=1)
 
 
-def lined(k: int) -> np.ndarray:
-    rng = np.random.default_rng(k)
-    f = rng.integers(0, 60, (12, 20, 3), dtype=np.uint8)
-    f[3 + k % 6, :, 0] = 250
-    f[:, 2 + k % 9, 0] = 250
-    return f
-
-
 def camera_module() -> tuple[FakePlazerModule, SimulatedCamera]:
     cam = SimulatedCamera(SCCBSlave(sensors.OV7670), CAM_TIMING, pclk_ns=10)
     # a 0.8 MHz "clock" for the SCCB divider, so an access is a few hundred clocks (tests/soc/test_soc_camera.py)
@@ -232,11 +225,11 @@ def test_camera_frames_are_read_records_taken_on_the_interrupt() -> None:
         assert cam.slave.writes[-1] == (0x12, 0x04)
 
         fmt = PixelFormat.RGB565
-        data = [sensor_bytes(lined(k), fmt, False) for k in range(3)]
+        data = [sensor_bytes(moving_lines(k), fmt, False) for k in range(3)]
         cfg = t.start_camera(CAM_CONFIG, 20, 12, fmt)
         assert not t.readable()
         with pytest.raises(DeviceError, match="PLAZER_IOC_PROCESS failed with EBUSY"):
-            t.run(lined(9)[:8, :12], CAM_CONFIG)
+            t.run(moving_lines(9)[:8, :12], CAM_CONFIG)
         for d in data:
             cam.show(d)
         records = []
@@ -260,7 +253,7 @@ def test_camera_frames_are_read_records_taken_on_the_interrupt() -> None:
 
         t.stop_camera()
         assert t.camera_status().streaming == 0
-        r = t.run(lined(7), CAM_CONFIG)
+        r = t.run(moving_lines(7), CAM_CONFIG)
         assert r.stats["bit_exact"]
         host = t.read_record()
         assert not host.camera and host.sequence == 4
@@ -271,7 +264,7 @@ def test_a_camera_frame_torn_by_the_next_is_dropped_and_counted(monkeypatch: pyt
     it is not published (torn); the newer frame comes with its own interrupt, one sequence number later."""
     module, cam = camera_module()
     fmt = PixelFormat.RGB565
-    data = [sensor_bytes(lined(k), fmt, False) for k in range(2)]
+    data = [sensor_bytes(moving_lines(k), fmt, False) for k in range(2)]
     copy = module.dev.results
     with camera_kmod(module) as t:
         cfg = t.start_camera(CAM_CONFIG, 20, 12, fmt)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from plazer.sim.amaranth_soc import AmaranthTransport
 from plazer.sim.camera import SimulatedCamera
+from plazer.sim.frames import moving_lines
 from plazer.sim.sccb import SCCBSlave
 
 from plazer import model, sensors, spec
@@ -19,14 +20,6 @@ from plazer.sensors import SensorTiming
 
 TIMING = SensorTiming(20, 12, h_blank=6, vsync_lines=1, back_lines=1, front_lines=1)
 CONFIG = model.Config.from_sigma(0.8, taps=3, threshold=40, min_weight=1)
-
-
-def lined(k: int) -> np.ndarray:
-    rng = np.random.default_rng(k)
-    f = rng.integers(0, 60, (12, 20, 3), dtype=np.uint8)
-    f[3 + k % 6, :, 0] = 250
-    f[:, 2 + k % 9, 0] = 250
-    return f
 
 
 def camera_device(sensor: sensors.Sensor = sensors.OV7670, **slave: object) -> tuple[Device, SimulatedCamera]:
@@ -59,7 +52,7 @@ def test_a_silent_or_wrong_sensor_is_a_clear_error() -> None:
 def test_camera_frames_come_out_bit_exact_in_the_windows_and_as_packets() -> None:
     dev, cam = camera_device()
     cfg = dev.configure(CONFIG)
-    frames = [lined(k) for k in range(3)]
+    frames = [moving_lines(k) for k in range(3)]
     fmt = PixelFormat.RGB565
     data = [sensor_bytes(f, fmt, False) for f in frames]
     dev.start_camera(20, 12, fmt)
@@ -93,7 +86,7 @@ def test_camera_frames_come_out_bit_exact_in_the_windows_and_as_packets() -> Non
     assert "START_BUSY" in dev.errors()
     dev.clear_errors()
     dev.stop_camera()
-    host = lined(7)
+    host = moving_lines(7)
     pos = dev.process(host)
     exp = model.process(host, cfg)
     assert np.array_equal(pos.columns, exp.columns) and np.array_equal(pos.rows, exp.rows)
@@ -105,8 +98,8 @@ def test_a_camera_frame_of_the_wrong_size_sets_errors_camera_and_the_next_frame_
     cfg = dev.configure(CONFIG)
     fmt = PixelFormat.RGB565
     dev.start_camera(20, 12, fmt)
-    short = sensor_bytes(lined(1)[:9], fmt, False)
-    good = sensor_bytes(lined(2), fmt, False)
+    short = sensor_bytes(moving_lines(1)[:9], fmt, False)
+    good = sensor_bytes(moving_lines(2), fmt, False)
     cam.show(short)
     cam.show(good)
     while cam.played < 2:
@@ -125,7 +118,7 @@ def test_a_link_that_stalls_loses_packets_whole_but_no_frame() -> None:
     dev, cam = camera_device()
     cfg = dev.configure(CONFIG)
     fmt = PixelFormat.RGB565
-    data = [sensor_bytes(lined(k), fmt, False) for k in range(4)]
+    data = [sensor_bytes(moving_lines(k), fmt, False) for k in range(4)]
     dev.start_camera(20, 12, fmt)
     cam.link_ready = False  # frame 0's packet waits in the queue; frames 1 and 2 find it not empty
     for d in data[:3]:
