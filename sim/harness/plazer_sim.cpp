@@ -373,21 +373,17 @@ void plazer_sim_camera_play(plazer_sim *s) {
     }
 }
 
-size_t plazer_sim_camera_packets(plazer_sim *s, uint8_t *buf, size_t max) {
-    auto &p = s->cam.packets;
-    const size_t n = p.size() < max ? p.size() : max;
-    std::memcpy(buf, p.data(), n);
-    p.erase(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(n));
+// Up to max of the oldest bytes of q into buf, removed from q; how many.
+static size_t take(std::vector<uint8_t> &q, uint8_t *buf, size_t max) {
+    const size_t n = q.size() < max ? q.size() : max;
+    std::memcpy(buf, q.data(), n);
+    q.erase(q.begin(), q.begin() + static_cast<std::ptrdiff_t>(n));
     return n;
 }
 
-size_t plazer_sim_camera_lit(plazer_sim *s, uint8_t *buf, size_t max) {
-    auto &l = s->cam.lit;
-    const size_t n = l.size() < max ? l.size() : max;
-    std::memcpy(buf, l.data(), n);
-    l.erase(l.begin(), l.begin() + static_cast<std::ptrdiff_t>(n));
-    return n;
-}
+size_t plazer_sim_camera_packets(plazer_sim *s, uint8_t *buf, size_t max) { return take(s->cam.packets, buf, max); }
+
+size_t plazer_sim_camera_lit(plazer_sim *s, uint8_t *buf, size_t max) { return take(s->cam.lit, buf, max); }
 
 void plazer_sim_camera_link(plazer_sim *s, int ready) {
     s->cam.link_ready = ready != 0;
