@@ -597,7 +597,10 @@ class RegisterSCCB:
     """
 
     timeout_s = 1.0
-    min_polls = 4096
+    # Every poll is a bus read, at least one device clock, so this many polls give the device the clocks of
+    # the longest access whatever the wall clock does: a read of a 16-bit register is about 50 SCCB bits at
+    # 100 kHz (0.5 ms), 100000 clocks at 200 MHz, the fastest pipeline clock a build runs at.
+    min_polls = 100_000
 
     def __init__(self, regs: Registers) -> None:
         self.regs = regs
