@@ -256,6 +256,17 @@ static bool plazer_zero(const void *p, size_t n)
 	return !memchr_inv(p, 0, n);
 }
 
+/* An ioctl's argument structure into dst: each begins with the ABI version of its caller */
+static int plazer_get_arg(void *dst, const void __user *arg, size_t size)
+{
+	u32 abi;
+
+	if (copy_from_user(dst, arg, size))
+		return -EFAULT;
+	memcpy(&abi, dst, sizeof(abi));
+	return abi == PLAZER_IOC_ABI_VERSION ? 0 : -EPROTO;
+}
+
 static long plazer_ioc_configure(struct plazer_file *pf, void __user *arg)
 {
 	struct plazer_ioc_config uc;
@@ -263,10 +274,9 @@ static long plazer_ioc_configure(struct plazer_file *pf, void __user *arg)
 	unsigned int i;
 	int err;
 
-	if (copy_from_user(&uc, arg, sizeof(uc)))
-		return -EFAULT;
-	if (uc.abi != PLAZER_IOC_ABI_VERSION)
-		return -EPROTO;
+	err = plazer_get_arg(&uc, arg, sizeof(uc));
+	if (err)
+		return err;
 	if (!plazer_zero(uc.pad0, sizeof(uc.pad0)) ||
 	    !plazer_zero(uc.reserved, sizeof(uc.reserved)))
 		return -EINVAL;
@@ -429,10 +439,9 @@ static long plazer_ioc_process(struct plazer_file *pf, struct file *file, void _
 	bool configured;
 	int err, err2;
 
-	if (copy_from_user(&fr, arg, sizeof(fr)))
-		return -EFAULT;
-	if (fr.abi != PLAZER_IOC_ABI_VERSION)
-		return -EPROTO;
+	err = plazer_get_arg(&fr, arg, sizeof(fr));
+	if (err)
+		return err;
 	if (!plazer_zero(fr.reserved, sizeof(fr.reserved)))
 		return -EINVAL;
 	spin_lock(&pf->cfg_lock);
@@ -518,10 +527,9 @@ static long plazer_ioc_results(struct plazer_file *pf, struct file *file, void _
 	u32 nres;
 	int err;
 
-	if (copy_from_user(&rs, arg, sizeof(rs)))
-		return -EFAULT;
-	if (rs.abi != PLAZER_IOC_ABI_VERSION)
-		return -EPROTO;
+	err = plazer_get_arg(&rs, arg, sizeof(rs));
+	if (err)
+		return err;
 	if (!plazer_zero(rs.reserved, sizeof(rs.reserved)))
 		return -EINVAL;
 	err = plazer_lock(priv, file);
@@ -593,10 +601,9 @@ static long plazer_ioc_sccb(struct plazer_file *pf, struct file *file, void __us
 	u32 value = 0;
 	int err;
 
-	if (copy_from_user(&sc, arg, sizeof(sc)))
-		return -EFAULT;
-	if (sc.abi != PLAZER_IOC_ABI_VERSION)
-		return -EPROTO;
+	err = plazer_get_arg(&sc, arg, sizeof(sc));
+	if (err)
+		return err;
 	if (!plazer_zero(sc.pad0, sizeof(sc.pad0)) ||
 	    !plazer_zero(sc.reserved, sizeof(sc.reserved)) || sc.wide > 1 ||
 	    (sc.op != PLAZER_SCCB_WRITE && sc.op != PLAZER_SCCB_READ))
@@ -640,10 +647,9 @@ static long plazer_ioc_camera_start(struct plazer_file *pf, struct file *file, v
 	bool configured;
 	int err;
 
-	if (copy_from_user(&uc, arg, sizeof(uc)))
-		return -EFAULT;
-	if (uc.abi != PLAZER_IOC_ABI_VERSION)
-		return -EPROTO;
+	err = plazer_get_arg(&uc, arg, sizeof(uc));
+	if (err)
+		return err;
 	if (uc.pad0 || !plazer_zero(uc.reserved, sizeof(uc.reserved)))
 		return -EINVAL;
 	memset(&cam, 0, sizeof(cam));
