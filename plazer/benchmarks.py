@@ -121,9 +121,18 @@ def run_bench(reps: int = 30, frames: list[np.ndarray] | None = None) -> dict:
     cfg_all = model.Config.from_sigma(sigma, taps, segment_mode=spec.SegmentMode.ALL)
     cfg_strong = model.Config.from_sigma(sigma, taps, segment_mode=spec.SegmentMode.STRONGEST)
     ocv = opencv_pipeline(taps, sigma, cfg_all.threshold, cfg_all.min_weight)
+    def strongest_in_numpy(f: np.ndarray) -> object:
+        """The fast path as it runs where plazer._kernels is not built."""
+        built, model._kernels = model._kernels, None
+        try:
+            return model.process(f, cfg_strong)
+        finally:
+            model._kernels = built
+
     fns = {
         "model": lambda f: model.process(f, cfg_all),
         "model_strongest": lambda f: model.process(f, cfg_strong),
+        "model_strongest_numpy": strongest_in_numpy,
         "opencv": ocv,
     }
     for fn in fns.values():  # warm caches and OpenCV's thread pool before timing
@@ -134,14 +143,20 @@ def run_bench(reps: int = 30, frames: list[np.ndarray] | None = None) -> dict:
             samples[k] += _time(fn, frames, 1)
     ms = {k: statistics.median(v) * 1e3 for k, v in samples.items()}
     exact = all(
-        model.process(f, c) == model.process_reference(f, c) for f in frames[:1] for c in (cfg_all, cfg_strong)
+        fn(f) == model.process_reference(f, c) for f in frames[:1]
+        for fn, c in ((fns["model"], cfg_all), (fns["model_strongest"], cfg_strong),
+                      (strongest_in_numpy, cfg_strong))
     )
     return {
         "model_ms": round(ms["model"], 3),
         "model_strongest_ms": round(ms["model_strongest"], 3),
+        "model_strongest_numpy_ms": round(ms["model_strongest_numpy"], 3),
         "opencv_ms": round(ms["opencv"], 3),
         "ratio": round(ms["model"] / ms["opencv"], 3),
         "ratio_strongest": round(ms["model_strongest"] / ms["opencv"], 3),
+        "ratio_strongest_numpy": round(ms["model_strongest_numpy"] / ms["opencv"], 3),
+        # strongest segment runs its inner loops compiled (plazer._kernels) where they are built
+        "kernels": "compiled" if model._kernels is not None else "numpy",
         "bit_exact": bool(exact),
         "frames": len(frames),
         "frame_size": f"{frames[0].shape[1]}x{frames[0].shape[0]}",
@@ -155,6 +170,8 @@ def run_bench(reps: int = 30, frames: list[np.ndarray] | None = None) -> dict:
 
 def markdown(result: dict) -> str:
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    strongest = f"{result['model_strongest_ms']} | {result['ratio_strongest']:.2f}x"
+    numpy_only = f"{result['model_strongest_numpy_ms']} | {result['ratio_strongest_numpy']:.2f}x"
     return f"""Measured {now} on {machine_description()} by `nox -s bench` (`plazer bench`).
 Median per 640x480 frame over {result['repetitions']} x {result['frames']} frames, K = {result['taps']},
 sigma = {result['sigma']}, contenders interleaved in one process (1-min load average {result['load_average']} at the
@@ -165,7 +182,8 @@ better than the absolute times).
 |---|---|---|
 | OpenCV (GaussianBlur + THRESH_TOZERO + float32 matmul centroid, not exact) | {result['opencv_ms']} | 1.00 |
 | plazer.model, all segments (bit-exact) | {result['model_ms']} | {result['ratio']:.2f}x |
-| plazer.model, strongest segment (bit-exact) | {result['model_strongest_ms']} | {result['ratio_strongest']:.2f}x |
+| plazer.model, strongest segment (bit-exact; inner loops: {result['kernels']}) | {strongest} |
+| plazer.model, strongest segment, NumPy only (bit-exact; where plazer._kernels is not built) | {numpy_only} |
 
 Model bit-exact with the plain spec transcription on these frames: {result['bit_exact']}.
 """

@@ -10,7 +10,10 @@ Two implementations live here on purpose:
   separable filtering of integers is exact while every partial sum stays below 2**24, which the spec's
   coefficient and pixel widths guarantee), so the model is fast enough to be the host fallback backend.
   :func:`process` also leaves out what provably weighs 0 (rows whose vertical pass a bound from each row's
-  largest byte keeps at or below the threshold) and analyses runs over the lit pixels only;
+  largest byte keeps at or below the threshold) and analyses runs over the lit pixels only.  In
+  strongest-segment mode the horizontal pass of the lit rows and every line's strongest run are compiled
+  loops (``plazer/_kernels.c``, exact integers, one walk over the lit rows) where that module is built, and
+  the same arithmetic in NumPy where it is not;
 * :func:`process_reference` / :func:`process_windows_reference` are a plain integer transcription of the spec,
   slow and obvious, used by the tests to prove the fast path equals the spec.
 
@@ -31,6 +34,11 @@ import numpy as np
 
 from . import spec
 from .errors import ConfigError, FrameError
+
+try:  # the fast path's inner loops, compiled (plazer/_kernels.c); without them NumPy does the same arithmetic
+    from . import _kernels
+except ImportError:  # pragma: no cover - every install with a C compiler builds them
+    _kernels = None
 
 __all__ = [
     "Config",
@@ -545,37 +553,29 @@ def _into(out: np.ndarray, dst: np.ndarray) -> None:
         np.copyto(dst, out)
 
 
-def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[
-        np.ndarray, np.ndarray, np.ndarray | None]:
-    """``(rows, wt, lines)``: the frame rows that can be lit (and some that cannot) and their weights, transposed
-    (``wt[c, i]`` is the weight of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0
-    everywhere.  ``lines`` is ``None`` or the flat buffer ``wt`` is a view of, laid out for
-    :func:`_strongest_window_sums` (so the whole frame's weights are not copied into one).  With a ``channel``
-    (only when :func:`_rows_only`), ``img`` is the RGB888 frame whose intensity is that channel unchanged, and
-    only the rows the blur needs are taken out of it.
+def _lit_band(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(rows, band)``: the frame rows that can be lit (and some that cannot) and their vertical pass
+    (``band[i]`` is frame row ``rows[i]``, zero in a row that cannot weigh anything); every other frame row
+    weighs 0 everywhere.  ``None`` when no row can be lit.  Only for :func:`_rows_only` configurations.  With a
+    ``channel``, ``img`` is the RGB888 frame whose intensity is that channel unchanged, and only the rows the
+    blur needs are taken out of it.
 
     In sub-pixel mode with a kernel that sums to at most ``2**shift``, a pass is at most the weighted mean of its
     window (rounded), so the vertical pass can pass the threshold only in the rows :func:`_candidate_segments`
     finds, and it runs over their segments alone, copied one after another (a row whose window reaches into the next
-    segment reads the wrong rows, and is never a candidate). Only a candidate row whose vertical pass passes the
+    segment reads the wrong rows, and is never a candidate).  Only a candidate row whose vertical pass passes the
     threshold can weigh anything, so only those rows (the laser line, a reflection: a few per cent of a real frame)
-    take the horizontal pass. That one runs as a vertical pass over the transposed rows (OpenCV's faster direction)
-    with the threshold subtracted in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``, straight into
-    ``lines``. Each group of consecutive lit rows comes with the row after it, which weighs 0, so wherever ``rows``
-    skips a frame row the row before the gap is dark everywhere (what :func:`_strongest_window_sums` relies on).
-    Other configurations compute the whole weight image (no gaps).
+    are kept for the horizontal pass.  Each group of consecutive lit rows comes with the row after it, dark, so
+    wherever ``rows`` skips a frame row the row before the gap is dark everywhere: runs along a column never
+    join across the gap.
     """
     k, s, t = config.kernel, config.shift, config.threshold
     height, width = img.shape[:2]
-    if not _rows_only(config):
-        w = weight(blur(img, k, s), t, config.weight_mode)
-        return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T), None
-    h = len(k) // 2
     # With a channel, a row's largest byte bounds that channel's: one read of the frame (no copy) bounds the
     # rows, and only their segments are taken out of the frame
     candidate, segments = _candidate_segments(img if channel is None else img.reshape(height, -1), k, s, t)
     if not segments:
-        return _no_rows(width)
+        return None
     if len(segments) == 1:
         (a, b), = segments
         src = img[a:b] if channel is None else cv2.extractChannel(img[a:b], channel)
@@ -598,11 +598,36 @@ def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = Non
     taken = lit.copy()
     taken[1:] |= lit[:-1]  # the row after a lit one: a row of the same segment, a candidate's window being in it
     taken = taken.nonzero()[0]
-    n = len(taken)
-    if n == 0:
-        return _no_rows(width)
+    if len(taken) == 0:
+        return None
     rows = band.take(taken, axis=0)
     rows[~lit.take(taken)] = 0  # the rows after: dark (a non-candidate reads the wrong rows, or passes nothing)
+    return frame_rows.take(taken).astype(np.int32), rows
+
+
+def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray | None]:
+    """``(rows, wt, lines)``: the frame rows that can be lit (and some that cannot) and their weights, transposed
+    (``wt[c, i]`` is the weight of frame row ``rows[i]`` in column ``c``); every other frame row weighs 0
+    everywhere.  ``lines`` is ``None`` or the flat buffer ``wt`` is a view of, laid out for
+    :func:`_strongest_window_sums` (so the whole frame's weights are not copied into one).
+
+    :func:`_rows_only` configurations take only :func:`_lit_band`'s rows through the horizontal pass, which
+    runs as a vertical pass over the transposed rows (OpenCV's faster direction) with the threshold subtracted
+    in its delta, so OpenCV's saturation at 0 gives ``max(0, B - t)``, straight into ``lines``.  Other
+    configurations compute the whole weight image (no gaps).
+    """
+    k, s, t = config.kernel, config.shift, config.threshold
+    height, width = img.shape[:2]
+    if not _rows_only(config):
+        w = weight(blur(img, k, s), t, config.weight_mode)
+        return np.arange(height, dtype=np.int32), np.ascontiguousarray(w.T), None
+    lit = _lit_band(img, config, channel)
+    if lit is None:
+        return _no_rows(width)
+    frame_rows, rows = lit
+    n = len(frame_rows)
+    one, kv = _pass_taps(k, s)
     # OpenCV's vertical filter runs 32 pixels at a time and the rest one by one: dark columns up to a multiple
     # of 32 cost less than the tail they replace, and at least one keeps each column's line apart from the next
     stride = -(-(n + 1) // 32) * 32
@@ -612,7 +637,23 @@ def _lit_rows_weights(img: np.ndarray, config: Config, channel: int | None = Non
     cols = lines[: width * stride].reshape(width, stride)
     _into(cv2.sepFilter2D(src, cv2.CV_8U, one, kv, dst=cols, delta=0.25 / (1 << s) - t,
                           borderType=cv2.BORDER_CONSTANT), cols)
-    return frame_rows.take(taken).astype(np.int32), _zero_band(cols, h, axis=0)[:, :n], lines
+    return frame_rows, _zero_band(cols, h=len(k) // 2, axis=0)[:, :n], lines
+
+
+def _lit_row_weights(img: np.ndarray, config: Config, channel: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, w)`` for the compiled path: like :func:`_lit_rows_weights` but not transposed (``w[i]`` is
+    the weights of frame row ``rows[i]``), the horizontal pass and the weight done by ``_kernels.weights``."""
+    k, s, t = config.kernel, config.shift, config.threshold
+    height, width = img.shape[:2]
+    if not _rows_only(config):
+        return np.arange(height, dtype=np.int32), weight(blur(img, k, s), t, config.weight_mode)
+    lit = _lit_band(img, config, channel)
+    if lit is None:
+        return np.zeros(0, dtype=np.int32), np.zeros((0, width), dtype=np.uint8)
+    frame_rows, band = lit
+    w = np.empty_like(band)
+    _kernels.weights(band, k, s, t, w)
+    return frame_rows, w
 
 
 def _geometry(geometry: spec.Geometry | None, width: int, height: int, config: Config) -> spec.Geometry:
@@ -717,6 +758,39 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None
     return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
 
 
+@functools.lru_cache(maxsize=64)
+def _indices(start: int, stop: int) -> np.ndarray:
+    """``start..stop-1`` as uint32 (read only): a window's column numbers, the same from frame to frame."""
+    out = np.arange(start, stop, dtype=np.uint32)
+    out.flags.writeable = False
+    return out
+
+
+def _compiled_window_positions(rows: np.ndarray, w: np.ndarray, height: int, win: spec.Window, config: Config,
+                               frac_bits: int) -> Positions:
+    """:func:`_window_positions` from :func:`_lit_row_weights`' rows: each window column's strongest run
+    along the rows ``rows`` holds, and each such row's strongest run along the window's columns, both by
+    ``_kernels.column_runs`` (the rows' runs over the transposed weights)."""
+    x0, y0, x1, y1 = win.x0, win.y0, win.x1, win.y1
+    if rows.size and (rows[0] < y0 or rows[-1] >= y1):
+        inside = np.flatnonzero((rows >= y0) & (rows < y1))
+        rows, w = rows.take(inside), w.take(inside, axis=0)
+    nx, n = x1 - x0, len(rows)
+    s0 = np.zeros(nx + n, dtype=np.uint32)
+    m = np.zeros(nx + n, dtype=np.uint32)
+    if n:
+        w = w[:, x0:x1]
+        _kernels.column_runs(w, rows.astype(np.uint32), s0[:nx], m[:nx])
+        _kernels.column_runs(cv2.transpose(w), _indices(x0, x1), s0[nx:], m[nx:])
+    pos = positions_from_sums(s0, m, config.min_weight, frac_bits)
+    rows_out = pos[:0]
+    if win.has_rows:
+        out = np.full(height, spec.POS_NO_RETURN, dtype=np.uint16)
+        out[rows] = pos[nx:]
+        rows_out = out[y0:y1]
+    return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
+
+
 def process_windows(frame: np.ndarray, config: Config | None = None,
                     windows: Sequence[spec.Window] | None = None, *,
                     geometry: spec.Geometry | None = None,
@@ -739,6 +813,9 @@ def process_windows(frame: np.ndarray, config: Config | None = None,
     height, width = img.shape[:2]
     frac_bits = _geometry(geometry, width, height, config).pos_frac_bits
     on = _windows(windows, width, height)
+    if _kernels is not None and config.segment_mode is spec.SegmentMode.STRONGEST:
+        rows, w = _lit_row_weights(img, config, channel)
+        return tuple(_compiled_window_positions(rows, w, height, win, config, frac_bits) for win in on)
     rows, wt, lines = _lit_rows_weights(img, config, channel)
     return tuple(_window_positions(rows, wt, lines, height, win, config, frac_bits) for win in on)
 

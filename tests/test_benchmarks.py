@@ -26,7 +26,9 @@ def test_bench_reports_both_sides_and_stays_exact() -> None:
     assert result["model_ms"] > 0 and result["opencv_ms"] > 0
     assert abs(result["ratio"] - result["model_ms"] / result["opencv_ms"]) < 0.01
     assert result["frame_size"] == "640x480"
-    assert "| plazer.model, all segments (bit-exact) |" in benchmarks.markdown(result)
+    assert result["kernels"] == "compiled" and result["model_strongest_numpy_ms"] > 0
+    text = benchmarks.markdown(result)
+    assert "| plazer.model, all segments (bit-exact) |" in text and "NumPy only" in text
 
 
 def test_synthesis_sweep_builds_each_geometry_once_and_tabulates_it() -> None:

@@ -14,6 +14,7 @@ import os
 import random
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -219,3 +220,47 @@ def test_capture_device_errors(tool: Path, tmp_path: Path) -> None:
                  env={"PLAZER_FAKE_NEVER_DONE": "1"})
     assert r.returncode == 1 and "timed out" in r.stderr
     assert "runtime error" not in r.stderr
+
+
+# ---- the model's compiled inner loops (plazer/_kernels.c) ----------------------------------------------------
+KERNELS = FW.parent / "plazer" / "_kernels.c"
+
+
+def test_model_kernels_cppcheck() -> None:
+    need("cppcheck")
+    import sysconfig
+
+    r = subprocess.run(["cppcheck", "--error-exitcode=1", "--enable=warning,style,performance,portability",
+                        "--std=c99", "--inline-suppr", "--suppress=missingIncludeSystem",
+                        f"-I{sysconfig.get_paths()['include']}", str(KERNELS)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+
+
+def test_model_kernels_under_asan_ubsan(tmp_path: Path) -> None:
+    """The extension built with AddressSanitizer and UBSan, loaded in place of the installed one, under the
+    kernels' own tests and the model's (the fast path against the plain spec)."""
+    need("gcc")
+    import sysconfig
+
+    so = tmp_path / "_kernels.so"
+    san = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+    subprocess.run(["gcc", "-O1", "-g", "-std=c99", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", *san,
+                    f"-I{sysconfig.get_paths()['include']}", str(KERNELS), "-o", str(so)], check=True)
+    libasan = subprocess.run(["gcc", "-print-file-name=libasan.so"], capture_output=True, text=True).stdout.strip()
+    script = (
+        "import importlib.util, sys\n"
+        f"spec = importlib.util.spec_from_file_location('plazer._kernels', {str(so)!r})\n"
+        "mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)\n"
+        "sys.modules['plazer._kernels'] = mod\n"
+        "from plazer import model\n"
+        "assert model._kernels is mod\n"
+        "import pytest\n"
+        "sys.exit(pytest.main(['-q', '-x', '-p', 'no:cacheprovider', sys.argv[1], sys.argv[2]]))\n"
+    )
+    tests = [str(FW.parent / "tests" / name) for name in ("test_kernels.py", "test_model.py")]
+    env = {**os.environ, "LD_PRELOAD": libasan, "ASAN_OPTIONS": "detect_leaks=0", "PYTHONMALLOC": "malloc"}
+    r = subprocess.run([sys.executable, "-c", script, *tests], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=900)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr

@@ -103,6 +103,7 @@ def test_random_frame_is_the_stored_one() -> None:
 
 @pytest.mark.parametrize("cname", list(configs()))
 @pytest.mark.parametrize("fname", ["demo", "random", "edge"])
+@pytest.mark.usefixtures("fast_path")
 def test_model_gives_spec1_positions(fname: str, cname: str) -> None:
     data = np.load(GOLDEN)
     frame = frames()[fname]

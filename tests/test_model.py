@@ -10,6 +10,8 @@ from hypothesis import strategies as st
 from plazer import model, spec
 from plazer.errors import ConfigError, FrameError
 
+pytestmark = pytest.mark.usefixtures("fast_path")  # every test over both fast paths
+
 
 def rgb(gray: np.ndarray) -> np.ndarray:
     g = np.asarray(gray, dtype=np.uint8)

@@ -14,6 +14,9 @@ from plazer import model, spec
 from plazer.errors import ConfigError, FrameError
 from plazer.spec import Geometry, Window, WindowAxis
 
+pytestmark = pytest.mark.usefixtures("fast_path")  # every test over both fast paths
+
+
 configs = st.builds(
     lambda sigma, taps, thr, mw, wm, sm: model.Config.from_sigma(
         sigma, taps=taps, threshold=thr, min_weight=mw, weight_mode=wm, segment_mode=sm),

@@ -61,3 +61,4 @@ def test_wheel_holds_the_harness_sources_and_the_licence(tmp_path: Path) -> None
                  "plazer/commands/options.py", "plazer/gateware/soc.py"):
         assert need in names, need
     assert any(n.endswith("LICENSE") and ".dist-info/" in n for n in names)
+    assert any(n.startswith("plazer/_kernels.") for n in names), "the model's compiled inner loops"
