@@ -69,6 +69,7 @@ class FakePlazerModule:
         self.last_camera: np.ndarray | None = None  # a camera record's positions, else None (host frame)
         # the camera (streaming, cam_* of plazer_drv.c)
         self.streaming = False
+        self.cam_owner: dict | None = None  # the file that started the camera; its close stops it
         self.cam_cfg: tuple | None = None
         self.cam_fc = self.cam_pending = self.cam_errors = self.cam_records = self.cam_torn = 0
         rm = self.dev.regmap
@@ -86,7 +87,9 @@ class FakePlazerModule:
         return fd
 
     def close(self, fd: int) -> None:
-        self.files.pop(fd)
+        f = self.files.pop(fd)
+        if self.cam_owner is f:  # the camera stops with the file that started it
+            self._camera_off()
 
     def ioctl(self, fd: int, request: int, arg: object) -> int:
         if fd not in self.files:
@@ -242,6 +245,7 @@ class FakePlazerModule:
     def _reset(self, f: dict, arg: object) -> int:
         self.dev.soft_reset()
         self.streaming = False  # the source is back at HOST
+        self.cam_owner = None
         self._drop_results()
         return 0
 
@@ -268,6 +272,7 @@ class FakePlazerModule:
         return 0
 
     def _camera_off(self) -> None:
+        self.cam_owner = None
         if self.streaming:
             self.streaming = False
             self.dev.stop_camera()
@@ -297,6 +302,7 @@ class FakePlazerModule:
         # the packet output is a serial link's; here every frame's results are the records
         self.dev.start_camera(w, h, PixelFormat(uc.format), swap=bool(uc.swap), laser=spec.LaserMode(uc.laser),
                               windows=windows, stream=False)
+        self.cam_owner = f
         self.dev.regs.ctrl.write_raw(self.dev.regs.ctrl.read_raw() | self._irq_en)
         return 0
 
@@ -304,6 +310,7 @@ class FakePlazerModule:
         if not self.dev.info.camera:
             raise _fail(errno.EOPNOTSUPP)
         self.streaming = False
+        self.cam_owner = None
         self.dev.stop_camera()
         regs = self.dev.regs
         regs.ctrl.write_raw(regs.ctrl.read_raw() & ~self._irq_en)

@@ -77,6 +77,8 @@ struct plazer_priv {
 	bool last_camera;
 	/* the camera is the frame source; the hard handler reads it unlocked */
 	bool streaming;
+	/* the file that started the camera: its release stops the camera */
+	struct plazer_file *cam_owner;
 	struct plazer_config cam_cfg; /* what the camera frames run with */
 	u16 *cam_pos;                 /* the published camera record's positions, cam_max entries */
 	u16 *cam_spare;               /* where the next one is copied to */
@@ -227,11 +229,22 @@ static int plazer_open(struct inode *inode, struct file *file)
 	return nonseekable_open(inode, file);
 }
 
+static void plazer_camera_off(struct plazer_priv *priv);
+
 static int plazer_release(struct inode *inode, struct file *file)
 {
 	struct plazer_file *pf = file->private_data;
+	struct plazer_priv *priv = pf->priv;
 
-	kref_put(&pf->priv->ref, plazer_release_priv);
+	/* the camera stops with the file that started it (after an unbind it stopped already) */
+	mutex_lock(&priv->lock);
+	if (priv->cam_owner == pf) {
+		if (!priv->gone)
+			plazer_camera_off(priv);
+		priv->cam_owner = NULL;
+	}
+	mutex_unlock(&priv->lock);
+	kref_put(&priv->ref, plazer_release_priv);
 	kfree(pf);
 	return 0;
 }
@@ -629,6 +642,7 @@ static void plazer_camera_off(struct plazer_priv *priv)
 {
 	int err;
 
+	priv->cam_owner = NULL;
 	if (!priv->streaming)
 		return;
 	WRITE_ONCE(priv->streaming, false);
@@ -690,6 +704,8 @@ static long plazer_ioc_camera_start(struct plazer_file *pf, struct file *file, v
 	err = plazer_errno(plazer_camera_start(&priv->core, &cam));
 	if (err)
 		WRITE_ONCE(priv->streaming, false);
+	else
+		priv->cam_owner = pf;
 out:
 	mutex_unlock(&priv->lock);
 	return err;
@@ -706,6 +722,7 @@ static long plazer_ioc_camera_stop(struct plazer_file *pf, struct file *file)
 	if (err)
 		return err;
 	WRITE_ONCE(priv->streaming, false);
+	priv->cam_owner = NULL;
 	err = plazer_errno(plazer_camera_stop(&priv->core));
 	mutex_unlock(&priv->lock);
 	return err;
@@ -844,6 +861,7 @@ static long plazer_ioctl(struct file *file, unsigned int cmd, unsigned long arg)
 			return err;
 		err = plazer_errno(plazer_soft_reset(&priv->core));
 		WRITE_ONCE(priv->streaming, false); /* the source is back at HOST */
+		priv->cam_owner = NULL;
 		plazer_drop_results(priv);
 		mutex_unlock(&priv->lock);
 		return err;

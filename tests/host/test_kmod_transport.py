@@ -259,6 +259,23 @@ def test_camera_frames_are_read_records_taken_on_the_interrupt() -> None:
         assert not host.camera and host.sequence == 4
 
 
+def test_the_camera_stops_with_the_file_that_started_it() -> None:
+    """Closing another file leaves the stream alone; closing the one that started it stops the camera (the
+    source back at HOST), so no stream outlives the program that asked for it."""
+    module, _ = camera_module()
+    watcher = camera_kmod(module)
+    starter = camera_kmod(module)
+    starter.start_camera(CAM_CONFIG, 20, 12, PixelFormat.RGB565)
+    bystander = camera_kmod(module)
+    bystander.close()
+    assert watcher.camera_status().streaming == 1
+    starter.close()
+    cs = watcher.camera_status()
+    assert cs.streaming == 0 and REGMAP.camera_ctrl.source.extract(cs.ctrl) == spec.FrameSource.HOST
+    assert watcher.run(moving_lines(7), CAM_CONFIG).stats["bit_exact"]  # host frames run again
+    watcher.close()
+
+
 def test_a_camera_frame_torn_by_the_next_is_dropped_and_counted(monkeypatch: pytest.MonkeyPatch) -> None:
     """A frame committed while the driver copies the previous one out: that copy is a mix of two frames, so
     it is not published (torn); the newer frame comes with its own interrupt, one sequence number later."""
