@@ -144,11 +144,13 @@ class RegisterSlice(wiring.Component):
         m = Module()
         i, o = self.i, self.o
         answered = Signal()  # the answer is on ``i`` this clock: the initiator's request is the old one
-        m.d.sync += [i.ack.eq(0), i.err.eq(0), answered.eq(0)]
+        # The read data is taken every clock: it counts only in the clock ``ack`` says so, and without an
+        # enable its 32 flip-flops stay off the answer's decode (the subordinate's ``ack`` and ``err`` come
+        # from its address decode in the same clock).
+        m.d.sync += [i.ack.eq(0), i.err.eq(0), answered.eq(0), i.dat_r.eq(o.dat_r)]
         with m.If(o.stb):
             with m.If(o.ack | o.err):
-                m.d.sync += [o.cyc.eq(0), o.stb.eq(0), i.ack.eq(o.ack), i.err.eq(o.err), i.dat_r.eq(o.dat_r),
-                             answered.eq(1)]
+                m.d.sync += [o.cyc.eq(0), o.stb.eq(0), i.ack.eq(o.ack), i.err.eq(o.err), answered.eq(1)]
         with m.Elif(i.cyc & i.stb & ~answered):
             m.d.sync += [o.cyc.eq(1), o.stb.eq(1), o.we.eq(i.we), o.adr.eq(i.adr), o.dat_w.eq(i.dat_w),
                          o.sel.eq(i.sel)]
