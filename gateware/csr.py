@@ -20,10 +20,11 @@ A register of W1C fields only (ERRORS) also has ``any`` (out): the OR of its fla
 pulses on an access to a hole.
 
 Bus timing (Wishbone B4 classic, docs/architecture.md): writes are acknowledged in the cycle they are presented,
-so back-to-back writes run at one per clock; reads sample the registers one clock after they are presented and
-return registered data one clock after that (two wait states), which keeps the read multiplexer between
-flip-flops and orders every read after the effects the SoC registers once.  Holes in the map terminate with
-``err`` at once.  ``busy_write`` and ``bad_value`` come one cycle after the write.
+so back-to-back writes run at one per clock, and act one clock later (registers, strobes and the data port, all
+from flip-flops); reads sample the registers two clocks after they are presented and return registered data one
+clock after that (three wait states), which keeps the read multiplexer between flip-flops and orders every read
+after the effects the SoC registers once after a write.  Holes in the map terminate with ``err`` at once.
+``bad_value`` and ``unmapped`` come one clock after the access, ``busy_write`` two.
 """
 
 from __future__ import annotations
@@ -110,8 +111,8 @@ class CSRBank(wiring.Component):
         return reg if f.register.single else getattr(reg, f.attr)
 
     def elaborate(self, platform: object) -> Module:
-        # Only what must answer within the cycle is combinational (acknowledge, strobes, the data port); every
-        # register update and the read multiplexer are in the sync domain.  Besides keeping the read mux out
+        # Only what must answer within the cycle is combinational (acknowledge, error); every register update,
+        # strobe and the read multiplexer start at flip-flops.  Besides keeping the read mux out
         # of the bus timing path, this makes the bank cheap in Amaranth's simulator, which re-evaluates a
         # module's whole combinational logic whenever any signal it reads changes.
         m = Module()
@@ -125,98 +126,107 @@ class CSRBank(wiring.Component):
         regs = self.regmap.registers
 
         # Whether the write's value fits, per checked register and in parallel with the address decode: each
-        # register's write enable and strobes take only their own check (one AND after the decode), which
-        # keeps the value check's multiplexer off the write path (150 MHz on ECP5); the multiplexed ``fits``
-        # only feeds the registered ``bad_value``.
+        # register's write select takes only its own check (one AND after the decode), so no multiplexer of
+        # the checks is on the write path.
         fits_of = {}
         for r in regs:
             if r.checked:
                 fits_of[r] = Signal(name=f"fits_{r.attr}")
                 m.d.comb += fits_of[r].eq(self._fits(r, bus.dat_w))
         mapped = Signal()
-        fits = Signal()  # the write's value fits the addressed register (always true for unchecked ones)
-        m.d.comb += fits.eq(1)
         with m.Switch(word):
             for r in regs:
                 with m.Case(r.offset // 4):
                     m.d.comb += mapped.eq(1)
-                    if r.checked:
-                        m.d.comb += fits.eq(fits_of[r])
         write = Signal()
         m.d.comb += [
             write.eq(req & bus.we & mapped),
             bus.ack.eq(write | ack_r),
             bus.err.eq(req & ~mapped),
             bus.dat_r.eq(dat_r),
-            self.unmapped.eq(req & ~mapped),
         ]
-        m.d.sync += self.bad_value.eq(write & ~fits)
+        m.d.sync += self.unmapped.eq(req & ~mapped)
 
-        # Strobes and the data port: combinational, so they act in the cycle of the write (a read right after
-        # a START already sees BUSY; a FIFO level read right after a burst already counts its last word).
+        # A write is caught in the clock it is presented and acts in the next, from flip-flops: per register
+        # whether it was written with a value that fits (one-hot) or refused, and the data.  The bus cycle
+        # then ends at the address decode and the value checks, and every register's enable, the strobes and
+        # the data port start at a flip-flop (150 MHz on ECP5).
+        chosen = {r: Signal(name=f"chosen_{r.attr}") for r in regs}  # written, the value fits
+        refused = {r: Signal(name=f"refused_{r.attr}") for r in regs if r.checked}
+        value = Signal(32)
+        m.d.sync += value.eq(bus.dat_w)
+        for r in regs:
+            hit = req & bus.we & (word == r.offset // 4)
+            m.d.sync += chosen[r].eq(hit & fits_of.get(r, 1))
+            if r in refused:
+                m.d.sync += refused[r].eq(hit & ~fits_of[r])
+        m.d.comb += self.bad_value.eq(Cat(*refused.values()).any() if refused else 0)
+
+        # Strobes and the data port act with the write (the consumers register them once more: a read, which
+        # samples the registers two clocks after it is presented, sees their effect).
         for r in regs:
             comb_fields = [f for f in r.fields if f.access in (Access.PULSE, Access.WO)]
-            if not comb_fields:
-                continue
-            wr = Signal(name=f"wr_{r.attr}")
-            m.d.comb += wr.eq(req & bus.we & (word == r.offset // 4) & fits_of.get(r, 1))
             for f in comb_fields:
                 port = self.field(f)
                 if f.access is Access.PULSE:
-                    m.d.comb += port.strobe.eq(wr & bus.dat_w[f.lsb])
+                    m.d.comb += port.strobe.eq(chosen[r] & value[f.lsb])
                 else:
-                    m.d.comb += [port.data.eq(bus.dat_w), port.strobe.eq(wr)]
+                    m.d.comb += [port.data.eq(value), port.strobe.eq(chosen[r])]
 
-        # Sticky fields: hardware set wins over any clear in the same cycle.
+        # Sticky fields: hardware set wins over any clear in the same cycle, and over the clear of a write in the
+        # cycle that write was presented (the clear acts a clock later, and spares what was set meanwhile).
+        self._set_before = {}
         for r in regs:
             w1c = [f for f in r.fields if f.access is Access.W1C]
             for f in w1c:
                 p = self.field(f)
-                m.d.sync += [p.data.eq((p.data & ~p.clr) | p.set), p.cleared.eq(0)]
+                self._set_before[f] = set_before = Signal.like(p.set, name=f"set_before_{r.attr}_{f.attr}")
+                m.d.sync += [p.data.eq((p.data & ~p.clr) | p.set), p.cleared.eq(0), set_before.eq(p.set)]
             if w1c and hasattr(getattr(self, r.attr), "any"):
                 m.d.comb += getattr(self, r.attr).any.eq(Cat(self.field(f).data for f in w1c).any())
-        # ``busy_write`` in two halves, so no clock has both the address decode and the value compares: the
-        # write is caught per register that has locked fields (with the lock), and in the next clock compared
-        # with the stored values, which a dropped write left as they were.
+        # ``busy_write`` in two halves, so no clock has both the lock and the value compares: the write is
+        # caught per register that has locked fields (with the lock), and in the next clock compared with the
+        # stored values, which a dropped write left as they were.
         caught = []
         value_q = Signal(32)
-        m.d.sync += value_q.eq(bus.dat_w)
+        m.d.sync += value_q.eq(value)
         for r in regs:
             locked = [f for f in r.fields if f.access is Access.RW and f.locked]
             if not locked:
                 continue
             hit = Signal(name=f"locked_{r.attr}")
-            m.d.sync += hit.eq(self.busy & req & bus.we & (word == r.offset // 4) & fits_of.get(r, 1))
+            m.d.sync += hit.eq(self.busy & chosen[r])
             differs = Cat(value_q[f.lsb:f.lsb + f.width] != self.field(f).data for f in locked).any()
             caught.append(hit & differs)
         m.d.comb += self.busy_write.eq(Cat(*caught).any() if caught else 0)
 
-        with m.If(req & bus.we):
-            with m.Switch(word):
-                for r in regs:
-                    with m.Case(r.offset // 4):
-                        with m.If(fits_of.get(r, 1)):
-                            for f in r.fields:
-                                self._write_field(m, f, bus.dat_w[f.lsb:f.lsb + f.width])
+        for r in regs:
+            with m.If(chosen[r]):
+                for f in r.fields:
+                    self._write_field(m, f, value[f.lsb:f.lsb + f.width])
 
         # Reads: the address is caught in the clock the read is presented, the registers are sampled through
-        # the read multiplexer in the next (so a read sees every effect of the writes before it, which the
-        # SoC registers once, and the multiplexer runs from a flip-flop), the data is registered and the read
-        # acknowledged in the third.
-        # The address is caught decoded (one flip-flop per register), so the sampling clock has only the
-        # AND-OR of the selected register's bits between flip-flops.
+        # the read multiplexer two clocks later (so a read sees every effect of the writes before it, which
+        # act a clock after the bus cycle and which the SoC registers once more, and the multiplexer runs from
+        # a flip-flop), the data is registered and the read acknowledged in the clock after that.
+        # The address is caught decoded (one flip-flop per register, loaded in every idle clock: no enable
+        # from the decode), so the sampling clock has only the AND-OR of the selected register's bits between
+        # flip-flops.
         rsel = Signal(len(regs))
-        phase = Signal(range(3))  # 0: idle, 1: address caught, 2: data registered (ack)
-        m.d.comb += ack_r.eq(phase == 2)
+        phase = Signal(range(4))  # 0: idle, 1: address caught, 2: sample, 3: data registered (ack)
+        m.d.comb += ack_r.eq(phase == 3)
         with m.Switch(phase):
             with m.Case(0):
+                m.d.sync += rsel.eq(Cat(word == r.offset // 4 for r in regs))
                 with m.If(req & ~bus.we & mapped):
-                    m.d.sync += [rsel.eq(Cat(word == r.offset // 4 for r in regs)), phase.eq(1)]
+                    m.d.sync += phase.eq(1)
             with m.Case(1):
-                m.d.sync += [phase.eq(2),
+                m.d.sync += phase.eq(2)
+            with m.Case(2):
+                m.d.sync += [phase.eq(3),
                              dat_r.eq(functools.reduce(operator.or_, (rsel[i].replicate(32) & self._read_value(r)
                                                                        for i, r in enumerate(regs))))]
-            with m.Case(2):
+            with m.Case(3):
                 m.d.sync += [phase.eq(0), dat_r.eq(UNMAPPED_VALUE)]
         return m
 
@@ -247,7 +257,8 @@ class CSRBank(wiring.Component):
                 m.d.sync += data.eq(value)
         elif f.access is Access.W1C:
             p = self.field(f)
-            m.d.sync += [p.data.eq((p.data & ~(value | p.clr)) | p.set), p.cleared.eq(value)]
+            clear = value & ~self._set_before[f]
+            m.d.sync += [p.data.eq((p.data & ~(clear | p.clr)) | p.set), p.cleared.eq(value)]
 
     def _read_value(self, r: Register) -> object:
         parts = []

@@ -197,8 +197,8 @@ def frame_signature(max_width: int, max_height: int) -> wiring.Signature:
 class FrameControl(wiring.Component):
     """START / ABORT / BUSY, the frame-size check and the count of pixel words the frame still takes.
 
-    START and ABORT come from the bus as strobes in the cycle of the write and act one clock later, from
-    flip-flops (the CSR bank samples every register read one clock after it is presented, so the firmware
+    START and ABORT come from the bus as strobes a clock after the write and act one clock later, from
+    flip-flops (the CSR bank samples every register read two clocks after it is presented, so the firmware
     sees no difference).  ``lock`` (the CSR bank's configuration lock)
     already covers the clock between START and BUSY.
 
@@ -713,8 +713,9 @@ class PlazerSoC(wiring.Component):
     ``taps``, ``max_width``, ``max_height`` and ``windows`` are the pipeline's elaboration parameters; they
     choose the register map (:func:`plazer.regmap.for_build`, :attr:`regmap`) and are reported in CAPS and
     PIPE_CAPS; ``fifo_depth`` (words) in FIFO_DEPTH.  The bus is :attr:`addr_width` word-address bits wide,
-    as the build's results space needs.  A soft reset (CTRL.SOFT_RESET) resets everything one cycle after
-    the write; the bus access in that cycle is held off by one cycle, never lost.
+    as the build's results space needs.  A soft reset (CTRL.SOFT_RESET) resets everything two clocks after
+    the write (the write acts a clock after its bus cycle); a bus access in those two clocks is held off,
+    never lost.
 
     ``soft_reset_port``: instead of gating its own reset, the SoC drives ``soft_reset`` (the CTRL.SOFT_RESET
     write strobe) for the board to fold into the SoC's domain reset one clock later, as a flip-flop
@@ -760,16 +761,21 @@ class PlazerSoC(wiring.Component):
             m.d.sync += srst.eq(core.soft_reset)
             m.submodules.core = ResetInserter(srst)(core)
         bus = self.bus
+        # Held off from the clock the SOFT_RESET write acts (its strobe, a clock after the bus cycle) until
+        # the reset is over, so no access lands in a bank about to be reset.  The answer needs no gate: an
+        # access the core does not see gets none, and none is in flight (the SOFT_RESET write was the last).
+        hold = Signal()
         m.d.comb += [
-            core.bus.cyc.eq(bus.cyc & ~srst),
-            core.bus.stb.eq(bus.stb & ~srst),
+            hold.eq(srst | core.soft_reset),
+            core.bus.cyc.eq(bus.cyc & ~hold),
+            core.bus.stb.eq(bus.stb & ~hold),
             core.bus.we.eq(bus.we),
             core.bus.adr.eq(bus.adr),
             core.bus.dat_w.eq(bus.dat_w),
             core.bus.sel.eq(bus.sel),
             bus.dat_r.eq(core.bus.dat_r),
-            bus.ack.eq(core.bus.ack & ~srst),
-            bus.err.eq(core.bus.err & ~srst),
+            bus.ack.eq(core.bus.ack),
+            bus.err.eq(core.bus.err),
             self.irq.eq(core.irq),
         ]
         if self.build.camera:

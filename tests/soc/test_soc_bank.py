@@ -192,7 +192,7 @@ def test_pulse_fields_strobe_one_cycle_and_read_zero() -> None:
         for _ in range(3):
             seen.append((ctx.get(bank.ctrl.start.strobe), ctx.get(bank.ctrl.abort.strobe), ctx.get(bank.bus.ack)))
             await ctx.tick()
-        assert seen == [(1, 0, 1), (0, 0, 0), (0, 0, 0), (0, 0, 0)]
+        assert seen == [(0, 0, 1), (1, 0, 0), (0, 0, 0), (0, 0, 0)]  # acknowledged at once, acting a clock later
         v, _ = await wb.read(ctx, bank.bus, ctrl.offset)
         assert v & ctrl.start.mask == 0 and v & ctrl.irq_en.mask
 
@@ -221,6 +221,8 @@ def test_wo_port_strobes_each_word_back_to_back() -> None:
                 got.append(ctx.get(bank.pixel.data))
             await ctx.tick()
         wb.idle(ctx, bank.bus)
+        if ctx.get(bank.pixel.strobe):  # each word strobes a clock after its write
+            got.append(ctx.get(bank.pixel.data))
         assert got == [10, 11, 12, 13]
         v, _ = await wb.read(ctx, bank.bus, addr)
         assert v == 0
@@ -235,20 +237,22 @@ def test_locked_fields_refuse_changes_while_busy() -> None:
 
     async def bench(ctx: object) -> None:
         await wb.write(ctx, bank.bus, thr.offset, 100)
+        await ctx.tick()  # a write acts (and meets the lock) a clock after its bus cycle
         ctx.set(bank.busy, 1)
         flags = []
         ctx.set(bank.bus.cyc, 1)
         ctx.set(bank.bus.stb, 1)
         ctx.set(bank.bus.we, 1)
         ctx.set(bank.bus.adr, thr.offset >> 2)
-        for v in (100, 7):  # same value: no complaint; a change: refused and flagged (one cycle later)
+        for v in (100, 7):  # same value: no complaint; a change: refused and flagged (two clocks later)
             ctx.set(bank.bus.dat_w, v)
             await ctx.tick()
             flags.append(ctx.get(bank.busy_write))
         wb.idle(ctx, bank.bus)
-        await ctx.tick()
-        flags.append(ctx.get(bank.busy_write))
-        assert flags == [0, 1, 0]
+        for _ in range(2):
+            await ctx.tick()
+            flags.append(ctx.get(bank.busy_write))
+        assert flags == [0, 0, 1, 0]
         v, _ = await wb.read(ctx, bank.bus, thr.offset)
         assert v == 100
         # CTRL while busy: IRQ_EN and the strobes still act, the locked mode bits do not change.
@@ -275,10 +279,11 @@ def test_holes_terminate_with_err_and_defined_value() -> None:
             ctx.set(bank.bus.stb, 1)
             ctx.set(bank.bus.we, 0)
             ctx.set(bank.bus.adr, a >> 2)
-            assert ctx.get(bank.unmapped) and ctx.get(bank.bus.err) and not ctx.get(bank.bus.ack)
+            assert ctx.get(bank.bus.err) and not ctx.get(bank.bus.ack)
             assert ctx.get(bank.bus.dat_r) == UNMAPPED_VALUE
             await ctx.tick()
             wb.idle(ctx, bank.bus)
+            assert ctx.get(bank.unmapped)  # a clock after the access
             assert await wb.write(ctx, bank.bus, a, 0x1234) == 1
 
     run(bank, bench)
@@ -448,5 +453,33 @@ def test_register_slice_passes_every_access_and_answer_once() -> None:
         assert await wb.write(ctx, sl.i, REGMAP.threshold.offset, 1 << 20) == 0  # out of range: dropped
         data, _ = await wb.read(ctx, sl.i, a)
         assert data == expect[a]
+
+    run(top, bench)
+
+
+def test_write_after_soft_reset_through_the_slice_is_held_off_not_lost() -> None:
+    """The board's path: the SoC behind a register slice.  The write right after SOFT_RESET is not answered
+    while the reset is pending and lands, after it, in the reset bank."""
+    from amaranth import Module
+    from amaranth.lib import wiring
+    from plazer.gateware.bus import RegisterSlice
+    from plazer.gateware.soc import PlazerSoC
+
+    soc = PlazerSoC(taps=3, max_width=16, max_height=8)
+    top = Module()
+    top.submodules.soc = soc
+    top.submodules.slice = sl = RegisterSlice(soc.addr_width)
+    wiring.connect(top, sl.o, soc.bus)
+    ctrl, thr = REGMAP.ctrl, REGMAP.threshold
+
+    async def bench(ctx: object) -> None:
+        assert await wb.write(ctx, sl.i, thr.offset, 99) == 0
+        assert await wb.write(ctx, sl.i, ctrl.offset, ctrl.soft_reset.mask, keep=True) == 0
+        assert await wb.write(ctx, sl.i, thr.offset, 42, keep=True) == 0
+        wb.idle(ctx, sl.i)
+        data, err = await wb.read(ctx, sl.i, thr.offset)
+        assert (data, err) == (42, 0)
+        data, _ = await wb.read(ctx, sl.i, REGMAP.id.offset)
+        assert data == REGMAP.id.reset
 
     run(top, bench)

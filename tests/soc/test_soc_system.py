@@ -328,8 +328,9 @@ def test_access_right_after_soft_reset_is_held_off_not_lost(dev: Device) -> None
         v, _ = await wb.read(ctx, bus, R.threshold.offset)
         return [c1 - c0, c2 - c1, err, v]
 
-    # The write after SOFT_RESET waits one clock (2 instead of 1) and then lands in the freshly reset bank.
-    assert t._call(op) == [1, 2, 0, 42]
+    # The write after SOFT_RESET waits while the reset is pending and on (3 clocks instead of 1) and then lands
+    # in the freshly reset bank.
+    assert t._call(op) == [1, 3, 0, 42]
     assert dev.regs.id.read() == ID_MAGIC
 
 
