@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from amaranth.hdl import Cat, Module, ShapeLike, Signal, Value
+from amaranth.hdl import Cat, Module, Mux, ShapeLike, Signal, Value
 from amaranth.lib import data
 
 from plazer import spec
@@ -37,7 +37,7 @@ class ColumnCentroid(Centroid):
         super().__init__(taps, max_width, max_height, tag_shape)
 
     def accumulate(self, m: Module, sample: list[data.View], valid: list[Value], wi: Value,
-                   strongest: Callable[[int], Value]) -> tuple[Value, None]:
+                   strongest: Callable[[int], Value]) -> tuple[Value, Value]:
         wi5 = Signal.like(wi, name="cc_wi5")
         m.d.sync += wi5.eq(wi)
         # Each column's word holds its state and the run compare for it (``take``, see update()), worked out
@@ -52,7 +52,8 @@ class ColumnCentroid(Centroid):
         take = Signal(name="cc_take")
         m.d.sync += [old.eq(ram.rdata[:-1]), take.eq(ram.rdata[-1])]
         s5 = sample[5]
-        nxt = update(old, s5.weight, wi5, restart_flag(m, sample[4], strongest(4), "cc"), s5.reset, take)
+        restart = restart_flag(m, sample[4], strongest(4), "cc")
+        nxt = update(old, s5.weight, wi5, restart, s5.reset, take)
         new = Signal(self.state, name="cc_new")  # level 6
         # the same state again for the final pick, which sits apart from the write-back: a name yosys keeps
         # (see fanout()) rather than one register routed to both
@@ -68,4 +69,22 @@ class ColumnCentroid(Centroid):
         s8 = sample[8]
         m.d.comb += [ram.waddr.eq(s8.line), ram.wdata.eq(Cat(stored, stored_take)),
                      ram.we.eq(valid[8] & s8.interior)]
-        return new_pick, None
+        return new_pick, self._new_take(m, old, take, restart, sample)
+
+    def _new_take(self, m: Module, old: Value, take: Value, restart: Value, sample: list[data.View]) -> Value:
+        """``cur_s0 > best_s0`` of the new state (level 6) for the final pick, worked out beside the update
+        rather than by a compare of the new sums: that compare, on a copy of the state placed by the pick's
+        select, was the longest path of the stage.  With ``gap = best_s0 - cur_s0`` of the old state (a
+        subtractor beside the update's adder), the run compare after a sample of weight ``w`` is: no after
+        a restart, ``w != 0`` after a reset or when the current run led already, else ``w > gap``, an 8-bit
+        compare once the gap's high bits are known to be zero."""
+        n = len(old.cur_s0)
+        gap = Signal(n, name="cc_gap")  # only read when cur_s0 <= best_s0, so it is never negative then
+        led = Signal(name="cc_led")  # the old state's run compare, the restart flag and the reset, at level 6
+        restart6 = Signal(name="cc_restart6")
+        s5, s6 = sample[5], sample[6]
+        m.d.sync += [gap.eq(old.best_s0 - old.cur_s0), led.eq(take | s5.reset), restart6.eq(restart)]
+        w = s6.weight
+        lo, hi = gap[: len(w)], gap[len(w):]
+        fits = (hi == 0) if len(hi) else 1
+        return ~restart6 & Mux(led, w != 0, fits & (lo < w))

@@ -171,19 +171,21 @@ class Framer(wiring.Component):
         # single enable of every config bit (several hundred with the windows) is the longest net of the build
         # (and at most 16 bits each: a window's enable alone reached flip-flops all over the chip).  The
         # copies load from a flip-flop, not from the accept decision: that decision's route to copies spread
-        # over the chip was the longest path once the rest was registered.
+        # over the chip was the longest path once the rest was registered.  That flip-flop is one copy per
+        # group of 8 neighbouring parts: from a single one, its route to copies all over the chip was the
+        # longest path.
         load_cfg = Signal()
-        load_cfg_r = Signal()
-        m.d.sync += load_cfg_r.eq(load_cfg)
         fields = [name for name in layout.members if name != "windows"]
         parts = []
         for dst, src in [(cfg[f], cin_next[f]) for f in fields] + [
                 (cfg.windows[n], cin_next.windows[n]) for n in range(self.n_windows)]:
             dst, src = Value.cast(dst), Value.cast(src)
             parts += [(dst[i : i + 16], src[i : i + 16]) for i in range(0, len(dst), 16)]
-        for enable, (dst, src) in zip(fanout(m, load_cfg_r, len(parts), "load_cfg"), parts):
-            with m.If(enable):
-                m.d.sync += dst.eq(src)
+        groups = [parts[i : i + 8] for i in range(0, len(parts), 8)]
+        for g, (load_cfg_r, group) in enumerate(zip(fanout(m, load_cfg, len(groups), "load_cfg_r"), groups)):
+            for enable, (dst, src) in zip(fanout(m, load_cfg_r, len(group), f"load_cfg_g{g}_"), group):
+                with m.If(enable):
+                    m.d.sync += dst.eq(src)
         # ... so the token waits two clocks too: stages see the new frame_config when its first token arrives
         tok = Signal(self.tok_layout)
         tok_valid = Signal()

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from amaranth.hdl import Module, Mux, Signal, Value
+import operator
+from functools import reduce
+
+from amaranth.hdl import Const, Module, Mux, Signal, Value
 from amaranth.lib import data, fifo, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -30,7 +33,7 @@ class Readout(wiring.Component):
     ``commit`` (with the frame's ``windows``) says every result of the frame is in; the read-out then sends,
     for each window that is on, its columns ``x0..x1-1`` (if its axis has COLS) and its rows ``y0..y1-1``
     (if ROWS): one *segment* each, ``last`` on the frame's final result.  The segments are worked out at
-    commit, with a table of which segment follows which, so the next one is chosen a clock ahead and a
+    commit and queued in the order they are sent, so the next one is always the queue's head and a
     one-result segment is followed by the next without a bubble.  A :attr:`FIFO_DEPTH`-entry FIFO keeps
     the reads in flight (block RAM and store select) from losing a beat under backpressure on ``o``, and
     ``release`` pulses once the last result has been read (the framer holds the next frame's first pixel
@@ -38,7 +41,7 @@ class Readout(wiring.Component):
     runs is :class:`~plazer.gateware.results.ResultsBuffer`.
     """
 
-    #: clocks from ``commit`` to the first result at ``o``: the segment table, the first segment's choice, the
+    #: clocks from ``commit`` to the first result at ``o``: the send order, the queue's load, the
     #: start flag, the block RAM read, the store select's register, the FIFO
     START_LATENCY = 1 + 1 + 1 + BlockRAM.READ_LATENCY + 1 + 1
     #: one place per clock from a read's issue until its FIFO place is counted free again, so an always-ready
@@ -107,35 +110,27 @@ class Readout(wiring.Component):
         with m.Elif(release):
             m.d.sync += committed.eq(0)
 
-        # From the registered ``todo``, every clock (it holds from commit to the next commit): for each
-        # segment the one sent after it (``after``, or none) and the first.  The read-out follows that table
-        # from commit + 2 on, so the segment after the next is a select by a register index; a priority
-        # encoder over ``todo`` in front of that select was the longest path once the rest was registered.
-        k_shape = range(nseg)
-
-        def lowest(bits: Value, base: int) -> tuple[Signal, Signal]:
-            """The index of the lowest bit set in ``bits`` plus ``base``, and whether none is."""
-            pos, none = Signal(k_shape), Signal()
-            m.d.comb += [pos.eq(0), none.eq(1)]
-            for j in reversed(range(len(bits))):
-                with m.If(bits[j]):
-                    m.d.comb += [pos.eq(base + j), none.eq(0)]
-            return pos, none
-
-        after = Signal(data.ArrayLayout(k_shape, nseg))
-        after_none = Signal(nseg)
-        first_k = Signal(k_shape)
+        # From the registered ``todo``, every clock (it holds from commit to the next commit): which segment is
+        # sent in each place of the frame's order (one-hot), and which place is the last.  The read-out loads
+        # a queue in that order once, at commit + 2, and takes each next segment from the queue's head: no
+        # select by a segment index sits in front of the next segment's choice (a priority encoder over
+        # ``todo``, then a select by a register index, were the longest paths in turn).
+        place = Signal(data.ArrayLayout(nseg, nseg))  # place[i][k]: segment k is the i-th sent
+        last = Signal(nseg)  # last[i]: the i-th sent is the frame's last
         for k in range(nseg):
-            pos, none = lowest(todo[k + 1 :], k + 1)
-            m.d.sync += [after[k].eq(pos), after_none[k].eq(none)]
-        m.d.sync += first_k.eq(lowest(todo, 0)[0])
-        warm = Signal()  # committed a clock ago: the table is in
+            rank = sum((todo[j] for j in range(k)), Const(0, 1))  # the segments sent before k
+            m.d.sync += [place[i][k].eq(todo[k] & (rank == i)) for i in range(nseg)]
+        count = sum((todo[j] for j in range(nseg)), Const(0, 1))
+        m.d.sync += [last[i].eq(count == i + 1) for i in range(nseg)]
+        warm = Signal()  # committed a clock ago: the order is in
         m.d.sync += warm.eq(committed)
 
-        nxt = Signal(seg_layout)  # the segment to start next
-        nn = Signal(k_shape)  # the one after it
-        nn_none = Signal()  # nxt is the frame's last segment
-        nxt_ok = Signal()  # nxt holds this frame's first segment
+        queue = Signal(data.ArrayLayout(seg_layout, nseg))  # the segments still to start, in order
+        queue_last = Signal(nseg)
+        queued = Signal()  # the queue holds this frame's segments and none has started
+        # the queue moves a clock after a segment starts, so `begin` enables no more than the segment's own
+        # registers; until it has moved, the next segment is its second place
+        shift = Signal()
 
         # the segment being read: its axis and window (index runs from its first, remaining counts down)
         cur = Signal(data.StructLayout({"axis": Axis, "window": range(self.n_windows)}))
@@ -166,16 +161,23 @@ class Readout(wiring.Component):
                      credit_ok.eq(~(~popped & ((credits == 0) | ((credits == 1) & issue))))]
         m.d.comb += issue.eq(started & committed & credit_ok)
 
-        with m.If(committed & warm & ~started & ~nxt_ok):
-            m.d.sync += [nxt.eq(segs[first_k]), nn.eq(after[first_k]), nn_none.eq(after_none.bit_select(first_k, 1)),
-                         nxt_ok.eq(1)]
+        with m.If(committed & warm & ~started & ~queued):
+            for i in range(nseg):
+                # one-hot: an OR of ANDs, no priority chain
+                picked = [Value.cast(segs[k]) & place[i][k].replicate(seg_layout.size) for k in range(nseg)]
+                m.d.sync += queue[i].eq(reduce(operator.or_, picked))
+            m.d.sync += [queue_last.eq(last), queued.eq(1)]
+        with m.Elif(shift):
+            m.d.sync += [*(queue[i].eq(queue[i + 1]) for i in range(nseg - 1)), queue_last.eq(queue_last >> 1)]
+        head = data.View(seg_layout, Mux(shift, queue[1], queue[0]))
+        head_last = Mux(shift, queue_last[1], queue_last[0])
+        m.d.sync += shift.eq(begin)
         with m.If(begin):
-            m.d.sync += [cur.axis.eq(nxt.axis), cur.window.eq(nxt.window), idx.eq(nxt.first),
-                         remaining.eq(nxt.rest), at_end.eq(nxt.single), final.eq(nn_none),
-                         nxt.eq(segs[nn]), nn.eq(after[nn]), nn_none.eq(after_none.bit_select(nn, 1))]
-        with m.If(~started & nxt_ok):
+            m.d.sync += [cur.axis.eq(head.axis), cur.window.eq(head.window), idx.eq(head.first),
+                         remaining.eq(head.rest), at_end.eq(head.single), final.eq(head_last)]
+        with m.If(~started & queued):
             m.d.comb += begin.eq(1)
-            m.d.sync += [started.eq(1), nxt_ok.eq(0)]
+            m.d.sync += [started.eq(1), queued.eq(0)]
         m.d.sync += [rd_valid.eq(rd_valid << 1 | issue),
                      *(rd_meta[k].eq(rd_meta[k - 1]) for k in range(1, lat)),
                      *(rd_seg[k].eq(rd_seg[k - 1]) for k in range(1, lat))]

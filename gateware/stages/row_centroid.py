@@ -11,6 +11,7 @@ from plazer import spec
 
 from ..layouts import Axis
 from ._centroid import Centroid, restart_flag, update
+from ._common import fanout
 
 __all__ = ["RowCentroid"]
 
@@ -47,7 +48,10 @@ class RowCentroid(Centroid):
         grows = ~s4.reset & ~restart & ~take
         other = Mux(~s4.reset & restart, Mux(take, state.cur_s0, state.best_s0), -w)
         gap_next = Mux(grows, gap - w, other)
-        with m.If(valid[4] & s4.interior):
+        # the state's enable from a flip-flop: `valid & interior` of the level-4 sample, a gate in front of
+        # every state bit's enable, left too little of the clock for the route to them
+        (load,) = fanout(m, valid[3] & sample[3].interior, 1, "rc_load")
+        with m.If(load):
             m.d.sync += [*(getattr(state, k).eq(v) for k, v in nxt.items()), gap.eq(gap_next)]
         # the final pick's compare is the gap's sign too
         return state, take
