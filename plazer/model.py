@@ -727,6 +727,20 @@ def _strongest_window_sums(w: np.ndarray, wrows: np.ndarray, x0: int,
     return s0, m
 
 
+def _window_result(s0: np.ndarray, s1: np.ndarray, wrows: np.ndarray, height: int, win: spec.Window,
+                   config: Config, frac_bits: int) -> Positions:
+    """A window's :class:`Positions` from its sums: the window's columns first, then the frame rows ``wrows``
+    holds (every other row of the window has no return)."""
+    nx = win.x1 - win.x0
+    pos = positions_from_sums(s0, s1, config.min_weight, frac_bits)
+    rows_out = pos[:0]
+    if win.has_rows:
+        out = np.full(height, spec.POS_NO_RETURN, dtype=np.uint16)
+        out[wrows] = pos[nx:]
+        rows_out = out[win.y0:win.y1]
+    return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
+
+
 def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None, height: int, win: spec.Window,
                       config: Config, frac_bits: int) -> Positions:
     """One window's positions from the frame's lit rows and their transposed weights (see
@@ -740,7 +754,6 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None
         inside = np.flatnonzero((rows >= y0) & (rows < y1))
         wrows = rows.take(inside)
         w = np.ascontiguousarray(wt[x0:x1].take(inside, axis=1))
-    nx = x1 - x0
     # Sums per line: the window's columns first, then the rows wrows holds.
     if config.segment_mode is spec.SegmentMode.STRONGEST:
         s0, s1 = _strongest_window_sums(w, wrows, x0, lines)
@@ -749,13 +762,7 @@ def _window_positions(rows: np.ndarray, wt: np.ndarray, lines: np.ndarray | None
         c_s0, c_s1 = _sums(w, wf, 1, index=wrows)  # per window column: over the rows w holds
         r_s0, r_s1 = _sums(w, wf, 0, index=np.arange(x0, x1))  # per row w holds: over the window's columns
         s0, s1 = np.concatenate((c_s0, r_s0)), np.concatenate((c_s1, r_s1))
-    pos = positions_from_sums(s0, s1, config.min_weight, frac_bits)
-    rows_out = pos[:0]
-    if win.has_rows:
-        out = np.full(height, spec.POS_NO_RETURN, dtype=np.uint16)
-        out[wrows] = pos[nx:]
-        rows_out = out[y0:y1]
-    return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
+    return _window_result(s0, s1, wrows, height, win, config, frac_bits)
 
 
 @functools.lru_cache(maxsize=64)
@@ -782,13 +789,7 @@ def _compiled_window_positions(rows: np.ndarray, w: np.ndarray, height: int, win
         w = w[:, x0:x1]
         _kernels.column_runs(w, rows.astype(np.uint32), s0[:nx], m[:nx])
         _kernels.column_runs(cv2.transpose(w), _indices(x0, x1), s0[nx:], m[nx:])
-    pos = positions_from_sums(s0, m, config.min_weight, frac_bits)
-    rows_out = pos[:0]
-    if win.has_rows:
-        out = np.full(height, spec.POS_NO_RETURN, dtype=np.uint16)
-        out[rows] = pos[nx:]
-        rows_out = out[y0:y1]
-    return Positions(columns=pos[:nx] if win.has_cols else pos[:0], rows=rows_out, frac_bits=frac_bits, window=win)
+    return _window_result(s0, m, rows, height, win, config, frac_bits)
 
 
 def process_windows(frame: np.ndarray, config: Config | None = None,
