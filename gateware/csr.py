@@ -150,7 +150,7 @@ class CSRBank(wiring.Component):
         # A write is caught in the clock it is presented and acts in the next, from flip-flops: per register
         # whether it was written with a value that fits (one-hot) or refused, and the data.  The bus cycle
         # then ends at the address decode and the value checks, and every register's enable, the strobes and
-        # the data port start at a flip-flop (150 MHz on ECP5).
+        # the data port start at a flip-flop (the ECP5 build's 150 MHz target).
         chosen = {r: Signal(name=f"chosen_{r.attr}") for r in regs}  # written, the value fits
         refused = {r: Signal(name=f"refused_{r.attr}") for r in regs if r.checked}
         value = Signal(32)

@@ -5,9 +5,9 @@ finds one structure per build.  This reads the netlist yosys wrote (``synth_ecp5
 ``plazer_ulx3s.json`` of a board build, or a synthesis run's) and gives each flip-flop, block-RAM and multiplier
 input an arrival time from a fixed delay model: the ECP5 speed-6 logic delays of each cell plus a routing delay
 per net that grows with the net's fanout.  Placement is unknown, so the numbers are estimates, not timing: on
-the whole SoC the model named about as many endpoints over 6.67 ns (488) as nextpnr's slack histogram showed
-failing after routing (about 400), with the same structures on top.  Use it to list candidates, and
-place-and-route to measure.
+the whole SoC the model named 488 endpoints over 6.67 ns where nextpnr's post-route slack histogram put some
+340-540 below zero, with the same structures on top.  Use it to list candidates, and place-and-route to
+measure.
 
 ``python -m plazer.build.depth build/plazer_ulx3s.json --period-ns 6.67`` prints the structures (endpoints
 grouped by name, a register's bits together) over the period, worst first, each with the tail of its path.
