@@ -25,6 +25,12 @@ from flip-flops); reads sample the registers two clocks after they are presented
 clock after that (three wait states), which keeps the read multiplexer between flip-flops and orders every read
 after the effects the SoC registers once after a write.  Holes in the map terminate with ``err`` at once.
 ``bad_value`` and ``unmapped`` come one clock after the access, ``busy_write`` two.
+
+A ``registered`` bank (a fast clock behind a master that does not need a word per clock, such as the ULX3S's
+serial bridge) decodes each access in a clock of its own: the address decode and the value checks go into
+flip-flops in the clock the access is presented, and the answer (``ack``, or ``err`` for a hole) comes from
+them a clock later; from the answer on everything is as above, and a read still takes three wait states (it
+skips the clock in which the address would be caught).  Writes then take two clocks each.
 """
 
 from __future__ import annotations
@@ -84,10 +90,13 @@ def register_signature(r: Register, constants: frozenset = frozenset()) -> wirin
 
 
 class CSRBank(wiring.Component):
-    def __init__(self, regmap: RegisterMap = REGMAP, constants: dict[Field, int] | None = None) -> None:
+    def __init__(self, regmap: RegisterMap = REGMAP, constants: dict[Field, int] | None = None, *,
+                 registered: bool = False) -> None:
         """``constants``: RO fields whose value is fixed at elaboration, by field; the capabilities of the
-        map's build (CAPS, PIPE_CAPS) are constants already."""
+        map's build (CAPS, PIPE_CAPS) are constants already.  ``registered``: decode every access in a clock
+        of its own and answer it from flip-flops (see the module's "Bus timing")."""
         self.regmap = regmap
+        self.registered = registered
         self.constants = {**capabilities(regmap), **(constants or {})}
         for f, v in self.constants.items():
             if f.access is not Access.RO or not 0 <= v <= f.max:
@@ -125,27 +134,45 @@ class CSRBank(wiring.Component):
         dat_r = Signal(32, init=UNMAPPED_VALUE)
         regs = self.regmap.registers
 
-        # Whether the write's value fits, per checked register and in parallel with the address decode: each
-        # register's write select takes only its own check (one AND after the decode), so no multiplexer of
-        # the checks is on the write path.
-        fits_of = {}
-        for r in regs:
-            if r.checked:
+        # The access's decode: which register (one-hot), whether the address is mapped, whether the write's
+        # value fits (per checked register and in parallel with the address decode: each register's write
+        # select takes only its own check, one AND after the decode, so no multiplexer of the checks is on
+        # the write path), and ``decided``: the clock the access is answered (a write) or its read begins.
+        hits = Cat(word == r.offset // 4 for r in regs)
+        fits_of = {r: self._fits(r, bus.dat_w) for r in regs if r.checked}
+        mapped = hits.any()
+        phase = Signal(range(4))  # reads: 0 idle, 1 address caught, 2 sample, 3 data registered (ack)
+        decided = Signal()
+        if self.registered:
+            # The decode is caught in every idle clock, so the clock after an access is presented answers
+            # it from flip-flops alone: the bus answer (``ack``, ``err``) and every register's write select
+            # are then an AND of flip-flops, and the address decode has a clock to itself.
+            caught = Signal()  # the decode below is the one of the access on the bus
+            hit_q = Signal(len(regs))
+            mapped_q, we_q = Signal(), Signal()
+            fits_q = {r: Signal(name=f"fits_{r.attr}") for r in fits_of}
+            idle = ~caught & (phase == 0)
+            with m.If(idle):
+                m.d.sync += [hit_q.eq(hits), mapped_q.eq(mapped), we_q.eq(bus.we),
+                             *(fits_q[r].eq(v) for r, v in fits_of.items())]
+            m.d.sync += caught.eq(req & idle)
+            # ``caught`` is only ever set by a request the master holds until it is answered
+            m.d.comb += decided.eq(caught)
+            hits, mapped, we, fits_of = hit_q, mapped_q, we_q, fits_q
+        else:
+            for r, v in list(fits_of.items()):
                 fits_of[r] = Signal(name=f"fits_{r.attr}")
-                m.d.comb += fits_of[r].eq(self._fits(r, bus.dat_w))
-        mapped = Signal()
-        with m.Switch(word):
-            for r in regs:
-                with m.Case(r.offset // 4):
-                    m.d.comb += mapped.eq(1)
+                m.d.comb += fits_of[r].eq(v)
+            m.d.comb += decided.eq(req & (phase == 0))
+            we = bus.we
         write = Signal()
         m.d.comb += [
-            write.eq(req & bus.we & mapped),
+            write.eq(decided & we & mapped),
             bus.ack.eq(write | ack_r),
-            bus.err.eq(req & ~mapped),
+            bus.err.eq(decided & ~mapped),
             bus.dat_r.eq(dat_r),
         ]
-        m.d.sync += self.unmapped.eq(req & ~mapped)
+        m.d.sync += self.unmapped.eq(decided & ~mapped)
 
         # A write is caught in the clock it is presented and acts in the next, from flip-flops: per register
         # whether it was written with a value that fits (one-hot) or refused, and the data.  The bus cycle
@@ -155,8 +182,8 @@ class CSRBank(wiring.Component):
         refused = {r: Signal(name=f"refused_{r.attr}") for r in regs if r.checked}
         value = Signal(32)
         m.d.sync += value.eq(bus.dat_w)
-        for r in regs:
-            hit = req & bus.we & (word == r.offset // 4)
+        for i, r in enumerate(regs):
+            hit = write & hits[i]
             m.d.sync += chosen[r].eq(hit & fits_of.get(r, 1))
             if r in refused:
                 m.d.sync += refused[r].eq(hit & ~fits_of[r])
@@ -184,42 +211,42 @@ class CSRBank(wiring.Component):
                 m.d.sync += [p.data.eq((p.data & ~p.clr) | p.set), p.cleared.eq(0), set_before.eq(p.set)]
             if w1c and hasattr(getattr(self, r.attr), "any"):
                 m.d.comb += getattr(self, r.attr).any.eq(Cat(self.field(f).data for f in w1c).any())
-        # ``busy_write`` in two halves, so no clock has both the lock and the value compares: the write is
-        # caught per register that has locked fields (with the lock), and in the next clock compared with the
-        # stored values, which a dropped write left as they were.
-        caught = []
-        value_q = Signal(32)
-        m.d.sync += value_q.eq(value)
+        # ``busy_write`` in two halves, so no clock has both the lock and the value compares: in the clock a
+        # write acts, per register that has locked fields, whether it met the lock and whether its value
+        # differs from the stored one (which it is about to replace, or which a dropped write leaves as it
+        # is), each into a flip-flop; in the next clock only their AND and the OR over the registers.
+        caught_locked = []
         for r in regs:
             locked = [f for f in r.fields if f.access is Access.RW and f.locked]
             if not locked:
                 continue
             hit = Signal(name=f"locked_{r.attr}")
-            m.d.sync += hit.eq(self.busy & chosen[r])
-            differs = Cat(value_q[f.lsb:f.lsb + f.width] != self.field(f).data for f in locked).any()
-            caught.append(hit & differs)
-        m.d.comb += self.busy_write.eq(Cat(*caught).any() if caught else 0)
+            differs = Signal(name=f"differs_{r.attr}")
+            m.d.sync += [
+                hit.eq(self.busy & chosen[r]),
+                differs.eq(Cat(value[f.lsb:f.lsb + f.width] != self.field(f).data for f in locked).any()),
+            ]
+            caught_locked.append(hit & differs)
+        m.d.comb += self.busy_write.eq(Cat(*caught_locked).any() if caught_locked else 0)
 
         for r in regs:
             with m.If(chosen[r]):
                 for f in r.fields:
                     self._write_field(m, f, value[f.lsb:f.lsb + f.width])
 
-        # Reads: the address is caught in the clock the read is presented, the registers are sampled through
-        # the read multiplexer two clocks later (so a read sees every effect of the writes before it, which
-        # act a clock after the bus cycle and which the SoC registers once more, and the multiplexer runs from
-        # a flip-flop), the data is registered and the read acknowledged in the clock after that.
-        # The address is caught decoded (one flip-flop per register, loaded in every idle clock: no enable
-        # from the decode), so the sampling clock has only the AND-OR of the selected register's bits between
-        # flip-flops.
+        # Reads: the registers are sampled through the read multiplexer two clocks after the read is
+        # presented (so a read sees every effect of the writes before it, which act a clock after the bus
+        # cycle and which the SoC registers once more, and the multiplexer runs from a flip-flop), the data
+        # is registered and the read acknowledged in the clock after that.  The address is caught decoded
+        # (one flip-flop per register: no enable from the decode), so the sampling clock has only the AND-OR
+        # of the selected register's bits between flip-flops.  A registered bank caught it a clock earlier.
         rsel = Signal(len(regs))
-        phase = Signal(range(4))  # 0: idle, 1: address caught, 2: sample, 3: data registered (ack)
         m.d.comb += ack_r.eq(phase == 3)
         with m.Switch(phase):
             with m.Case(0):
-                m.d.sync += rsel.eq(Cat(word == r.offset // 4 for r in regs))
-                with m.If(req & ~bus.we & mapped):
-                    m.d.sync += phase.eq(1)
+                m.d.sync += rsel.eq(hits)
+                with m.If(decided & ~we & mapped):
+                    m.d.sync += phase.eq(2 if self.registered else 1)
             with m.Case(1):
                 m.d.sync += phase.eq(2)
             with m.Case(2):

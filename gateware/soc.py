@@ -113,11 +113,15 @@ class ResultsWindow(wiring.Component):
     register).  Both halves are caught in flip-flops before they go onto the bus, so a word takes ``latency
     + 3`` clocks (the two addresses, the wait, the second half's register, then the acknowledge).  Reads of
     a window the build lacks or past an area's words terminate with ``err`` (unmapped); writes are ignored.
+    ``registered``: the address check is caught in a clock of its own and every answer comes from flip-flops
+    (one clock more per access).
     """
 
-    def __init__(self, space: regmap.ResultsSpace, index_width: int, latency: int) -> None:
+    def __init__(self, space: regmap.ResultsSpace, index_width: int, latency: int, *,
+                 registered: bool = False) -> None:
         self.space = space
         self.latency = latency
+        self.registered = registered
         self.word_bits = (space.area_bytes // 4 - 1).bit_length()
         self.window_bits = max(1, (space.windows - 1).bit_length())
         super().__init__({
@@ -148,21 +152,35 @@ class ResultsWindow(wiring.Component):
         hi = Signal(spec.POS_BITS, init=unmapped >> 16)
         clock = Signal(range(self.latency + 2))  # clocks since the low half's address went out
         m.d.comb += [
-            bus.err.eq(req & ~inside),
-            self.unmapped.eq(req & ~inside),
             bus.dat_r.eq(Cat(lo, hi)),
             self.window.eq(window),
             self.axis.eq(axis),
         ]
+
+        def decide(ok: object) -> None:
+            """The access is answered (a write, or an address outside) or its read begins."""
+            m.d.comb += [bus.err.eq(~ok), self.unmapped.eq(~ok), self.index.eq(word << 1)]
+            with m.If(ok & bus.we):
+                m.d.comb += bus.ack.eq(1)  # read-only: a write is accepted and ignored
+            with m.If(ok & ~bus.we):
+                m.d.sync += clock.eq(1)
+                m.next = "READ"
+            with m.Else():
+                m.next = "IDLE"
+
+        inside_q = Signal()
         with m.FSM():
             with m.State("IDLE"):
                 m.d.comb += self.index.eq(word << 1)
-                with m.If(req & inside):
-                    with m.If(bus.we):
-                        m.d.comb += bus.ack.eq(1)  # read-only: a write is accepted and ignored
-                    with m.Else():
-                        m.d.sync += clock.eq(1)
-                        m.next = "READ"
+                with m.If(req):
+                    if self.registered:
+                        m.d.sync += inside_q.eq(inside)
+                        m.next = "DECIDE"
+                    else:
+                        decide(inside)
+            if self.registered:
+                with m.State("DECIDE"):  # the answer from flip-flops
+                    decide(inside_q)
             with m.State("READ"):
                 m.d.comb += self.index.eq((word << 1) | 1)
                 m.d.sync += clock.eq(clock + 1)
@@ -260,25 +278,34 @@ class FrameControl(wiring.Component):
         # less the words taken so far.
         assert regmap.PIXEL_BYTES == 3
         pixels_q = Signal.like(frame.pixels)
-        words = Signal(range(self.max_words + 1))
+        # words_less[k] = pixel_words - k = (3 p + 3 - 4 k) >> 2, one adder each, ready at ``load``: there the
+        # words left are only chosen by the words taken so far (0..3), with no subtractor after that choice
+        words_less = [Signal(range(self.max_words + 1), name=f"words_less_{k}") for k in range(4)]
         small = Signal(data.ArrayLayout(1, 5))  # small[n]: the frame has at most n pixels (n = 1, 2, 4)
         after = Signal(2)  # the clock after frame.start / the one after that
         early = Signal(range(3))  # words taken at frame.start and in the clock after
         load = after[1]
         m.d.sync += [
             pixels_q.eq(frame.pixels),
-            words.eq(((pixels_q << 1) + pixels_q + 3) >> 2),
+            *(words_less[k].eq(((pixels_q << 1) + pixels_q + 3 - 4 * k) >> 2) for k in range(4)),
             after.eq(Cat(frame.start, after[0])),
         ]
+        # ``small`` from the sizes rather than the pixel count (the DSP's output is late in its clock): while a
+        # frame runs the sizes are locked, and from START on they are those of the frame (both at least 1).
+        w, h = self.width, self.height
+        m.d.sync += [
+            small[1].eq((w == 1) & (h == 1)),
+            small[2].eq(((w == 1) & (h <= 2)) | ((w == 2) & (h == 1))),
+            small[4].eq(((w == 1) & (h <= 4)) | ((w == 2) & (h <= 2)) | ((w <= 4) & (h == 1))),
+        ]
         with m.If(frame.start):
-            m.d.sync += [small[n].eq(frame.pixels <= n) for n in (1, 2, 4)]
             m.d.sync += early.eq(self.accept)
         with m.Elif(after[0]):
             m.d.sync += early.eq(early + self.accept)
         # At ``load`` the clock's own word (``accept``, the end of a long path from the bus) only chooses
         # between two values already computed from registers: the words left with and without it.
-        rest = [Signal.like(words, name=f"rest_{k}") for k in range(2)]  # words - early - k
-        m.d.comb += [rest[0].eq(words - early), rest[1].eq(words - early - 1)]
+        rest = [Signal.like(words_less[0], name=f"rest_{k}") for k in range(2)]  # words - early - k
+        m.d.comb += [rest[k].eq(Array(words_less[k:k + 3])[early]) for k in range(2)]
 
         def more(taken: object) -> object:
             """Whether a frame of ``small`` has words left after ``taken`` (0..3) were taken."""
@@ -419,11 +446,17 @@ class Counters(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
+        # A stall is counted a clock after it happens, from a flip-flop: ``taken`` is the framing's
+        # handshake with the pipeline, and the counters sit by the register bank, across the chip from it.
+        # The count is final a clock after BUSY falls, long before a read that saw DONE can sample it.
+        stalled = Signal()
+        m.d.sync += stalled.eq(self.frame.busy & ~self.frame.start & self.pending & ~self.taken)
         with m.If(self.frame.start):  # that clock counts, as a busy cycle and (no pixel yet) a stall
             m.d.sync += [self.cycles.eq(1), self.stalls.eq(1)]
-        with m.Elif(self.frame.busy):
-            m.d.sync += self.cycles.eq(self.cycles + 1)
-            with m.If(self.pending & ~self.taken):
+        with m.Else():
+            with m.If(self.frame.busy):
+                m.d.sync += self.cycles.eq(self.cycles + 1)
+            with m.If(stalled):
                 m.d.sync += self.stalls.eq(self.stalls + 1)
         return m
 
@@ -466,8 +499,9 @@ class Interrupt(wiring.Component):
 class _Core(wiring.Component):
     """Everything the soft reset resets (all of the SoC but the reset strobe itself)."""
 
-    def __init__(self, *, rm: regmap.RegisterMap, fifo_depth: int, sccb_divider: int) -> None:
+    def __init__(self, *, rm: regmap.RegisterMap, fifo_depth: int, sccb_divider: int, registered_bus: bool) -> None:
         self.rm = rm
+        self.registered_bus = registered_bus
         self.fifo_depth = fifo_depth
         self.sccb_divider = sccb_divider
         super().__init__({
@@ -492,9 +526,10 @@ class _Core(wiring.Component):
         m.submodules.decoder = dec = Decoder(addr_width(rm), [
             ("csr", 0, 1 << CSR_ADDR_WIDTH),
             ("results", space.base // 4, space.size // 4),
-        ])
+        ], registered=self.registered_bus)
         wiring.connect(m, wiring.flipped(self.bus), dec.bus)
-        m.submodules.csr = bank = CSRBank(rm, constants={rm.fifo_depth.value: self.fifo_depth})
+        m.submodules.csr = bank = CSRBank(rm, constants={rm.fifo_depth.value: self.fifo_depth},
+                                          registered=self.registered_bus)
         wiring.connect(m, dec.csr, bank.bus)
 
         m.submodules.pipeline = pipe = LaserLinePipeline(taps=build.taps, max_width=w, max_height=h,
@@ -503,7 +538,7 @@ class _Core(wiring.Component):
         if not build.packets:
             wiring.connect(m, pipe.o, res.i)
         m.submodules.results_window = rwin = ResultsWindow(space, max(len(res.col_addr), len(res.row_addr)),
-                                                           res.READ_LATENCY)
+                                                           res.READ_LATENCY, registered=self.registered_bus)
         wiring.connect(m, dec.results, rwin.bus)
         _read_results(m, rwin, res)
 
@@ -723,12 +758,20 @@ class PlazerSoC(wiring.Component):
     reset is high.  Why: otherwise every flip-flop's reset is the OR of the domain reset and the soft reset,
     a gate behind two nets that each reach thousands of flip-flops, and at 150 MHz on ECP5 that gate plus
     any local clear (a frame's abort) no longer fits a clock.
+
+    ``registered_bus``: every access is decoded in a clock of its own and answered from flip-flops a clock
+    later (a write takes two clocks, a read the same four as without).  For a master that does not need a
+    word per clock, such as a serial bridge whose accesses are hundreds of clocks apart (the ULX3S top): the
+    bus answer and the CSR bank's write selects then no longer follow the address decode in one clock.
+    Without it writes are answered in the clock they are presented, so a master that holds ``stb`` pushes a
+    pixel word every clock.
     """
 
     def __init__(self, *, taps: int = spec.MAX_TAPS, max_width: int = spec.DEFAULT_GEOMETRY.max_width,
                  max_height: int = spec.DEFAULT_GEOMETRY.max_height, windows: int = spec.DEFAULT_WINDOWS,
                  fifo_depth: int = regmap.FIFO_DEPTH, soft_reset_port: bool = False, camera: bool = False,
-                 background: bool = False, packets: bool = False, clk_hz: float = 100e6) -> None:
+                 background: bool = False, packets: bool = False, clk_hz: float = 100e6,
+                 registered_bus: bool = False) -> None:
         geometry = spec.Geometry(max_width, max_height)  # ValueError naming the limit
         # ValueError for taps, windows, or a background store / packet output without a camera
         self.regmap = regmap.for_build(geometry, taps, windows, camera=camera, background=background,
@@ -740,6 +783,7 @@ class PlazerSoC(wiring.Component):
         self.geometry = geometry
         self.fifo_depth = fifo_depth
         self.soft_reset_port = soft_reset_port
+        self.registered_bus = registered_bus
         self.addr_width = addr_width(self.regmap)
         self.build = self.regmap.build  # what the bitstream has: camera, background store, packet output
         # SCL at the SCCB's standard 100 kHz (four quarter periods a bit, plazer.gateware.sccb)
@@ -751,7 +795,8 @@ class PlazerSoC(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        core = _Core(rm=self.regmap, fifo_depth=self.fifo_depth, sccb_divider=self.sccb_divider)
+        core = _Core(rm=self.regmap, fifo_depth=self.fifo_depth, sccb_divider=self.sccb_divider,
+                     registered_bus=self.registered_bus)
         if self.soft_reset_port:
             srst = ResetSignal("sync")  # the board's reset flip-flop, high a clock after the strobe
             m.d.comb += self.soft_reset.eq(core.soft_reset)

@@ -26,12 +26,13 @@ __all__ = ["SimulatedSerialPort", "SoCTarget"]
 
 class SoCTarget(wiring.Component):
     """The PLazeR SoC behind the bridge's Wishbone adapter and the bus register slice, as on the ULX3S (minus
-    PLL and pins).  ``soc`` is the SoC (its camera ports, in a camera build, are the sensor's side)."""
+    PLL and pins; its bus registered as there unless ``registered_bus=False``).  ``soc`` is the SoC (its
+    camera ports, in a camera build, are the sensor's side)."""
 
     def __init__(self, **soc_kwargs: object) -> None:
         from plazer.gateware.soc import PlazerSoC
 
-        self.soc = PlazerSoC(**soc_kwargs)
+        self.soc = PlazerSoC(**{"registered_bus": True, **soc_kwargs})
         super().__init__({"bus": In(TxnSignature()), "irq": Out(1)})
 
     def elaborate(self, platform: object) -> Module:

@@ -184,7 +184,7 @@ class ULX3STop(Elaboratable):
         # reset net instead of a gate over two (see PlazerSoC's soft_reset_port); the bridge and its adapter
         # stay in ``sync`` and are not reset by a soft reset, so the write that asked for it is answered.
         m.domains.soc = cd_soc = ClockDomain("soc")
-        soc = PlazerSoC(taps=self.taps, soft_reset_port=True, **self.soc_kw)
+        soc = PlazerSoC(taps=self.taps, soft_reset_port=True, registered_bus=True, **self.soc_kw)
         soc_rst = Signal(init=1, reset_less=True)
         m.d.sync += soc_rst.eq(ResetSignal("sync") | soc.soft_reset)
         m.d.comb += [cd_soc.clk.eq(clk), cd_soc.rst.eq(soc_rst)]

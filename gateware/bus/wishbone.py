@@ -53,14 +53,20 @@ class Signature(wiring.Signature):
 
 
 class UnmappedResponder(wiring.Component):
-    """Terminates every access with ``err`` in the cycle it arrives, reads :data:`UNMAPPED_VALUE`."""
+    """Terminates every access with ``err``, reads :data:`UNMAPPED_VALUE`: in the cycle it arrives, or with
+    ``registered`` from a flip-flop a clock later (``hit`` pulses with the answer)."""
 
-    def __init__(self, addr_width: int) -> None:
+    def __init__(self, addr_width: int, *, registered: bool = False) -> None:
+        self.registered = registered
         super().__init__({"bus": In(Signature(addr_width)), "hit": Out(1)})
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        hit = self.bus.cyc & self.bus.stb
+        req = self.bus.cyc & self.bus.stb
+        hit = req
+        if self.registered:
+            hit = Signal()
+            m.d.sync += hit.eq(req & ~hit)
         m.d.comb += [
             self.bus.err.eq(hit),
             self.bus.dat_r.eq(UNMAPPED_VALUE),
@@ -74,11 +80,14 @@ class Decoder(wiring.Component):
 
     ``regions`` is ``[(name, base, size)]`` in words; ``size`` a power of two and ``base`` aligned to it, so a
     window is selected by comparing the high address bits only.  Each subordinate sees the offset inside its
-    window.  ``unmapped`` pulses for each access that hit no window (one cycle, as it is terminated at once).
+    window.  ``unmapped`` pulses for each access that hit no window (with its ``err``: at once, or with
+    ``registered`` a clock later).  A subordinate answers only an access it is selected for, so the answer is
+    the OR of theirs: no multiplexer by the address on ``ack`` and ``err``.
     """
 
-    def __init__(self, addr_width: int, regions: list[tuple[str, int, int]]) -> None:
+    def __init__(self, addr_width: int, regions: list[tuple[str, int, int]], *, registered: bool = False) -> None:
         self.addr_width = addr_width
+        self.registered = registered
         self.regions = []
         members = {"bus": In(Signature(addr_width)), "unmapped": Out(1)}
         for name, base, size in regions:
@@ -91,7 +100,7 @@ class Decoder(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        m.submodules.unmapped = unm = UnmappedResponder(self.addr_width)
+        m.submodules.unmapped = unm = UnmappedResponder(self.addr_width, registered=self.registered)
         bus = self.bus
         any_sel = Signal()
         sels = []
@@ -116,11 +125,16 @@ class Decoder(wiring.Component):
             unm.bus.adr.eq(bus.adr),
             self.unmapped.eq(unm.hit),
         ]
+        subs = [sub for _, sub in sels]
+        m.d.comb += [
+            bus.ack.eq(Cat(sub.ack for sub in subs).any() if subs else 0),
+            bus.err.eq(Cat(unm.bus.err, *(sub.err for sub in subs)).any()),
+        ]
         with m.If(~any_sel):
-            m.d.comb += [bus.dat_r.eq(unm.bus.dat_r), bus.ack.eq(0), bus.err.eq(unm.bus.err)]
+            m.d.comb += bus.dat_r.eq(unm.bus.dat_r)
         for sel, sub in sels:
             with m.If(sel):
-                m.d.comb += [bus.dat_r.eq(sub.dat_r), bus.ack.eq(sub.ack), bus.err.eq(sub.err)]
+                m.d.comb += bus.dat_r.eq(sub.dat_r)
         return m
 
 

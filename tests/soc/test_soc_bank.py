@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import random
 
+import pytest
 from amaranth.sim import Simulator
 from plazer.gateware.bus import Decoder
 from plazer.gateware.csr import CSRBank, capabilities
@@ -12,6 +13,10 @@ from regwords import sample_words
 
 from plazer import spec
 from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
+
+
+#: the bank's two bus timings: answered in the clock presented, or decoded in a clock of its own
+BOTH_TIMINGS = pytest.mark.parametrize("registered", [False, True], ids=["same-clock", "registered"])
 
 
 def run(dut: object, bench: object, clock: bool = True) -> None:
@@ -26,8 +31,9 @@ def _readable(r: object) -> bool:
     return any(f.access not in (Access.PULSE, Access.WO) for f in r.fields)
 
 
-def test_reset_values_of_every_register() -> None:
-    bank = CSRBank()
+@BOTH_TIMINGS
+def test_reset_values_of_every_register(registered: bool) -> None:
+    bank = CSRBank(registered=registered)
 
     async def bench(ctx: object) -> None:
         for r in REGMAP.registers:
@@ -45,8 +51,9 @@ def _largest(r: object) -> int:
     return sum(f.limit << f.lsb for f in r.fields if f.access is not Access.RO)
 
 
-def test_rw_fields_store_their_largest_values_and_ro_ignore_writes() -> None:
-    bank = CSRBank()
+@BOTH_TIMINGS
+def test_rw_fields_store_their_largest_values_and_ro_ignore_writes(registered: bool) -> None:
+    bank = CSRBank(registered=registered)
 
     async def bench(ctx: object) -> None:
         for r in REGMAP.registers:
@@ -289,8 +296,9 @@ def test_holes_terminate_with_err_and_defined_value() -> None:
     run(bank, bench)
 
 
-def test_back_to_back_mixed_transactions() -> None:
-    bank = CSRBank()
+@BOTH_TIMINGS
+def test_back_to_back_mixed_transactions(registered: bool) -> None:
+    bank = CSRBank(registered=registered)
     a, b = REGMAP.threshold.offset, REGMAP.min_weight.offset
 
     async def bench(ctx: object) -> None:
@@ -310,17 +318,20 @@ def test_decoder_routes_and_flags_unmapped() -> None:
 
     async def bench(ctx: object) -> None:
         for sub in (dec.a, dec.b, dec.c):
-            ctx.set(sub.ack, 1)
             ctx.set(sub.dat_r, id(sub) & 0xFFFF)
         for word, target in ((0, dec.a), (0x1FF, dec.a), (0x200, dec.b), (0x45F, dec.c), (0x4FF, dec.c)):
             ctx.set(dec.bus.cyc, 1)
             ctx.set(dec.bus.stb, 1)
             ctx.set(dec.bus.adr, word)
+            for sub in (dec.a, dec.b, dec.c):  # a subordinate answers only an access it is selected for
+                ctx.set(sub.ack, ctx.get(sub.stb))
             assert ctx.get(target.stb) and ctx.get(dec.bus.ack) and not ctx.get(dec.unmapped)
             assert ctx.get(dec.bus.dat_r) == id(target) & 0xFFFF
             assert sum(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c)) == 1
         for word in (0x500, 0x6AB, 0x7FF):
             ctx.set(dec.bus.adr, word)
+            for sub in (dec.a, dec.b, dec.c):
+                ctx.set(sub.ack, ctx.get(sub.stb))
             assert ctx.get(dec.unmapped) and ctx.get(dec.bus.err) and not ctx.get(dec.bus.ack)
             assert ctx.get(dec.bus.dat_r) == UNMAPPED_VALUE
             assert not any(ctx.get(s.stb) for s in (dec.a, dec.b, dec.c))
@@ -328,7 +339,8 @@ def test_decoder_routes_and_flags_unmapped() -> None:
     run(dec, bench, clock=False)
 
 
-def test_bank_refuses_exactly_what_the_map_refuses() -> None:
+@BOTH_TIMINGS
+def test_bank_refuses_exactly_what_the_map_refuses(registered: bool) -> None:
     """The bank's hardware check is ``Register.accepts`` (which the C header's plazer_write_accepted mirrors):
     random words, words made of in-range fields and words made of in-width fields, on every checked register."""
     rng = random.Random(5)
@@ -339,7 +351,7 @@ def test_bank_refuses_exactly_what_the_map_refuses() -> None:
         pulses = sum(f.mask for f in r.fields if f.access is Access.PULSE)
         cases += [(r, v & ~pulses) for v in sample_words(r, rng, 12)]
     assert any(r.accepts(v) for r, v in cases) and any(not r.accepts(v) for r, v in cases)
-    bank = CSRBank()
+    bank = CSRBank(registered=registered)
 
     async def bench(ctx: object) -> None:
         for r, v in cases:
@@ -349,6 +361,66 @@ def test_bank_refuses_exactly_what_the_map_refuses() -> None:
             after, _ = await wb.read(ctx, bank.bus, r.offset)
             rw = sum(f.mask for f in r.fields if f.access is Access.RW)
             assert after & rw == ((v if r.accepts(v) else before) & rw), f"{r.name} {v:#x}"
+
+    run(bank, bench)
+
+
+def test_registered_bank_answers_a_clock_later_and_acts_as_the_same_clock_bank() -> None:
+    """A registered bank: a write is answered a clock after it is presented (so a held ``stb`` writes a word
+    every two clocks) and acts a clock after its answer; a hole's ``err`` and ``unmapped`` come a clock
+    later too; a read still takes three wait states."""
+    bank = CSRBank(registered=True)
+    pixel, thr = REGMAP.pixel.offset, REGMAP.threshold.offset
+    used = {r.offset for r in REGMAP.registers}
+    hole = next(a for a in range(0, 0x800, 4) if a not in used)
+
+    async def bench(ctx: object) -> None:
+        bus = bank.bus
+        ctx.set(bus.cyc, 1)
+        ctx.set(bus.stb, 1)
+        ctx.set(bus.we, 1)
+        ctx.set(bus.adr, pixel >> 2)
+        seen = []  # (ack, strobe, data) per clock while four words go in with stb held
+        words = iter([10, 11, 12, 13])
+        ctx.set(bus.dat_w, next(words))
+        for _ in range(9):
+            ack = ctx.get(bus.ack)
+            seen.append((ack, ctx.get(bank.pixel.strobe), ctx.get(bank.pixel.data)))
+            await ctx.tick()
+            if ack:
+                word = next(words, None)
+                if word is None:
+                    wb.idle(ctx, bus)
+                else:
+                    ctx.set(bus.dat_w, word)
+        assert [a for a, _, _ in seen] == [0, 1] * 4 + [0]
+        assert [d for _, st, d in seen if st] == [10, 11, 12, 13]
+        assert [st for _, st, _ in seen] == [0, 0] + [1, 0] * 3 + [1]  # each a clock after its answer
+
+        ctx.set(bus.cyc, 1)
+        ctx.set(bus.stb, 1)
+        ctx.set(bus.we, 0)
+        ctx.set(bus.adr, hole >> 2)
+        answers = []
+        for _ in range(3):
+            answers.append((ctx.get(bus.ack), ctx.get(bus.err), ctx.get(bank.unmapped)))
+            await ctx.tick()
+            if answers[-1][1]:
+                wb.idle(ctx, bus)
+        assert answers == [(0, 0, 0), (0, 1, 0), (0, 0, 1)]
+
+        assert await wb.write(ctx, bus, thr, 77) == 0
+        ctx.set(bus.cyc, 1)
+        ctx.set(bus.stb, 1)
+        ctx.set(bus.we, 0)
+        ctx.set(bus.adr, thr >> 2)
+        clocks = 0
+        while not ctx.get(bus.ack):
+            clocks += 1
+            await ctx.tick()
+        assert (clocks, ctx.get(bus.dat_r)) == (3, 77)
+        await ctx.tick()
+        wb.idle(ctx, bus)
 
     run(bank, bench)
 
@@ -419,14 +491,15 @@ def test_soc_start_refuses_a_frame_larger_than_the_build() -> None:
         dev.t.close()
 
 
-def test_register_slice_passes_every_access_and_answer_once() -> None:
+@BOTH_TIMINGS
+def test_register_slice_passes_every_access_and_answer_once(registered: bool) -> None:
     """The bank behind a register slice: back-to-back reads and writes, a refused value and a hole answer as
     they do directly, each exactly once, two clocks later."""
     from amaranth import Module
     from amaranth.lib import wiring
     from plazer.gateware.bus import RegisterSlice
 
-    bank = CSRBank()
+    bank = CSRBank(registered=registered)
     top = Module()
     top.submodules.bank = bank
     top.submodules.slice = sl = RegisterSlice(len(bank.bus.adr))
@@ -457,7 +530,8 @@ def test_register_slice_passes_every_access_and_answer_once() -> None:
     run(top, bench)
 
 
-def test_write_after_soft_reset_through_the_slice_is_held_off_not_lost() -> None:
+@BOTH_TIMINGS
+def test_write_after_soft_reset_through_the_slice_is_held_off_not_lost(registered: bool) -> None:
     """The board's path: the SoC behind a register slice.  The write right after SOFT_RESET is not answered
     while the reset is pending and lands, after it, in the reset bank."""
     from amaranth import Module
@@ -465,7 +539,7 @@ def test_write_after_soft_reset_through_the_slice_is_held_off_not_lost() -> None
     from plazer.gateware.bus import RegisterSlice
     from plazer.gateware.soc import PlazerSoC
 
-    soc = PlazerSoC(taps=3, max_width=16, max_height=8)
+    soc = PlazerSoC(taps=3, max_width=16, max_height=8, registered_bus=registered)
     top = Module()
     top.submodules.soc = soc
     top.submodules.slice = sl = RegisterSlice(soc.addr_width)
