@@ -14,7 +14,6 @@ from regwords import sample_words
 from plazer import spec
 from plazer.regmap import REGMAP, UNMAPPED_VALUE, Access
 
-
 #: the bank's two bus timings: answered in the clock presented, or decoded in a clock of its own
 BOTH_TIMINGS = pytest.mark.parametrize("registered", [False, True], ids=["same-clock", "registered"])
 
