@@ -315,11 +315,16 @@ class FrameControl(wiring.Component):
         have = Signal()  # ``left != 0``, as a register
         overflowed = Signal()  # a FIFO overflow dropped the frame in the last clock
         m.d.sync += overflowed.eq(self.overflow)
-        m.d.comb += frame.wants.eq(frame.busy & (
-            frame.start
-            | (after[0] & ~(early.any() & small[1]))
-            | (load & ~((early == 1) & small[1]) & ~((early == 2) & small[2]))
-            | have))
+        # Whether the frame takes a word in the clock after frame.start and at ``load``, decided a clock
+        # earlier into flip-flops (from the words taken by then, the clock's own included), so ``wants`` is
+        # one gate over flip-flops: it is the start of ``accept``, which enables the FIFO and the counts.
+        wants_after, wants_load = Signal(), Signal()
+        taken = early + self.accept  # words taken by the end of this clock (at frame.start: early is stale)
+        m.d.sync += [
+            wants_after.eq(frame.start & ~(self.accept & small[1])),
+            wants_load.eq(after[0] & ~((taken == 1) & small[1]) & ~((taken == 2) & small[2])),
+        ]
+        m.d.comb += frame.wants.eq(frame.busy & (frame.start | wants_after | wants_load | have))
         # Cleared a clock after an overflow (BUSY is already low then, so ``have`` is not looked at; the
         # next frame's ``load`` is three clocks after its START at the earliest).  START and ABORT in one
         # write: START wins, as for BUSY.
