@@ -158,6 +158,8 @@ class SkidBuffer(wiring.Component):
     ``ResetInserter`` (both entries empty one clock later).
     """
 
+    DEPTH = 2  # beats it holds when ``o`` stalls: a queue in front of it holds that many fewer for the same total
+
     def __init__(self, shape: ShapeLike) -> None:
         self.shape = shape
         super().__init__({"i": In(stream.Signature(shape)), "o": Out(stream.Signature(shape))})

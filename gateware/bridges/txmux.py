@@ -33,8 +33,12 @@ class TxMerge(wiring.Component):
         in_reply, in_packet = Signal(), Signal()
         give_reply = in_reply | (~in_packet & reply.valid)
         give_packet = in_packet | (~in_reply & ~reply.valid)
+        # ``reply.ready`` without ``reply.valid`` in it (equal to ``give_reply & o.ready`` whenever a reply byte
+        # is offered, and nothing moves when none is): the reply's valid and ready then do not chain through here
+        # and back into the encoder.
+        m.d.comb += reply.ready.eq(~in_packet & o.ready)
         with m.If(give_reply):
-            m.d.comb += [o.payload.eq(reply.payload), o.valid.eq(reply.valid), reply.ready.eq(o.ready)]
+            m.d.comb += [o.payload.eq(reply.payload), o.valid.eq(reply.valid)]
             with m.If(reply.valid & o.ready):
                 m.d.sync += in_reply.eq(~self.reply_end)
         with m.Elif(give_packet):

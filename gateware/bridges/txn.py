@@ -13,6 +13,8 @@ from amaranth.lib import data, enum, stream, wiring
 from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
+from ..onehot import OneHotFSM
+
 ReqLayout = data.StructLayout({
     "addr": 32,  # byte address; the bridges only issue word-aligned ones
     "we": 1,
@@ -148,6 +150,10 @@ class BurstIssuer(wiring.Component):
             with m.Default():
                 m.d.comb += next_addr.eq(incr)
 
+        # registered ``beat == cur.beats``: beat moves as a result is taken, and "access" lies between that and
+        # the next result, so one clock late is always in time
+        last = Signal()
+        m.d.sync += last.eq(beat == cur.beats)
         m.d.comb += [
             req.payload.addr.eq(cur.addr & ~3),
             req.payload.we.eq(cur.we),
@@ -155,24 +161,25 @@ class BurstIssuer(wiring.Component):
             req.payload.sel.eq(Mux(cur.we, self.wdata.payload.sel, 0xF)),
             self.result.payload.data.eq(resp.payload.data),
             self.result.payload.err.eq(resp.payload.err),
-            self.result.payload.last.eq(beat == cur.beats),
+            self.result.payload.last.eq(last),
         ]
-        with m.FSM():
-            with m.State("IDLE"):
-                m.d.comb += self.burst.ready.eq(1)
-                with m.If(self.burst.valid):
-                    m.d.sync += [cur.eq(self.burst.payload), beat.eq(0)]
-                    m.next = "ACCESS"
-            with m.State("ACCESS"):
-                m.d.comb += [req.valid.eq(~cur.we | self.wdata.valid), self.wdata.ready.eq(cur.we & req.ready)]
-                with m.If(req.valid & req.ready):
-                    m.next = "RESULT"
-            with m.State("RESULT"):
-                m.d.comb += [self.result.valid.eq(resp.valid), resp.ready.eq(self.result.ready)]
-                with m.If(resp.valid & self.result.ready):
-                    m.d.sync += [beat.eq(beat + 1), cur.addr.eq(next_addr)]
-                    with m.If(self.result.payload.last):
-                        m.next = "IDLE"
-                    with m.Else():
-                        m.next = "ACCESS"
+        # one-hot: the result handshake enables the whole address register
+        fsm = OneHotFSM(m, ["idle", "access", "result"], name="issuer")
+        with fsm.state("idle"):
+            m.d.comb += self.burst.ready.eq(1)
+            with m.If(self.burst.valid):
+                m.d.sync += [cur.eq(self.burst.payload), beat.eq(0)]
+                fsm.next = "access"
+        with fsm.state("access"):
+            m.d.comb += [req.valid.eq(~cur.we | self.wdata.valid), self.wdata.ready.eq(cur.we & req.ready)]
+            with m.If(req.valid & req.ready):
+                fsm.next = "result"
+        with fsm.state("result"):
+            m.d.comb += [self.result.valid.eq(resp.valid), resp.ready.eq(self.result.ready)]
+            with m.If(resp.valid & self.result.ready):
+                m.d.sync += [beat.eq(beat + 1), cur.addr.eq(next_addr)]
+                with m.If(last):
+                    fsm.next = "idle"
+                with m.Else():
+                    fsm.next = "access"
         return m

@@ -12,6 +12,10 @@ Why it is shaped this way:
   knows the device is listening again.
 - Bus errors do not abort a frame (the SoC defines what an unmapped access does); they are reported in the
   response's FLAGS byte.
+- The line gives the bridge 50 clocks per bit at 150 MHz, so it spends clocks for timing: its state machines
+  are one-hot (:class:`~plazer.gateware.onehot.OneHotFSM`), decisions on a header, a job or a word count are
+  registered a clock before they are needed, and skid buffers sit between the receive queue and the parser
+  and between the executor and the encoder, so that no decision runs on from one part into the next.
 """
 
 
@@ -34,7 +38,8 @@ from ...protocol import (
     Status,
 )
 from ..bram import BlockRAM
-from ..stream import Queue
+from ..onehot import OneHotFSM
+from ..stream import Queue, SkidBuffer
 from .txn import BurstIssuer, Step, TxnSignature
 
 __all__ = [
@@ -191,6 +196,8 @@ class RxQueue(wiring.Component):
     """
 
     def __init__(self, *, timeout: int, depth: int) -> None:
+        if depth <= SkidBuffer.DEPTH:
+            raise ValueError(f"the receive queue holds more than {SkidBuffer.DEPTH} bytes")
         self.timeout, self.depth = timeout, depth
         super().__init__({
             "i": In(stream.Signature(RxByteLayout, always_ready=True)),
@@ -201,9 +208,14 @@ class RxQueue(wiring.Component):
 
     def elaborate(self, platform: object) -> Module:
         m = Module()
-        m.submodules.queue = queue = Queue(RxByteLayout, self.depth)
+        # The parser's ``ready`` (its state) ends at a skid buffer, so the queue's pop, which enables the queue's
+        # read register, pointer and level, is a flip-flop.  The two bytes the skid buffer can hold are taken off
+        # the queue's depth: the bytes held before one is lost stay ``depth``.
+        m.submodules.queue = queue = Queue(RxByteLayout, self.depth - SkidBuffer.DEPTH)
+        m.submodules.skid = skid = SkidBuffer(RxByteLayout)
         m.d.comb += [queue.i.payload.eq(self.i.payload), queue.i.valid.eq(self.i.valid)]
-        wiring.connect(m, queue.o, wiring.flipped(self.o))
+        wiring.connect(m, queue.o, skid.i)
+        wiring.connect(m, skid.o, wiring.flipped(self.o))
         with m.If(self.clear):
             m.d.sync += self.overrun.eq(0)
         with m.Elif(self.i.valid & ~queue.i.ready):
@@ -244,31 +256,59 @@ class FrameParser(wiring.Component):
         byte, ferr, have = self.i.payload.data, self.i.payload.ferr, self.i.valid
         hdr = Signal(HeaderLayout)
         crc = Signal(16, init=CRC_INIT)
-        hidx = Signal(3)
+        hpos = Signal(7)  # one-hot: which header byte comes next (a decision on it is one flip-flop)
         widx = Signal(8)
         bidx = Signal(2)
-        word = Signal(24)
+        word = Signal(32)
         err = Signal(8)
         half = Signal()
         crc_byte = Signal()
         crc_upd = crc16_next(crc, byte)
+        stats = self.stats
+
+        # The header's verdict, from the header as registered a clock earlier ("decode" waits that clock): the
+        # command compares and the address carry chain then end at flip-flops, not at the next state.
         is_write = (hdr.cmd == Cmd.WRITE) | (hdr.cmd == Cmd.WRITE_FIXED)
         known = (hdr.cmd == Cmd.READ) | is_write | ((hdr.cmd == Cmd.STATUS) & (hdr.count == 0))
         # the last word of an incrementing READ/WRITE is at addr + 4 * count: refused if that passes 2**32
         end = Signal(31)
         m.d.comb += end.eq(hdr.addr[2:] + hdr.count)
-        wraps = ((hdr.cmd == Cmd.READ) | (hdr.cmd == Cmd.WRITE)) & end[30]
-        stats = self.stats
+        verdict = Signal(data.StructLayout({"bad_command": 1, "bad_range": 1, "write": 1}))
+        m.d.sync += [
+            verdict.bad_command.eq(~known | (hdr.addr[:2] != 0)),
+            verdict.bad_range.eq(((hdr.cmd == Cmd.READ) | (hdr.cmd == Cmd.WRITE)) & end[30]),
+            verdict.write.eq(is_write),
+        ]
 
-        m.d.comb += [self.buf_addr.eq(Cat(widx, half)), self.buf_data.eq(Cat(word, byte))]
-        # registered ``widx == count``: widx only changes every 4th byte, so one cycle late is always in time
+        # A word goes into the frame buffer the clock after its last byte, from flip-flops: the decision on that
+        # byte then stays off the block RAM's write enable and the index's.  The next byte may come in that clock
+        # and moves ``word`` only at its end.
+        m.d.comb += [self.buf_addr.eq(Cat(widx, half)), self.buf_data.eq(word)]
+        m.d.sync += self.buf_we.eq(0)
+        with m.If(self.buf_we):
+            m.d.sync += widx.eq(widx + 1)
+        # registered ``widx == count``: widx only changes once per four bytes (a clock after the fourth), so one
+        # clock late is always in time
         last_word = Signal()
         m.d.sync += last_word.eq(widx == hdr.count)
         m.d.sync += [self.frame_ok.eq(0), self.frame_bad.eq(0)]
 
+        fsm = OneHotFSM(m, ["idle", "header", "decode", "verdict", "data", "crc", "check", "commit", "drain", "nak"],
+                        name="parser")
+        # Every state that reads the line takes each byte as it comes, whatever it is, so ``ready`` is those
+        # states' flip-flops and ``valid``: a byte that ends a frame in error is dropped with the decision
+        # instead of by "drain" a clock later, which drops every byte anyway.
+        listening = fsm.ongoing("idle") | fsm.ongoing("header") | fsm.ongoing("data") | fsm.ongoing("crc") | \
+            fsm.ongoing("drain")
+        m.d.comb += self.i.ready.eq(have & listening)
+        # The CRC starts again with each byte "idle" takes and moves on with each byte taken elsewhere: only the
+        # bytes after a SYNC reach "check" (any others go to "drain"), so its enable is ``ready`` alone.
+        with m.If(self.i.ready):
+            m.d.sync += crc.eq(Mux(fsm.ongoing("idle"), CRC_INIT, crc_upd))
+
         def fail(status: int) -> None:
             m.d.sync += err.eq(status)
-            m.next = "DRAIN"
+            fsm.next = "drain"
 
         def in_frame_checks() -> None:
             """Byte handling shared by the states inside a frame: errors first, then the byte itself."""
@@ -277,89 +317,83 @@ class FrameParser(wiring.Component):
                 fail(Mux(self.overrun, Status.OVERRUN, Status.FRAMING))
             with m.Elif(~have & self.idle):
                 m.d.sync += err.eq(Status.TRUNCATED)
-                m.next = "NAK"
+                fsm.next = "nak"
 
         good_byte = have & ~self.overrun & ~ferr
-        with m.FSM(name="parser"):
-            with m.State("IDLE"):
-                with m.If(self.overrun):
-                    m.d.comb += self.clear_overrun.eq(1)
-                    m.d.sync += hdr.tag.eq(0)
-                    fail(Status.OVERRUN)
-                with m.Elif(have):
-                    m.d.comb += self.i.ready.eq(1)
-                    with m.If((byte == SYNC_REQ) & ~ferr):
-                        m.d.sync += [crc.eq(CRC_INIT), hidx.eq(0), hdr.tag.eq(0)]
-                        m.next = "HEADER"
-            with m.State("HEADER"):
-                in_frame_checks()
-                with m.If(good_byte):
-                    m.d.comb += self.i.ready.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), hidx.eq(hidx + 1)]
-                    with m.Switch(hidx):
-                        with m.Case(0):
-                            m.d.sync += hdr.cmd.eq(byte)
-                        with m.Case(1):
-                            m.d.sync += hdr.tag.eq(byte)
-                        with m.Case(2):
-                            m.d.sync += hdr.count.eq(byte)
-                        with m.Default():
-                            m.d.sync += hdr.addr.eq(Cat(hdr.addr[8:], byte))
-                    with m.If(hidx == 6):
-                        m.next = "DECODE"
-            with m.State("DECODE"):
-                m.d.sync += [widx.eq(0), bidx.eq(0), crc_byte.eq(0)]
-                with m.If(~known | (hdr.addr[:2] != 0)):
-                    fail(Status.BAD_COMMAND)
-                with m.Elif(wraps):
-                    fail(Status.BAD_RANGE)
-                with m.Elif(is_write):
-                    m.next = "DATA"
-                with m.Else():
-                    m.next = "CRC"
-            with m.State("DATA"):
-                in_frame_checks()
-                with m.If(good_byte):
-                    m.d.comb += self.i.ready.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), bidx.eq(bidx + 1), word.eq(Cat(word[8:], byte))]
-                    with m.If(bidx == 3):
-                        m.d.comb += self.buf_we.eq(1)
-                        m.d.sync += widx.eq(widx + 1)
-                        with m.If(last_word):
-                            m.next = "CRC"
-            with m.State("CRC"):
-                in_frame_checks()
-                with m.If(good_byte):
-                    m.d.comb += self.i.ready.eq(1)
-                    m.d.sync += [crc.eq(crc_upd), crc_byte.eq(1)]
-                    with m.If(crc_byte):
-                        m.next = "CHECK"
-            with m.State("CHECK"):
-                with m.If(crc != 0):
-                    fail(Status.BAD_CRC)
-                with m.Else():
-                    m.next = "COMMIT"
-            with m.State("COMMIT"):
-                # the executor takes the job once it has finished with the other half
-                m.d.comb += [self.job.valid.eq(1), self.job.payload.header.eq(hdr), self.job.payload.half.eq(half)]
-                with m.If(self.job.ready):
-                    m.d.sync += [half.eq(~half), stats.frames_ok.eq(stats.frames_ok + 1), self.frame_ok.eq(1)]
-                    m.next = "IDLE"
-            with m.State("DRAIN"):
-                m.d.comb += [self.i.ready.eq(have), self.clear_overrun.eq(self.overrun)]
-                with m.If(~have & self.idle):
-                    m.next = "NAK"
-            with m.State("NAK"):
-                m.d.comb += [
-                    self.job.valid.eq(1), self.job.payload.nak.eq(1), self.job.payload.status.eq(err),
-                    self.job.payload.header.tag.eq(hdr.tag),
+        with fsm.state("idle"):
+            with m.If(self.overrun):
+                m.d.comb += self.clear_overrun.eq(1)
+                m.d.sync += hdr.tag.eq(0)
+                fail(Status.OVERRUN)
+            with m.Elif(have):
+                with m.If((byte == SYNC_REQ) & ~ferr):
+                    m.d.sync += [hpos.eq(1), hdr.tag.eq(0)]
+                    fsm.next = "header"
+        with fsm.state("header"):
+            in_frame_checks()
+            with m.If(good_byte):
+                # the address is the header's last four bytes: shifted in with every byte, it ends up whole
+                m.d.sync += [hpos.eq(hpos << 1), hdr.addr.eq(Cat(hdr.addr[8:], byte))]
+                for k, field in enumerate((hdr.cmd, hdr.tag, hdr.count)):
+                    with m.If(hpos[k]):
+                        m.d.sync += field.eq(byte)
+                with m.If(hpos[6]):
+                    fsm.next = "decode"
+        with fsm.state("decode"):
+            fsm.next = "verdict"
+        with fsm.state("verdict"):
+            m.d.sync += [widx.eq(0), bidx.eq(0), crc_byte.eq(0)]
+            with m.If(verdict.bad_command):
+                fail(Status.BAD_COMMAND)
+            with m.Elif(verdict.bad_range):
+                fail(Status.BAD_RANGE)
+            with m.Elif(verdict.write):
+                fsm.next = "data"
+            with m.Else():
+                fsm.next = "crc"
+        with fsm.state("data"):
+            in_frame_checks()
+            with m.If(good_byte):
+                m.d.sync += [bidx.eq(bidx + 1), word.eq(Cat(word[8:], byte))]
+                with m.If(bidx == 3):
+                    m.d.sync += self.buf_we.eq(1)
+                    with m.If(last_word):
+                        fsm.next = "crc"
+        with fsm.state("crc"):
+            in_frame_checks()
+            with m.If(good_byte):
+                m.d.sync += crc_byte.eq(1)
+                with m.If(crc_byte):
+                    fsm.next = "check"
+        with fsm.state("check"):
+            with m.If(crc != 0):
+                fail(Status.BAD_CRC)
+            with m.Else():
+                fsm.next = "commit"
+        # A job's payload is flip-flops only (the header, the NAK state's own flip-flop, the status), so the
+        # executor's decisions on the job it takes start at registers.  A NAK job's header is whatever the
+        # frame left in it but for its tag; the executor reads only the tag of a NAK.
+        m.d.comb += [
+            self.job.valid.eq(fsm.ongoing("commit") | fsm.ongoing("nak")),
+            self.job.payload.header.eq(hdr), self.job.payload.half.eq(half),
+            self.job.payload.nak.eq(fsm.ongoing("nak")), self.job.payload.status.eq(err),
+        ]
+        with fsm.state("commit"):
+            # the executor takes the job once it has finished with the other half
+            with m.If(self.job.ready):
+                m.d.sync += [half.eq(~half), stats.frames_ok.eq(stats.frames_ok + 1), self.frame_ok.eq(1)]
+                fsm.next = "idle"
+        with fsm.state("drain"):
+            m.d.comb += self.clear_overrun.eq(self.overrun)
+            with m.If(~have & self.idle):
+                fsm.next = "nak"
+        with fsm.state("nak"):
+            with m.If(self.job.ready):
+                m.d.sync += [
+                    stats.frames_bad.eq(stats.frames_bad + (stats.frames_bad != 0xFFFF)),
+                    stats.last_bad.eq(err), self.frame_bad.eq(1),
                 ]
-                with m.If(self.job.ready):
-                    m.d.sync += [
-                        stats.frames_bad.eq(stats.frames_bad + (stats.frames_bad != 0xFFFF)),
-                        stats.last_bad.eq(err), self.frame_bad.eq(1),
-                    ]
-                    m.next = "IDLE"
+                fsm.next = "idle"
         return m
 
 
@@ -387,13 +421,18 @@ class Executor(wiring.Component):
         burst, wdata, result = issuer.burst, issuer.wdata, issuer.result
         job = Signal(JobLayout)
         hdr = job.header
+        # The job's command decoded once, as the job is taken: each later decision on it is one flip-flop.
+        # ``no_data``: the response carries no DATA (a NAK, or a write's acknowledgement).
+        kind = Signal(data.StructLayout({"write": 1, "fixed": 1, "status": 1, "no_data": 1}))
         status = Signal(8)
         count = Signal(8)  # words - 1 of the response's DATA
         idx = Signal(8)
+        # registered ``idx == count``: idx moves once per word sent, four bytes (clocks at least) before the
+        # next word's end asks, so one clock late is always in time
+        last_idx = Signal()
+        m.d.sync += last_idx.eq(idx == count)
         flags = Signal(8)
-        word = Signal(32)
         k = Signal(2)  # byte of the header / of the word being sent
-        is_write = (hdr.cmd == Cmd.WRITE) | (hdr.cmd == Cmd.WRITE_FIXED)
         out = self.o
 
         st = self.stats
@@ -403,19 +442,17 @@ class Executor(wiring.Component):
             st.frames_ok,
             Cat(st.frames_bad, st.last_bad, Const(0, 8)),
         ]
-        status_word = Signal(32)
-        with m.Switch(idx[:2]):
-            for i, w in enumerate(status_words):
-                with m.Case(i):
-                    m.d.comb += status_word.eq(w)
+        # The four bytes being sent (the response's header, a read's word from the bus, a STATUS word), lowest
+        # first, shifted on as each is taken: the byte offered is flip-flops, not a select by the byte index.
+        outgoing = Signal(32)
 
         m.d.comb += [
             self.buf_addr.eq(Cat(idx, job.half)),
             burst.payload.addr.eq(hdr.addr),
-            burst.payload.we.eq(is_write),
+            burst.payload.we.eq(kind.write),
             burst.payload.beats.eq(hdr.count),
             burst.payload.size.eq(2),
-            burst.payload.step.eq(Mux(hdr.cmd == Cmd.WRITE_FIXED, Step.FIXED, Step.INCR)),
+            burst.payload.step.eq(Mux(kind.fixed, Step.FIXED, Step.INCR)),
             wdata.payload.data.eq(self.buf_data),
             wdata.payload.sel.eq(0xF),
         ]
@@ -423,91 +460,97 @@ class Executor(wiring.Component):
         def note(beat: object) -> None:
             m.d.sync += flags.eq(flags | Mux(beat.err, FLAG_BUS_ERROR, 0))
 
-        with m.FSM(name="executor"):
-            with m.State("IDLE"):
-                m.d.comb += self.job.ready.eq(1)
-                with m.If(self.job.valid):
-                    j = self.job.payload
-                    m.d.sync += [
-                        job.eq(j), status.eq(Mux(j.nak, j.status, Status.OK)),
-                        count.eq(Mux(j.nak, 0, Mux(j.header.cmd == Cmd.STATUS, STATUS_WORDS - 1, j.header.count))),
-                        idx.eq(0), flags.eq(0), k.eq(0),
-                    ]
-                    with m.If(~j.nak & ((j.header.cmd == Cmd.WRITE) | (j.header.cmd == Cmd.WRITE_FIXED))):
-                        m.next = "BURST"
+        fsm = OneHotFSM(m, ["idle", "route", "burst", "w_read", "w_read2", "w_data", "w_result", "header", "r_result",
+                            "s_word", "send", "flags"], name="executor")
+        with fsm.state("idle"):
+            m.d.comb += self.job.ready.eq(1)
+            with m.If(self.job.valid):
+                j = self.job.payload
+                cmd = j.header.cmd
+                write = ~j.nak & ((cmd == Cmd.WRITE) | (cmd == Cmd.WRITE_FIXED))
+                m.d.sync += [
+                    job.eq(j), status.eq(Mux(j.nak, j.status, Status.OK)),
+                    count.eq(Mux(j.nak, 0, Mux(cmd == Cmd.STATUS, STATUS_WORDS - 1, j.header.count))),
+                    kind.write.eq(write), kind.fixed.eq(cmd == Cmd.WRITE_FIXED), kind.status.eq(cmd == Cmd.STATUS),
+                    kind.no_data.eq(j.nak | write),
+                    idx.eq(0), flags.eq(0), k.eq(0),
+                ]
+                fsm.next = "route"
+        # a clock between taking the job and the first decision on it, which is then a flip-flop's; the
+        # response's header goes out from ``outgoing`` whenever it is sent (a write's after the burst)
+        with fsm.state("route"):
+            m.d.sync += outgoing.eq(Cat(Const(SYNC_RSP, 8), status, hdr.tag, count))
+            with m.If(kind.write):
+                fsm.next = "burst"
+            with m.Else():
+                fsm.next = "header"
+        # one burst per frame: a write's goes to the bus before the acknowledgement, a read's after the header
+        with fsm.state("burst"):
+            m.d.comb += burst.valid.eq(1)
+            with m.If(burst.ready):
+                with m.If(kind.write):
+                    fsm.next = "w_read"
+                with m.Else():
+                    fsm.next = "r_result"
+        with fsm.state("w_read"):
+            fsm.next = "w_read2"  # block RAM read latency: 2 cycles
+        with fsm.state("w_read2"):
+            fsm.next = "w_data"
+        with fsm.state("w_data"):
+            m.d.comb += wdata.valid.eq(1)
+            with m.If(wdata.ready):
+                fsm.next = "w_result"
+        with fsm.state("w_result"):
+            m.d.comb += result.ready.eq(1)
+            with m.If(result.valid):
+                note(result.payload)
+                m.d.sync += idx.eq(idx + 1)
+                with m.If(result.payload.last):
+                    fsm.next = "header"
+                with m.Else():
+                    fsm.next = "w_read"
+        with fsm.state("header"):
+            m.d.comb += [out.valid.eq(1), out.payload.data.eq(outgoing[:8]), out.payload.first.eq(k == 0)]
+            with m.If(out.ready):
+                m.d.sync += [k.eq(k + 1), outgoing.eq(outgoing >> 8)]
+                with m.If(k == 3):
+                    with m.If(kind.no_data):
+                        fsm.next = "flags"
+                    with m.Elif(kind.status):
+                        fsm.next = "s_word"
                     with m.Else():
-                        m.next = "HEADER"
-            # one burst per frame: a write's goes to the bus before the acknowledgement, a read's after the header
-            with m.State("BURST"):
-                m.d.comb += burst.valid.eq(1)
-                with m.If(burst.ready):
-                    with m.If(is_write):
-                        m.next = "W_READ"
-                    with m.Else():
-                        m.next = "R_RESULT"
-            with m.State("W_READ"):
-                m.next = "W_READ2"  # block RAM read latency: 2 cycles
-            with m.State("W_READ2"):
-                m.next = "W_DATA"
-            with m.State("W_DATA"):
-                m.d.comb += wdata.valid.eq(1)
-                with m.If(wdata.ready):
-                    m.next = "W_RESULT"
-            with m.State("W_RESULT"):
-                m.d.comb += result.ready.eq(1)
-                with m.If(result.valid):
-                    note(result.payload)
+                        fsm.next = "burst"
+        # reads: one bus access per word, each word sent as soon as it arrives
+        with fsm.state("r_result"):
+            m.d.comb += result.ready.eq(1)
+            # loaded on every clock of the wait, so it holds the answer of the clock it was taken in and the
+            # answer's handshake enables none of the 32 flip-flops
+            m.d.sync += outgoing.eq(result.payload.data)
+            with m.If(result.valid):
+                note(result.payload)
+                fsm.next = "send"
+        with fsm.state("s_word"):
+            with m.Switch(idx[:2]):
+                for i, w in enumerate(status_words):
+                    with m.Case(i):
+                        m.d.sync += outgoing.eq(w)
+            fsm.next = "send"
+        with fsm.state("send"):
+            m.d.comb += [out.valid.eq(1), out.payload.data.eq(outgoing[:8])]
+            with m.If(out.ready):
+                m.d.sync += [k.eq(k + 1), outgoing.eq(outgoing >> 8)]
+                with m.If(k == 3):
                     m.d.sync += idx.eq(idx + 1)
-                    with m.If(result.payload.last):
-                        m.next = "HEADER"
+                    with m.If(last_idx):
+                        fsm.next = "flags"
+                    with m.Elif(kind.status):
+                        fsm.next = "s_word"
                     with m.Else():
-                        m.next = "W_READ"
-            with m.State("HEADER"):
-                m.d.comb += [out.valid.eq(1), out.payload.first.eq(k == 0)]
-                with m.Switch(k):
-                    with m.Case(0):
-                        m.d.comb += out.payload.data.eq(SYNC_RSP)
-                    with m.Case(1):
-                        m.d.comb += out.payload.data.eq(status)
-                    with m.Case(2):
-                        m.d.comb += out.payload.data.eq(hdr.tag)
-                    with m.Case(3):
-                        m.d.comb += out.payload.data.eq(count)
-                with m.If(out.ready):
-                    m.d.sync += k.eq(k + 1)
-                    with m.If(k == 3):
-                        with m.If(job.nak | is_write):
-                            m.next = "FLAGS"
-                        with m.Elif(hdr.cmd == Cmd.STATUS):
-                            m.next = "S_WORD"
-                        with m.Else():
-                            m.next = "BURST"
-            # reads: one bus access per word, each word sent as soon as it arrives
-            with m.State("R_RESULT"):
-                m.d.comb += result.ready.eq(1)
-                with m.If(result.valid):
-                    note(result.payload)
-                    m.d.sync += word.eq(result.payload.data)
-                    m.next = "SEND"
-            with m.State("S_WORD"):
-                m.d.sync += word.eq(status_word)
-                m.next = "SEND"
-            with m.State("SEND"):
-                m.d.comb += [out.valid.eq(1), out.payload.data.eq(word.word_select(k, 8))]
-                with m.If(out.ready):
-                    m.d.sync += k.eq(k + 1)
-                    with m.If(k == 3):
-                        m.d.sync += idx.eq(idx + 1)
-                        with m.If(idx == count):
-                            m.next = "FLAGS"
-                        with m.Elif(hdr.cmd == Cmd.STATUS):
-                            m.next = "S_WORD"
-                        with m.Else():
-                            m.next = "R_RESULT"
-            with m.State("FLAGS"):
-                m.d.comb += [out.valid.eq(1), out.payload.data.eq(flags), out.payload.last.eq(1)]
-                with m.If(out.ready):
-                    m.next = "IDLE"
+                        fsm.next = "r_result"
+        with fsm.state("flags"):
+            m.d.comb += [out.valid.eq(1), out.payload.data.eq(flags), out.payload.last.eq(1)]
+            with m.If(out.ready):
+                fsm.next = "idle"
         return m
 
 
@@ -573,7 +616,12 @@ class UARTBridgeCore(wiring.Component):
         wiring.connect(m, wiring.flipped(self.rx), rxq.i)
         wiring.connect(m, rxq.o, parser.i)
         wiring.connect(m, parser.job, ex.job)
-        wiring.connect(m, ex.o, enc.i)
+        # Between them a skid buffer: the executor's byte select stays off the encoder's CRC update, and the
+        # transmitter's ``ready`` (through the encoder and, in camera builds, the transmit merge) stays off the
+        # executor's next state.
+        m.submodules.ex_out = ex_out = SkidBuffer(TxByteLayout)
+        wiring.connect(m, ex.o, ex_out.i)
+        wiring.connect(m, ex_out.o, enc.i)
         wiring.connect(m, enc.o, wiring.flipped(self.tx))
         wiring.connect(m, ex.bus, wiring.flipped(self.bus))
         m.d.comb += [
