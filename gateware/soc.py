@@ -81,6 +81,10 @@ class PixelUnpacker(wiring.Component):
     come, and the pixel is a four-way choice by a flip-flop: no byte counter or shifter between the FIFO and
     the pipeline.  Byte 0 (bits 7:0) of a pixel is R.  The padding of a frame's last word is never emitted
     because the framer stops pulling after the frame's last pixel; the SoC resets the phase at START.
+
+    The pixel goes out of a flip-flop register (a clock of latency, still one pixel per clock): the word
+    arrives from the FIFO's output ring through its read-pointer multiplexer, and that, the four-way choice
+    and the skid buffer behind would not fit one 150 MHz clock together.
     """
 
     def __init__(self) -> None:
@@ -90,15 +94,18 @@ class PixelUnpacker(wiring.Component):
         m = Module()
         phase = Signal(range(4))
         held = Signal(32, reset_less=True)  # the word taken last (``phase`` says which bytes are left)
+        pixel = Signal(RGBLayout, reset_less=True)  # ``o.valid`` says whether it holds one
         word = self.i.payload
         pixels = Array([word[0:24], Cat(held[24:32], word[0:16]), Cat(held[16:32], word[0:8]), held[8:32]])
+        advance = ~self.o.valid | self.o.ready  # the output register takes the next pixel, if there is one
         m.d.comb += [
-            self.o.payload.eq(pixels[phase]),
-            self.o.valid.eq((phase == 3) | self.i.valid),
-            self.i.ready.eq(self.o.ready & (phase != 3)),
+            self.o.payload.eq(pixel),
+            self.i.ready.eq(advance & (phase != 3)),
         ]
-        with m.If(self.o.valid & self.o.ready):
-            m.d.sync += phase.eq(phase + 1)
+        with m.If(advance):
+            m.d.sync += [pixel.eq(pixels[phase]), self.o.valid.eq((phase == 3) | self.i.valid)]
+            with m.If((phase == 3) | self.i.valid):
+                m.d.sync += phase.eq(phase + 1)
         with m.If(self.i.valid & self.i.ready):
             m.d.sync += held.eq(word)
         return m
