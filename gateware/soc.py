@@ -245,6 +245,7 @@ class FrameControl(wiring.Component):
             "accept": In(1), "overflow": In(1),  # the pixel port took a word / found the FIFO full
             "frame": Out(frame_signature(max_width, max_height)),
             "lock": Out(1),
+            "pipe_abort": Out(1),  # frame.abort, a flip-flop of its own for the pipeline's framer
             "armed": Out(1),  # START was taken (clears DONE)
             "start_busy": Out(1), "bad_config": Out(1),  # START refused: busy / sizes out of range
         })
@@ -273,6 +274,12 @@ class FrameControl(wiring.Component):
             self.bad_config.eq(start & ~frame.busy & ~camera & ~size_ok),
         ]
         m.d.sync += [frame.start.eq(take), frame.abort.eq(flush), frame.restart.eq(take | flush)]
+        # The pipeline's framer takes the abort into its ``ready``: from frame.abort's flip-flop, which the
+        # framing and the FIFO share, that route crossed the chip.  The ``_fanout`` name keeps yosys from
+        # merging the copy back (plazer.build.toolchain.KEEP_COPIES).
+        pipe_abort = Signal(name="pipe_abort_fanout")
+        m.d.sync += pipe_abort.eq(flush)
+        m.d.comb += self.pipe_abort.eq(pipe_abort)
         with m.If(take):
             m.d.sync += frame.busy.eq(1)
         with m.Elif(flush | self.done):
@@ -575,7 +582,7 @@ class _Core(wiring.Component):
             port.we.eq(bank.pixel.strobe), port.data.eq(bank.pixel.data),
             fr.width.eq(bank.frame_width.data),
             cnt.pending.eq(fr.pending), cnt.taken.eq(fr.taken),
-            pipe.abort.eq(ctl.frame.abort | switched),
+            pipe.abort.eq(ctl.pipe_abort | switched),
             bank.busy.eq(ctl.lock),
             bank.status.busy.data.eq(ctl.frame.busy),
             bank.status.done.set.eq(res.done),

@@ -170,13 +170,17 @@ class SkidBuffer(wiring.Component):
         skid_d = Signal.like(self.i.payload, reset_less=True)  # only ``skid_v`` says whether it holds a beat
         take = self.i.valid & self.i.ready
         m.d.comb += self.i.ready.eq(~skid_v)
+        # The second entry copies the input in every clock it is free, so whether it is needed (``o.ready``
+        # low, the end of the reader's logic) decides only ``skid_v``, not the enable of every payload bit.
+        with m.If(~skid_v):
+            m.d.sync += skid_d.eq(self.i.payload)
         with m.If(~self.o.valid | self.o.ready):
             with m.If(skid_v):
                 m.d.sync += [self.o.payload.eq(skid_d), self.o.valid.eq(1), skid_v.eq(0)]
             with m.Else():
                 m.d.sync += [self.o.payload.eq(self.i.payload), self.o.valid.eq(take)]
         with m.Elif(take):
-            m.d.sync += [skid_d.eq(self.i.payload), skid_v.eq(1)]
+            m.d.sync += skid_v.eq(1)
         return m
 
 
