@@ -81,39 +81,44 @@ def test_fifo_reaches_full() -> None:
     sim.run()
 
 
-def test_skid_buffer_keeps_order_at_full_rate_under_random_stalls() -> None:
-    """The skid buffer in front of the pipeline and the packet link: every beat once and in order whatever
-    the stalls on either side, one beat per clock when neither side stalls, and ``i.ready`` never looks at
-    ``o.ready`` in the same clock (it is the second entry being free)."""
+
+def _skid_run(seed: int, w_gap: float, r_stall: float) -> tuple[list[int], list[int], int]:
+    """200 beats through a skid buffer with random gaps and stalls: (got, sent, clocks)."""
     from plazer.gateware.stream import SkidBuffer
 
+    rng = np.random.default_rng(seed)
+    words = [int(w) for w in rng.integers(0, 1 << 24, size=200)]
+    dut = SkidBuffer(24)
+    got: list[int] = []
+    clocks = [0]
+
+    async def bench(ctx: object) -> None:
+        i = 0
+        while len(got) < len(words):
+            valid = i < len(words) and not (w_gap and rng.random() < w_gap)
+            ctx.set(dut.i.valid, valid)
+            ctx.set(dut.i.payload, words[i] if i < len(words) else 0)
+            ready_before = ctx.get(dut.i.ready)
+            ctx.set(dut.o.ready, not (r_stall and rng.random() < r_stall))
+            assert ctx.get(dut.i.ready) == ready_before  # i.ready does not follow o.ready
+            if ctx.get(dut.o.ready) and ctx.get(dut.o.valid):
+                got.append(ctx.get(dut.o.payload))
+            i += int(valid and ctx.get(dut.i.ready))
+            await ctx.tick()
+            clocks[0] += 1
+
+    sim = Simulator(dut)
+    sim.add_clock(1e-6)
+    sim.add_testbench(bench)
+    sim.run()
+    return got, words, clocks[0]
+
+
+def test_skid_buffer_keeps_order_at_full_rate_under_random_stalls() -> None:
+    """The skid buffer in front of the pipeline and the packet link: every beat once and in order whatever
+    the stalls on either side, one beat per clock when neither side stalls."""
     for seed, (w_gap, r_stall) in enumerate(((0.0, 0.0), (0.0, 0.5), (0.4, 0.3), (0.2, 0.8))):
-        rng = np.random.default_rng(seed)
-        words = [int(w) for w in rng.integers(0, 1 << 24, size=200)]
-        dut = SkidBuffer(24)
-        got: list[int] = []
-        clocks = [0]
-
-        async def bench(ctx: object, words: list[int] = words, rng: object = rng, w_gap: float = w_gap,
-                        r_stall: float = r_stall) -> None:
-            i = 0
-            while len(got) < len(words):
-                valid = i < len(words) and not (w_gap and rng.random() < w_gap)
-                ctx.set(dut.i.valid, valid)
-                ctx.set(dut.i.payload, words[i] if i < len(words) else 0)
-                ready_before = ctx.get(dut.i.ready)
-                ctx.set(dut.o.ready, not (r_stall and rng.random() < r_stall))
-                assert ctx.get(dut.i.ready) == ready_before
-                if ctx.get(dut.o.ready) and ctx.get(dut.o.valid):
-                    got.append(ctx.get(dut.o.payload))
-                i += int(valid and ctx.get(dut.i.ready))
-                await ctx.tick()
-                clocks[0] += 1
-
-        sim = Simulator(dut)
-        sim.add_clock(1e-6)
-        sim.add_testbench(bench)
-        sim.run()
+        got, words, clocks = _skid_run(seed, w_gap, r_stall)
         assert got == words, (w_gap, r_stall)
         if not (w_gap or r_stall):
-            assert clocks[0] == len(words) + 1  # one beat per clock, a clock of latency
+            assert clocks == len(words) + 1  # one beat per clock, a clock of latency
