@@ -58,8 +58,9 @@ class CameraFront(wiring.Component):
     """Ports: ``pads`` (DVP, ``pclk`` domain), ``settings`` (:data:`CameraSettingsLayout`), ``width``/``height``
     (the frame size the pipeline is configured for, which the camera's frames are checked against),
     ``accept`` (the pipeline may take a new frame), ``o`` pixels for the pipeline, ``background`` (the store's
-    mode for the frame at ``o``), ``flags`` and ``frame`` (of the last frame whose first pixel left ``o``),
-    ``laser`` (the MOSFET gate, ``pclk`` domain), ``errors`` (sticky), ``clear_errors``, ``status``."""
+    mode for the frame at ``o``), ``flags`` and ``frame`` (of the last frame whose first pixel left ``o``, from
+    the clock after), ``laser`` (the MOSFET gate, ``pclk`` domain), ``errors`` (sticky), ``clear_errors``,
+    ``status``."""
 
     def __init__(self, *, max_width: int = _DEFAULT.max_width, max_height: int = _DEFAULT.max_height,
                  fifo_depth: int = 64, background: bool = False) -> None:
@@ -97,23 +98,30 @@ class CameraFront(wiring.Component):
         ]
         wiring.connect(m, dvp.o, wiring.flipped(self.o))
 
+        # What the frame's first pixel leaving ``o`` latches is computed every clock and taken a clock later:
+        # ``first`` is the end of the camera input's forwarding decision, too late to enable 40 flip-flops.
+        # Nothing reads them sooner (the packet header long after, the store mode only at the next frame).
         state = dvp.frame_laser
-        first = self.o.valid & self.o.ready & self.o.payload.first
+        first = Signal()
+        m.d.sync += first.eq(self.o.valid & self.o.ready & self.o.payload.first)
+        frame, flags = Signal.like(self.frame), Signal.like(self.flags)
+        m.d.sync += [
+            frame.eq(dvp.frames + dvp.dropped - 1),
+            flags.eq(Mux(state.lit, packets.FLAG_LASER_LIT, 0)
+                     | Mux(self.background == spec.BackgroundMode.SUBTRACT, packets.FLAG_BACKGROUND_SUBTRACTED, 0)),
+        ]
         if self.background_store:
             stored = Signal()  # an unlit frame of this alternating run is in the store
+            stores = Signal()  # ``stored`` after the frame at ``o``
             m.d.comb += self.background.eq(
                 Mux(~state.alternate, spec.BackgroundMode.OFF,
                     Mux(~state.lit, spec.BackgroundMode.STORE,
                         Mux(stored, spec.BackgroundMode.SUBTRACT, spec.BackgroundMode.OFF))))
+            m.d.sync += stores.eq(state.alternate & (stored | ~state.lit))
             with m.If(first):
-                m.d.sync += stored.eq(state.alternate & (stored | ~state.lit))
+                m.d.sync += stored.eq(stores)
         with m.If(first):
-            m.d.sync += [
-                self.frame.eq(dvp.frames + dvp.dropped - 1),
-                self.flags.eq(Mux(state.lit, packets.FLAG_LASER_LIT, 0)
-                              | Mux(self.background == spec.BackgroundMode.SUBTRACT,
-                                    packets.FLAG_BACKGROUND_SUBTRACTED, 0)),
-            ]
+            m.d.sync += [self.frame.eq(frame), self.flags.eq(flags)]
         return m
 
 
@@ -148,9 +156,15 @@ class ResultsStream(wiring.Component):
         wiring.connect(m, pk.o, wiring.flipped(self.o))
         clocks = Signal(64)
         m.d.sync += clocks.eq(clocks + 1)
+        # ``start`` ends a long path (the pipeline's ``ready``) and would enable all the windows' flip-flops:
+        # the windows are latched a clock later from a copy of what they were at ``start``, the same values
+        # (the header is read at the frame's first result, long after).
+        start = Signal()
+        at_start = Signal.like(self.windows)
         windows = Signal.like(self.windows)
-        with m.If(self.start):
-            m.d.sync += windows.eq(self.windows)
+        m.d.sync += [start.eq(self.start), at_start.eq(self.windows)]
+        with m.If(start):
+            m.d.sync += windows.eq(at_start)
         # Only the windows that are on are announced; the pipeline emits exactly their results in this order.
         for hw, cw in zip(pk.header.windows, windows):
             m.d.comb += [hw.axis.eq(cw.axis), hw.x0.eq(cw.x0), hw.y0.eq(cw.y0), hw.x1.eq(cw.x1), hw.y1.eq(cw.y1)]

@@ -1,6 +1,6 @@
 """Camera input over the sensor's parallel video port (DVP: PCLK, VSYNC, HREF, 8 data bits).
 
-Two halves joined by an :class:`amaranth.lib.fifo.AsyncFIFO`:
+Two halves joined by an asynchronous FIFO (:class:`~plazer.gateware.stream.AsyncQueue`):
 
 - :class:`DVPCapture` runs in the sensor's PCLK domain and does only what must happen at the sensor's pace:
   register the pins, pair the bytes of each pixel and mark the frame's first pixel (the first after VSYNC)
@@ -24,7 +24,7 @@ the framing error as for any malformed frame.
 from __future__ import annotations
 
 from amaranth.hdl import DomainRenamer, Module, Mux, Signal
-from amaranth.lib import cdc, data, fifo, stream, wiring
+from amaranth.lib import cdc, data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
 from plazer import spec
@@ -32,7 +32,7 @@ from plazer.pixelformat import PixelFormat
 
 from .laser import LaserStateLayout
 from .layouts import PixelLayout, height_bits, width_bits
-from .stream import SkidBuffer
+from .stream import AsyncQueue, SkidBuffer
 
 __all__ = ["DVPPads", "DVPWordLayout", "DVPErrorLayout", "DVPCapture", "DVPInput"]
 
@@ -180,8 +180,7 @@ class DVPInput(wiring.Component):
         pclk = self.pclk_domain
         capture = DVPCapture()
         m.submodules.capture = DomainRenamer({"sync": pclk})(capture)
-        m.submodules.fifo = q = fifo.AsyncFIFO(width=DVPWordLayout.size, depth=self.fifo_depth,
-                                               w_domain=pclk, r_domain="sync")
+        m.submodules.fifo = q = AsyncQueue(width=DVPWordLayout.size, depth=self.fifo_depth, w_domain=pclk)
         m.submodules.vsync = vsync = cdc.PulseSynchronizer(i_domain=pclk, o_domain="sync")
         m.d.comb += [capture.pads.vsync.eq(self.pads.vsync), capture.pads.href.eq(self.pads.href),
                      capture.pads.data.eq(self.pads.data), capture.laser.eq(self.laser)]
@@ -204,22 +203,21 @@ class DVPInput(wiring.Component):
         with m.If(new_frame):
             m.d.sync += [decided.eq(1), forwarding.eq(take), self.frame_laser.eq(word.laser),
                          fmt.eq(self.config.format), swap.eq(self.config.swap)]
-            with m.If(take):
-                m.d.sync += self.frames.eq(self.frames + 1)
-            with m.Elif(self.config.enable):
+            with m.If(~take & self.config.enable):
                 m.d.sync += self.dropped.eq(self.dropped + 1)
         marker = word.bytes.marker
+        undelivered = forwarding & marker.cut  # the frame being forwarded arrived cut: it was not delivered
         with m.If(head.o.valid & word.vsync & (marker.cut | (marker.lost != 0))):
-            m.d.sync += self.errors.overflow.eq(1)
-            with m.If(forwarding & marker.cut):  # the frame being forwarded arrived cut: it was not delivered
-                m.d.sync += [self.dropped.eq(self.dropped + 1 + marker.lost), self.frames.eq(self.frames - 1)]
-            with m.Else():
-                m.d.sync += self.dropped.eq(self.dropped + marker.lost)
+            m.d.sync += [self.errors.overflow.eq(1), self.dropped.eq(self.dropped + undelivered + marker.lost)]
+        # a frame taken (at its first word) or taken back (at a marker, a VSYNC word): which of the two is the
+        # head word's own flip-flop, so only the enable waits for the decisions
+        with m.If((new_frame & take) | (head.o.valid & word.vsync & undelivered)):
+            m.d.sync += self.frames.eq(Mux(word.vsync, self.frames - 1, self.frames + 1))
 
         m.d.comb += self.o.payload.eq(self._decode(m, word, fmt, swap))
         # RAW8: the odd lines hold no red sites; they pass the FIFO and are measured by nobody
         odd_line = Signal()
-        skip = (fmt == PixelFormat.RAW8_RED) & odd_line
+        skip = Signal()  # ``(fmt == RAW8_RED) & odd_line``, kept as a flip-flop: it is in front of the FIFO's read
         with m.If(head.o.valid & word.vsync):
             m.d.comb += head.o.ready.eq(1)
             m.d.sync += forwarding.eq(0)  # pixels before the next start-of-frame belong to no frame
@@ -232,10 +230,16 @@ class DVPInput(wiring.Component):
         with m.If(popped & word.sof):
             m.d.sync += decided.eq(0)
         with m.If(new_frame):
-            m.d.sync += odd_line.eq(0)
+            m.d.sync += [odd_line.eq(0), skip.eq(0)]
         with m.Elif(popped & ~word.vsync & word.eol):
-            m.d.sync += odd_line.eq(~odd_line)
-        self._measure(m, word, popped, skip, new_frame)
+            m.d.sync += [odd_line.eq(~odd_line), skip.eq((fmt == PixelFormat.RAW8_RED) & ~odd_line)]
+        # the measurement runs a clock behind, on registered copies of what it needs: its counters' enables
+        # would otherwise end the forwarding decision's path
+        seen = Signal(DVPWordLayout)
+        seen_popped, seen_skip, seen_new = Signal(), Signal(), Signal()
+        m.d.sync += [seen.vsync.eq(word.vsync), seen.eol.eq(word.eol), seen.bytes.marker.cut.eq(word.bytes.marker.cut),
+                     seen_popped.eq(popped), seen_skip.eq(skip), seen_new.eq(new_frame)]
+        self._measure(m, seen, seen_popped, seen_skip, seen_new)
         with m.If(self.clear_errors):
             m.d.sync += self.errors.eq(0)
         return m
@@ -273,6 +277,7 @@ class DVPInput(wiring.Component):
         sensor, so it neither updates the measurements nor sets ``size_mismatch``.
         """
         cols, lines, first_width = Signal(MEASURE_BITS), Signal(MEASURE_BITS), Signal(MEASURE_BITS)
+        cols_1 = Signal(MEASURE_BITS + 1, init=1)  # ``cols + 1``, kept by itself: no adder before the compare
         in_frame, bad_line = Signal(), Signal()
         top = (1 << MEASURE_BITS) - 1
         with m.If(popped & word.vsync & in_frame):
@@ -282,13 +287,13 @@ class DVPInput(wiring.Component):
                 with m.If(bad_line | (lines != self.config.height)):
                     m.d.sync += self.errors.size_mismatch.eq(1)
         with m.If(new_frame):
-            m.d.sync += [lines.eq(0), cols.eq(0), in_frame.eq(1), bad_line.eq(0)]
+            m.d.sync += [lines.eq(0), cols.eq(0), cols_1.eq(1), in_frame.eq(1), bad_line.eq(0)]
         with m.Elif(popped & in_frame & ~word.vsync & ~skip):
             with m.If(word.eol):
-                m.d.sync += [cols.eq(0), lines.eq(Mux(lines == top, top, lines + 1))]
+                m.d.sync += [cols.eq(0), cols_1.eq(1), lines.eq(Mux(lines == top, top, lines + 1))]
                 with m.If(lines == 0):
-                    m.d.sync += first_width.eq(cols + 1)
-                with m.If(cols + 1 != self.config.width):
+                    m.d.sync += first_width.eq(cols_1)
+                with m.If(cols_1 != self.config.width):
                     m.d.sync += bad_line.eq(1)
             with m.Elif(cols != top):
-                m.d.sync += cols.eq(cols + 1)
+                m.d.sync += [cols.eq(cols_1), cols_1.eq(cols_1 + 1)]

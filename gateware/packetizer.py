@@ -3,12 +3,13 @@
 The header's byte order comes from :data:`plazer.packets.HEADER_FIELDS` and
 :data:`~plazer.packets.WINDOW_FIELDS`, the CRC from the UART bridge's :func:`crc16_next`, so the bytes are
 exactly :func:`plazer.packets.encode_packet`'s (``tests/gateware/test_packetizer.py`` compares them).
-One byte per clock when the output is ready; a window that is off (axis 0) leaves no bytes.
+One byte per clock when the output is ready (but an idle clock before each CRC); ``o`` is a register; a
+window that is off (axis 0) leaves no bytes.
 """
 
 from __future__ import annotations
 
-from amaranth.hdl import Array, Cat, Const, Module, Mux, Signal
+from amaranth.hdl import Cat, Const, Module, Mux, Signal
 from amaranth.lib import data, stream, wiring
 from amaranth.lib.wiring import In, Out
 
@@ -16,6 +17,7 @@ from plazer import packets
 from plazer.protocol import CRC_INIT
 
 from .bridges.uart import crc16_next
+from .onehot import OneHotFSM
 
 __all__ = ["PacketWindowLayout", "PacketHeaderLayout", "PacketPositionLayout", "PacketByteLayout",
            "ResultsPacketizer"]
@@ -70,65 +72,100 @@ class ResultsPacketizer(wiring.Component):
         return values, skip
 
     def elaborate(self, platform: object) -> Module:
+        # ``o`` is a register, and the CRC takes each byte as it leaves it: the CRC's inputs are all flip-flops
+        # (the byte choice, the header's next byte or a position's half, is made a clock before, not in front
+        # of the XOR equations).  A CRC byte is therefore chosen only once the register is empty, when every
+        # byte it covers has left: one idle clock per CRC, nothing next to the serial link's hundreds of clocks
+        # a byte.  The header is latched as its bytes in wire order (each with whether it is left out, and
+        # whether it is the last) and shifted out from the front, rather than latched as fields and chosen by
+        # a byte index: no wide mux and no counter behind ``o``.  Positions are taken into a register of their
+        # own whenever it is free, so ``i.ready`` is a flip-flop and the queue in front ends its paths there.
         m = Module()
-        hdr = Signal(PacketHeaderLayout)
-        values, skip = self._header_bytes(hdr)
-        header_bytes = Array(values)
-        header_skip = Array(skip)
-        idx = Signal(range(max(len(values), len(packets.MAGIC)) + 1))
+        values, skip = self._header_bytes(self.header)
+        n = len(values)
+        hq = [Signal(8, name=f"hq{k}", reset_less=True) for k in range(n)]
+        hskip = [Signal(name=f"hskip{k}", reset_less=True) for k in range(n)]
+        hlast = [Signal(name=f"hlast{k}", reset_less=True) for k in range(n)]
         crc = Signal(16, init=CRC_INIT)
+        pos = Signal(PacketPositionLayout, reset_less=True)
+        pos_valid = Signal()
         o = self.o
+        counted = Signal()  # the byte in ``o`` goes into the CRC
+        restart = Signal()  # the CRC starts over after the byte in ``o`` (MAGIC, and each CRC's low byte)
+        load = Signal()  # ``o`` takes a new byte (or goes empty) this clock
+        m.d.comb += [load.eq(~o.valid | o.ready), self.i.ready.eq(~pos_valid)]
+        with m.If(self.i.valid & self.i.ready):
+            m.d.sync += [pos.eq(self.i.payload), pos_valid.eq(1)]
 
-        def emit(byte: object, *, counted: bool = True, last: bool = False) -> None:
-            m.d.comb += [o.valid.eq(1), o.payload.data.eq(byte), o.payload.last.eq(last)]
-            if counted:
-                with m.If(o.ready):
-                    m.d.sync += crc.eq(crc16_next(crc, byte))
+        with m.If(o.valid & o.ready):
+            with m.If(counted):
+                m.d.sync += crc.eq(crc16_next(crc, o.payload.data))
+            with m.Elif(restart):
+                m.d.sync += crc.eq(CRC_INIT)
 
-        with m.FSM():
-            with m.State("IDLE"):
-                with m.If(self.i.valid):
-                    m.d.sync += [hdr.eq(self.header), idx.eq(0)]
-                    m.next = "MAGIC"
-            with m.State("MAGIC"):
-                emit(Mux(idx == 0, packets.MAGIC[0], packets.MAGIC[1]), counted=False)
-                with m.If(o.ready):
-                    m.d.sync += [idx.eq(idx + 1), crc.eq(CRC_INIT)]
-                    with m.If(idx == len(packets.MAGIC) - 1):
-                        m.d.sync += idx.eq(0)
-                        m.next = "HEADER"
-            with m.State("HEADER"):
-                step = Signal()
-                with m.If(header_skip[idx]):
-                    m.d.comb += step.eq(1)
-                with m.Else():
-                    emit(header_bytes[idx])
-                    m.d.comb += step.eq(o.ready)
-                with m.If(step):
-                    m.d.sync += idx.eq(idx + 1)
-                    with m.If(idx == len(values) - 1):
-                        m.next = "HCRC_HI"
-            for hi, lo, after, final in (("HCRC_HI", "HCRC_LO", "POS_LO", False),
-                                         ("PCRC_HI", "PCRC_LO", "IDLE", True)):
-                with m.State(hi):
-                    emit(crc[8:16], counted=False)
-                    with m.If(o.ready):
-                        m.next = lo
-                with m.State(lo):
-                    emit(crc[0:8], counted=False, last=final)
-                    with m.If(o.ready):
-                        m.d.sync += crc.eq(CRC_INIT)  # the positions' CRC starts after the header's
-                        m.next = after
-            with m.State("POS_LO"):
-                m.d.comb += [o.valid.eq(self.i.valid), o.payload.data.eq(self.i.payload.pos[:8])]
-                with m.If(self.i.valid & o.ready):
-                    m.d.sync += crc.eq(crc16_next(crc, self.i.payload.pos[:8]))
-                    m.next = "POS_HI"
-            with m.State("POS_HI"):
-                emit(self.i.payload.pos[8:])
-                m.d.comb += self.i.ready.eq(o.ready)
-                with m.If(o.ready):
-                    m.next = "POS_LO"
-                    with m.If(self.i.payload.last):
-                        m.next = "PCRC_HI"
+        fsm = OneHotFSM(m, ["IDLE", "MAGIC0", "MAGIC1", "HEADER", "HCRC_HI", "HCRC_LO", "POS_LO", "POS_HI",
+                            "PCRC_HI", "PCRC_LO"], name="packet")
+        # (state, byte, when it is sent, whether the CRC takes it, restarts after it, it ends the packet); the
+        # byte is chosen by the state flip-flops alone, and ``o`` loads with ``load`` as its only enable
+        emits = []
+
+        def emit(state: str, byte: object, when: object = 1, *, count: bool = False, again: bool = False,
+                 last: bool = False) -> None:
+            emits.append((fsm.ongoing(state), byte, when, count, again, last))
+
+        def any_of(terms: list) -> object:
+            v = Const(0, 1)
+            for t in terms:
+                v = v | t
+            return v
+
+        with fsm.state("IDLE"):
+            # loaded every idle clock, so the last load is the one where the first position is seen (its
+            # enable is then the state alone)
+            m.d.sync += [*(q.eq(v) for q, v in zip(hq, values)), *(q.eq(v) for q, v in zip(hskip, skip)),
+                         *(q.eq(k == n - 1) for k, q in enumerate(hlast))]
+            with m.If(pos_valid):
+                fsm.next = "MAGIC0"
+        emit("MAGIC0", packets.MAGIC[0], again=True)
+        with fsm.state("MAGIC0"), m.If(load):
+            fsm.next = "MAGIC1"
+        emit("MAGIC1", packets.MAGIC[1], again=True)
+        with fsm.state("MAGIC1"), m.If(load):
+            fsm.next = "HEADER"
+        emit("HEADER", hq[0], ~hskip[0], count=True)
+        with fsm.state("HEADER"), m.If(hskip[0] | load):
+            m.d.sync += [*(a.eq(b) for a, b in zip(hq, hq[1:])), *(a.eq(b) for a, b in zip(hskip, hskip[1:])),
+                         *(a.eq(b) for a, b in zip(hlast, hlast[1:]))]
+            with m.If(hlast[0]):
+                fsm.next = "HCRC_HI"
+
+        def crc_bytes(hi: str, lo: str, after: str, final: bool) -> None:
+            emit(hi, crc[8:16], ~o.valid)  # once every byte before it has left and is in ``crc``
+            with fsm.state(hi), m.If(~o.valid):
+                fsm.next = lo
+            emit(lo, crc[0:8], again=True, last=final)
+            with fsm.state(lo), m.If(load):
+                fsm.next = after
+
+        crc_bytes("HCRC_HI", "HCRC_LO", "POS_LO", False)  # the positions' CRC starts after the header's
+        emit("POS_LO", pos.pos[:8], pos_valid, count=True)
+        with fsm.state("POS_LO"), m.If(load & pos_valid):
+            fsm.next = "POS_HI"
+        emit("POS_HI", pos.pos[8:], count=True)
+        with fsm.state("POS_HI"), m.If(load):
+            m.d.sync += pos_valid.eq(0)
+            with m.If(pos.last):
+                fsm.next = "PCRC_HI"
+            with m.Else():
+                fsm.next = "POS_LO"
+        crc_bytes("PCRC_HI", "PCRC_LO", "IDLE", True)
+
+        with m.If(load):
+            m.d.sync += [
+                o.valid.eq(any_of([st & when for st, _, when, *_ in emits])),
+                o.payload.data.eq(any_of([Mux(st, byte, 0) for st, byte, *_ in emits])),
+                o.payload.last.eq(any_of([st for st, *_, last in emits if last])),
+                counted.eq(any_of([st for st, _, _, count, *_ in emits if count])),
+                restart.eq(any_of([st for st, _, _, _, again, _ in emits if again])),
+            ]
         return m

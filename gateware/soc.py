@@ -687,12 +687,18 @@ class _Core(wiring.Component):
         wiring.connect(m, queue.o, rs.i)
         between = Signal(init=1)  # the next result is a frame's first
         streaming = Signal()  # the frame being read out goes into a packet
-        on = Mux(between, wanted & (queue.level == 0), streaming)
+        # a result enters the queue a clock after the decision, from flip-flops (the decision would otherwise
+        # run on into the queue's counters); the one on its way counts as queued
+        entering = Signal(PacketPositionLayout)
+        entering_valid = Signal()
+        on = Mux(between, wanted & (queue.level == 0) & ~entering_valid, streaming)
         beat = pipe.o.valid & pipe.o.ready
+        m.d.sync += [entering_valid.eq(pipe.o.valid & on), entering.pos.eq(pipe.o.payload.pos),
+                     entering.last.eq(pipe.o.payload.last)]
         m.d.comb += [
             res.i.payload.eq(pipe.o.payload), res.i.valid.eq(beat),
-            queue.i.payload.pos.eq(pipe.o.payload.pos), queue.i.payload.last.eq(pipe.o.payload.last),
-            queue.i.valid.eq(pipe.o.valid & on), pipe.o.ready.eq(1),  # the queue has room for the whole frame
+            queue.i.payload.eq(entering), queue.i.valid.eq(entering_valid),
+            pipe.o.ready.eq(1),  # the queue has room for the whole frame
             rs.start.eq(pipe.i.valid & pipe.i.ready & pipe.i.payload.first),
             rs.windows.eq(pipe.config.windows), rs.frame.eq(front.frame), rs.flags.eq(front.flags),
             rs.errors.eq(Cat(pipe.errors.as_value(), front.errors.as_value())),

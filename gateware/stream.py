@@ -3,6 +3,8 @@
 - :class:`Queue`: a small first-word-fall-through FIFO between two streams (flip-flop or LUT-RAM storage).
 - :class:`BlockQueue`: the same contract for deep queues, on a block RAM whose read data never reaches the
   output straight from the RAM (ECP5 timing, see the class).
+- :class:`AsyncQueue`: ``amaranth.lib.fifo.AsyncFIFO``'s ports and clock crossing with a read side whose
+  ``r_rdy`` is a flip-flop and whose pointers take no carry chain behind the read enable (150 MHz on ECP5).
 - :class:`SkidBuffer`: a two-entry register slice whose ``i.ready`` is a flip-flop, so a downstream
   combinational ``ready`` stops here instead of running on upstream.
 - :func:`put` / :func:`get`: testbench coroutines for Amaranth's simulator.  ``get`` returns the payload
@@ -16,14 +18,16 @@ does not have.
 
 from __future__ import annotations
 
-from amaranth import Array, Module, Mux, Shape, Signal
+from amaranth import Array, Cat, Elaboratable, Module, Mux, ResetSignal, Shape, Signal
 from amaranth.hdl import ShapeLike
 from amaranth.lib import fifo, stream, wiring
+from amaranth.lib.cdc import AsyncFFSynchronizer, FFSynchronizer
+from amaranth.lib.memory import Memory
 from amaranth.lib.wiring import In, Out
 
 from .bram import BlockRAM
 
-__all__ = ["Queue", "BlockQueue", "SkidBuffer", "put", "get"]
+__all__ = ["Queue", "BlockQueue", "AsyncQueue", "SkidBuffer", "put", "get"]
 
 
 class _QueueBase(wiring.Component):
@@ -148,6 +152,87 @@ def _step(counter: Signal, up: object, down: object) -> object:
     """``counter + up - down`` with the late ``up``/``down`` choosing between values computed from the
     register (rather than entering an adder's carry chain at its first bit)."""
     return Mux(up & ~down, counter + 1, Mux(down & ~up, counter - 1, counter))
+
+
+def _gray(value: object) -> object:
+    return value ^ value[1:]
+
+
+def _binary(gray: Signal) -> object:
+    return Cat(*(gray[i:].xor() for i in range(len(gray))))
+
+
+class AsyncQueue(Elaboratable):
+    """``width`` x ``depth`` (a power of two) words from ``w_domain`` to ``r_domain``: the ports of
+    ``amaranth.lib.fifo.AsyncFIFO`` (``w_data``/``w_en``/``w_rdy``, ``r_data``/``r_en``/``r_rdy``; ``r_data``
+    is the word at the head while ``r_rdy``), its Gray-coded pointers, synchronisers and write-domain reset.
+
+    Why not ``AsyncFIFO`` itself: its ``r_rdy`` is a compare of the synchronised write pointer with the read
+    pointer, the read enable ANDed with it runs into an adder and Gray encoder in front of the read pointer and
+    the block RAM's read address, and yosys maps the storage to a block RAM whose unregistered clock-to-out
+    (5.6 ns at speed 6) leaves no room for the reader's first gate.  Here ``r_rdy`` is a flip-flop (one clock
+    later in seeing a word: the write pointer only grows, so a late view is a safe one), the read pointer's
+    next value and its Gray code wait in registers, so a read only moves registers, and the storage is read
+    asynchronously at the read pointer (LUT RAM, its data steady from the write two synchroniser clocks before
+    the pointer shows it).  ``r_level``/``w_level`` are not provided.
+    """
+
+    def __init__(self, *, width: int, depth: int, w_domain: str, r_domain: str = "sync") -> None:
+        if depth < 2 or depth & (depth - 1):
+            raise ValueError(f"an asynchronous queue's depth is a power of two of at least 2, not {depth}")
+        self.width, self.depth = width, depth
+        self._w_domain, self._r_domain = w_domain, r_domain
+        self.w_data, self.w_en, self.w_rdy = Signal(width), Signal(), Signal()
+        self.r_data, self.r_en, self.r_rdy = Signal(width), Signal(), Signal()
+
+    def elaborate(self, platform: object) -> Module:
+        m = Module()
+        w, r = m.d[self._w_domain], m.d[self._r_domain]
+        bits = (self.depth - 1).bit_length() + 1
+
+        # Write side: AsyncFIFO's.
+        do_write = self.w_en & self.w_rdy
+        produce_w_bin, produce_w_gry = Signal(bits), Signal(bits)
+        produce_w_nxt = Signal(bits)
+        consume_w_gry = Signal(bits)
+        m.d.comb += produce_w_nxt.eq(produce_w_bin + do_write)
+        w += [produce_w_bin.eq(produce_w_nxt), produce_w_gry.eq(_gray(produce_w_nxt))]
+        m.d.comb += self.w_rdy.eq(~((produce_w_gry[-1] != consume_w_gry[-1])
+                                    & (produce_w_gry[-2] != consume_w_gry[-2])
+                                    & (produce_w_gry[:-2] == consume_w_gry[:-2])))
+        m.submodules.storage = storage = Memory(shape=self.width, depth=self.depth, init=[])
+        wp = storage.write_port(domain=self._w_domain)
+        m.d.comb += [wp.addr.eq(produce_w_bin[:-1]), wp.data.eq(self.w_data), wp.en.eq(do_write)]
+
+        # Read side.  The pointers are reset only through the write domain's reset (as AsyncFIFO's, so a
+        # reset of the read domain alone loses nothing and breaks no Gray code invariant).
+        consume_bin, consume_gry = Signal(bits, reset_less=True), Signal(bits, reset_less=True)
+        # the pointer after one more read, and its Gray code
+        next_bin, next_gry = Signal(bits, init=1, reset_less=True), Signal(bits, init=1, reset_less=True)
+        produce_r_gry = Signal(bits)
+        nonempty = Signal()
+        stale = Signal(reset_less=True)  # the read pointer was just set from the write pointer: next_* follow
+        r_rst = Signal()
+        m.submodules.produce_cdc = FFSynchronizer(produce_w_gry, produce_r_gry, o_domain=self._r_domain)
+        m.submodules.consume_cdc = FFSynchronizer(consume_gry, consume_w_gry, o_domain=self._w_domain)
+        m.submodules.rst_cdc = AsyncFFSynchronizer(ResetSignal(self._w_domain, allow_reset_less=True), r_rst,
+                                                   o_domain=self._r_domain)
+        rp = storage.read_port(domain="comb")
+        do_read = self.r_en & self.r_rdy
+        m.d.comb += [rp.addr.eq(consume_bin[:-1]), self.r_data.eq(rp.data),
+                     self.r_rdy.eq(nonempty & ~r_rst & ~stale)]
+        r += stale.eq(r_rst)
+        with m.If(r_rst):
+            r += [consume_bin.eq(_binary(produce_r_gry)), consume_gry.eq(produce_r_gry), nonempty.eq(0)]
+        with m.Else():
+            with m.If(do_read | stale):
+                after = (Mux(stale, consume_bin, next_bin) + 1)[:bits]
+                r += [next_bin.eq(after), next_gry.eq(_gray(after))]
+            with m.If(do_read):
+                r += [consume_bin.eq(next_bin), consume_gry.eq(next_gry)]
+            # whether a word is left after this clock's read, from compares made on registers
+            r += nonempty.eq(Mux(do_read, next_gry != produce_r_gry, consume_gry != produce_r_gry))
+        return m
 
 
 class SkidBuffer(wiring.Component):
