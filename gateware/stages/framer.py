@@ -107,13 +107,19 @@ class Framer(wiring.Component):
             narrow_c.eq(cin1.width < self.min_line),
             wm1_c.eq(cin1.width - 1), wm2_c.eq(cin1.width - 2), hm2_c.eq(cin1.height - 2),
         ]
+        # The sticky flags are set a clock after the pixel that broke a rule, from a register of that clock's
+        # events: the flags are read by the register bank across the chip, and with the accept decision
+        # behind them they pulled that decision's logic away from the framer (an error caught in the clock
+        # of a clear is kept).
         err = Signal(ErrorLayout)
         new_err = Signal(ErrorLayout)
+        caught = Signal(ErrorLayout)
         m.d.comb += self.errors.eq(err)
+        m.d.sync += caught.eq(new_err)
         with m.If(self.clear_errors):
-            m.d.sync += err.eq(new_err)
+            m.d.sync += err.eq(caught)
         with m.Else():
-            m.d.sync += err.eq(err.as_value() | new_err.as_value())
+            m.d.sync += err.eq(err.as_value() | caught.as_value())
 
         # after_frame: the last frame completed (a non-first pixel now means extra lines);
         # idle: nothing seen since reset/clear (a non-first pixel means a missing start-of-frame).
