@@ -358,8 +358,11 @@ class PixelPort(wiring.Component):
     """The PIXEL register's words into the pixel FIFO, for the frame that wants them.
 
     The bus strobe and word are registered first, so the bus-write decode ends at a flip-flop; the FIFO
-    empties at ``frame.cancel`` (ABORT) and one clock after an overflow.  ``level`` is FIFO_LEVEL: every word
-    accepted and not yet unpacked.  A word the frame does not want is dropped (``idle_write``,
+    empties at ``frame.cancel`` (ABORT) and one clock after an overflow.  ``level`` is FIFO_LEVEL: the words in
+    the FIFO (up to its depth; the two of a skid buffer after it and the one the unpacker holds are not
+    counted, so the host's free space, FIFO_DEPTH - FIFO_LEVEL, is always room in the FIFO).  The skid buffer
+    puts flip-flops between the FIFO's output ring (a read-pointer multiplexer) and the unpacker's choice of
+    bytes.  A word the frame does not want is dropped (``idle_write``,
     ERRORS.PIXEL_IDLE); one the FIFO has no room for drops the frame (``overflow``, ERRORS.FIFO_OVERFLOW,
     then frame control drops the frame).
     """
@@ -383,6 +386,7 @@ class PixelPort(wiring.Component):
         # ``level`` reads 0, so FIFO_LEVEL and the FIFO behave as if it had emptied with the overflow.
         overflowed = Signal()
         m.submodules.queue = queue = ResetInserter(frame.cancel | overflowed)(BlockQueue(32, self.depth))
+        m.submodules.out = out = ResetInserter(frame.cancel | overflowed)(SkidBuffer(32))
         we = Signal()
         word = Signal(32)
         m.d.sync += [we.eq(self.we), word.eq(self.data), overflowed.eq(self.overflow)]
@@ -394,7 +398,8 @@ class PixelPort(wiring.Component):
             self.idle_write.eq(we & ~frame.wants),
             self.level.eq(Mux(overflowed, 0, queue.level)),
         ]
-        wiring.connect(m, queue.o, wiring.flipped(self.o))
+        wiring.connect(m, queue.o, out.i)
+        wiring.connect(m, out.o, wiring.flipped(self.o))
         return m
 
 
