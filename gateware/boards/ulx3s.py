@@ -34,7 +34,7 @@ CAMERA_PINS = {
     "reset_n": "7+", "pwdn": "7-", "laser": "8+",
 }
 
-# A clock the whole SoC meets (docs/boards.md, "Measured here": 112-117 MHz reached at a 150 MHz target; the
+# A clock the whole SoC meets (docs/boards.md, "Measured here": 124.7-138.2 MHz reached at a 150 MHz target; the
 # remaining worst paths are listed there).  `plazer build --freq 150` reports how far a 150 MHz clock is from closing.
 DEFAULT_FREQ_MHZ = 100.0
 DEFAULT_BAUD = 3_000_000  # the FT231X's top rate; 100 MHz / 3 Mbaud = 33 clocks per bit (1.0 % fast; 50 at 150 MHz)
