@@ -174,7 +174,7 @@ class CSRBank(wiring.Component):
         ]
         m.d.sync += self.unmapped.eq(decided & ~mapped)
 
-        # A write is caught in the clock it is presented and acts in the next, from flip-flops: per register
+        # A write is caught in the clock it is answered and acts in the next, from flip-flops: per register
         # whether it was written with a value that fits (one-hot) or refused, and the data.  The bus cycle
         # then ends at the address decode and the value checks, and every register's enable, the strobes and
         # the data port start at a flip-flop (the ECP5 build's 150 MHz target).
