@@ -23,7 +23,7 @@ class Framer(wiring.Component):
     exactly ``height`` lines of ``width`` pixels, each line's last pixel carrying ``last``.  Violations set a
     sticky flag in ``errors``, drop the frame (no ``eof`` token, so no results) and the framer ignores
     pixels until the next ``first``; a ``first`` inside an open frame drops that frame and opens the new one.
-    ``abort`` drops the open frame.  The frame is judged on its ``height`` lines: pixels after them without
+    ``abort`` drops the open frame and the pixel offered in its clock, a ``first`` too.  The frame is judged on its ``height`` lines: pixels after them without
     ``first`` raise ``extra_line`` (the frame's results are already out) and are dropped.
 
     Flow control (``i.ready`` low): from a good frame's last pixel until ``release`` says its results have
@@ -143,9 +143,12 @@ class Framer(wiring.Component):
             m.d.sync += stall.eq(stall - 1)
         m.d.sync += stalling.eq((stall != 0) & (stall != 1))
 
-        between = ~open_ | self.abort
-        m.d.comb += self.i.ready.eq(store_free & ~stalling & ~(between & holding))
-        accept = self.i.valid & self.i.ready
+        # A pixel offered in the clock of an abort is taken and dropped, a start-of-frame too: it belongs to
+        # the frame being dropped (in the SoC, it sat in the framing's skid buffer when ABORT came), and a new
+        # frame opened by it would never complete.  So only ``open_`` says whether a new frame may be held
+        # off, and the abort stays out of ``i.ready``.
+        m.d.comb += self.i.ready.eq(store_free & ~stalling & ~(~open_ & holding))
+        accept = self.i.valid & self.i.ready & ~self.abort
 
         # Where this pixel sits: a start-of-frame is (0, 0) and is checked against the new config.
         cur_row = Mux(px.first, 0, row)
@@ -170,7 +173,7 @@ class Framer(wiring.Component):
         at_last_row = Signal()
         end_of_line = Mux(px.first, w_is1, at_eol)
         last_row = Mux(px.first, h_is1, at_last_row)
-        in_frame = Mux(px.first, ~bad_cfg, open_ & ~self.abort)
+        in_frame = Mux(px.first, ~bad_cfg, open_)
         line_ok = px.last == end_of_line
 
         # frame_config loads two clocks after the accept, from registered enables: one per config field, as a
@@ -231,7 +234,7 @@ class Framer(wiring.Component):
                 # the size differences load with any start-of-frame: a frame with a bad config is dropped,
                 # so they only matter for good ones, and the config check stays out of their enable
                 m.d.sync += [since_sof.eq(0), wm1.eq(wm1_c), wm2.eq(wm2_c), hm2.eq(hm2_c)]
-                m.d.comb += new_err.sof_mid_frame.eq(open_ & ~self.abort)
+                m.d.comb += new_err.sof_mid_frame.eq(open_)
                 with m.If(bad_cfg):
                     m.d.comb += new_err.bad_config.eq(1)
                     m.d.sync += open_.eq(0)

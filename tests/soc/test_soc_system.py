@@ -238,6 +238,28 @@ def test_abort_mid_frame_then_good_frame(dev: Device) -> None:
     assert dev.status().frame_count == 1
 
 
+def test_abort_in_any_clock_of_the_first_pixel_spoils_no_later_frame(dev: Device) -> None:
+    """ABORT a clock later each time after a frame's first word: wherever its first pixel is then (FIFO,
+    unpacker, skid buffer, the framer's input), the next frame is exact and no flag is set."""
+    t = dev.t
+    f = frame(seed=13)
+    first_word = int(pack_pixels(f)[0])
+    for k in range(12):
+        dev.soft_reset()
+        t.tick(2)
+        dev.probe()
+        cfg = dev.configure(Config.from_sigma(1.5, 5, threshold=60))
+        dev.regs.frame_width.write(W)
+        dev.regs.frame_height.write(H)
+        dev.regs.ctrl.write(**dev.ctrl_fields(cfg), start=1)
+        t.write32(R.pixel.offset, first_word)
+        t.tick(k)
+        dev.abort()
+        t.tick(50)
+        assert dev.process(f) == process(f, cfg), k
+        assert dev.errors() == set() and dev.regs.pipe_errors.read() == 0, k
+
+
 def test_results_of_frame_n_readable_while_n_plus_1_streams(dev: Device) -> None:
     cfg = dev.configure(Config.from_sigma(1.5, 5, threshold=60))
     f1, f2 = frame(seed=11), frame(seed=12)
