@@ -23,8 +23,9 @@ class Framer(wiring.Component):
     exactly ``height`` lines of ``width`` pixels, each line's last pixel carrying ``last``.  Violations set a
     sticky flag in ``errors``, drop the frame (no ``eof`` token, so no results) and the framer ignores
     pixels until the next ``first``; a ``first`` inside an open frame drops that frame and opens the new one.
-    ``abort`` drops the open frame and the pixel offered in its clock, a ``first`` too.  The frame is judged on its ``height`` lines: pixels after them without
-    ``first`` raise ``extra_line`` (the frame's results are already out) and are dropped.
+    ``abort`` drops the open frame and the pixel offered in its clock, a ``first`` too.  The frame is judged
+    on its ``height`` lines: pixels after them without ``first`` raise ``extra_line`` (the frame's results are
+    already out) and are dropped.
 
     Flow control (``i.ready`` low): from a good frame's last pixel until ``release`` says its results have
     left the pipeline's result store (it holds one frame; the double buffer a host reads from is
