@@ -50,6 +50,17 @@ def _run(n: int, depth: int, seed: int, w_gap: float, r_stall: float) -> tuple[l
     return got, words
 
 
+async def _drain(ctx: object, dut: object, clocks: int = 40) -> list[int]:
+    """Stop writing and read for ``clocks`` read-domain clocks: every word that came out, in order."""
+    ctx.set(dut.w_en, 0)
+    ctx.set(dut.r_en, 1)
+    out = []
+    for _ in range(clocks):
+        _, _, rdy, data = await ctx.tick().sample(dut.r_rdy, dut.r_data)
+        out.extend([data] if rdy else [])
+    return out
+
+
 def test_order_under_gaps_and_stalls() -> None:
     for seed, (depth, w_gap, r_stall) in enumerate(((4, 0.0, 0.0), (8, 0.0, 0.8), (16, 0.5, 0.3), (64, 0.2, 0.6))):
         got, words = _run(200, depth, seed, w_gap, r_stall)
@@ -66,12 +77,7 @@ def test_takes_exactly_depth_words_while_the_reader_waits() -> None:
             ctx.set(dut.w_data, k)
             _, _, rdy = await ctx.tick("w").sample(dut.w_rdy)
             taken.extend([k] if rdy else [])
-        ctx.set(dut.w_en, 0)
-        ctx.set(dut.r_en, 1)
-        out = []
-        for _ in range(40):
-            _, _, rdy, data = await ctx.tick().sample(dut.r_rdy, dut.r_data)
-            out.extend([data] if rdy else [])
+        out = await _drain(ctx, dut)
         assert out == taken
 
     sim.add_testbench(bench)
@@ -101,12 +107,7 @@ def test_write_domain_reset_empties_it_and_it_runs_on() -> None:
             assert rdy or k >= 108
             if not rdy:
                 break
-        ctx.set(dut.w_en, 0)
-        ctx.set(dut.r_en, 1)
-        out = []
-        for _ in range(40):
-            _, _, rdy, data = await ctx.tick().sample(dut.r_rdy, dut.r_data)
-            out.extend([data] if rdy else [])
+        out = await _drain(ctx, dut)
         assert out == list(range(100, 108))
 
     sim.add_testbench(bench)
